@@ -1,0 +1,107 @@
+//! `gait`: train, evaluate and drive legged robots.
+//!
+//! Only the subcommands that work are listed; the others arrive with their
+//! parts (SPEC §1).
+
+mod describe;
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use gait_model::{LoadOptions, Model, RootChoice};
+
+#[derive(Parser)]
+#[command(
+    name = "gait",
+    version,
+    about = "Legged-robot locomotion with massively parallel RL, in Rust"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Describe a robot: bodies, joints, frames, collision geometry, mass.
+    Model(ModelArgs),
+}
+
+/// Which robot to load.
+#[derive(Args)]
+struct RobotArgs {
+    /// A URDF file; without it, the built-in Unitree Go2.
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+    /// A folder where `package://NAME/...` files are looked up (repeatable;
+    /// ROS_PACKAGE_PATH is searched too).
+    #[arg(long = "package-path", value_name = "DIR")]
+    package_paths: Vec<PathBuf>,
+    /// How the root link is attached to the world.
+    #[arg(long, value_enum, default_value_t = Base::Auto)]
+    base: Base,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Base {
+    /// Floating, unless the root link is a massless link named `world`.
+    Auto,
+    Floating,
+    Fixed,
+}
+
+#[derive(Args)]
+struct ModelArgs {
+    #[command(flatten)]
+    robot: RobotArgs,
+    /// Print JSON for tools instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+impl RobotArgs {
+    fn load(&self) -> Result<Model> {
+        let mut package_paths = self.package_paths.clone();
+        if let Some(ros) = std::env::var_os("ROS_PACKAGE_PATH") {
+            package_paths.extend(std::env::split_paths(&ros));
+        }
+        let options = LoadOptions {
+            package_paths,
+            root: match self.base {
+                Base::Auto => RootChoice::Auto,
+                Base::Floating => RootChoice::Floating,
+                Base::Fixed => RootChoice::Fixed,
+            },
+        };
+        match &self.urdf {
+            Some(path) => gait_model::load_file(path, &options)
+                .with_context(|| format!("cannot load the robot from {}", path.display())),
+            None => gait_model::parse_str(gait_model::builtin::GO2_URDF, None, &options)
+                .context("the built-in Go2 failed to load"),
+        }
+    }
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Model(args) => {
+            let model = args.robot.load()?;
+            let report = describe::ModelReport::new(&model);
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", report.to_text());
+            }
+        }
+    }
+    Ok(())
+}
