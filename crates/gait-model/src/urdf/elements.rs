@@ -304,7 +304,8 @@ impl<'a, 'input> Reader<'a, 'input> {
                 // A massless link (a sensor frame) may have a zero tensor; any
                 // other tensor must be positive definite.
                 let all_zero = [ixx, ixy, ixz, iyy, iyz, izz].iter().all(|&v| v == 0.0);
-                if !(mass == 0.0 && all_zero) && !is_positive_definite(&tensor) {
+                let massless_point = mass == 0.0 && all_zero;
+                if !massless_point && !is_positive_definite(&tensor) {
                     return Err(self.err(
                         i,
                         K::InertiaNotPositiveDefinite {
