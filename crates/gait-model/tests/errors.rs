@@ -345,9 +345,9 @@ fn mutated_urdfs_give_errors_not_panics() {
             // Exercise the loaded model too.
             let poses =
                 model.body_poses(&gait_model::Pose::IDENTITY, &vec![0.3; model.joint_count()]);
-            let _ = (0..model.frames.len())
-                .map(|f| model.frame_pose(&poses, f))
-                .count();
+            for f in 0..model.frames.len() {
+                std::hint::black_box(model.frame_pose(&poses, f));
+            }
             Ok::<_, UrdfError>(model.total_mass())
         });
         match result {
