@@ -1,6 +1,9 @@
 //! The built-in Go2 against the URDF the seed trained on, and against the
 //! figures of SPEC §2.
 
+// The limits are the published decimal figures (1.0472, 1.5708...), not π/3, π/2.
+#![allow(clippy::approx_constant)]
+
 mod common;
 
 use common::*;
