@@ -77,8 +77,8 @@ pub enum UrdfErrorKind {
     NoLinks,
     #[error("link '{link}': negative mass {mass}")]
     NegativeMass { link: String, mass: f64 },
-    #[error("link '{link}': the inertia tensor is not positive definite (ixx={ixx}, iyy={iyy}, izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})")]
-    InertiaNotPositiveDefinite {
+    #[error("link '{link}': the inertia tensor is not positive (semi-)definite: it has a negative principal moment (ixx={ixx}, iyy={iyy}, izz={izz}, ixy={ixy}, ixz={ixz}, iyz={iyz})")]
+    InertiaNotPositiveSemiDefinite {
         link: String,
         ixx: f64,
         iyy: f64,

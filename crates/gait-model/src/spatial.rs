@@ -187,11 +187,23 @@ fn symmetrise(m: DMat3) -> DMat3 {
     (m + m.transpose()) * 0.5
 }
 
-/// True when the symmetric matrix is positive definite (Sylvester's criterion).
-pub fn is_positive_definite(m: &DMat3) -> bool {
-    let a = m.x_axis.x;
-    let minor2 = m.x_axis.x * m.y_axis.y - m.y_axis.x * m.x_axis.y;
-    a > 0.0 && minor2 > 0.0 && m.determinant() > 0.0
+/// True when the symmetric matrix is positive semi-definite: every principal
+/// minor is non-negative, up to rounding relative to the matrix's scale.
+/// Semi-definite tensors are physical limits that real URDFs use (a point
+/// mass, a thin rod), so they are accepted; a negative principal moment is not.
+pub fn is_positive_semidefinite(m: &DMat3) -> bool {
+    let a = m.to_cols_array_2d();
+    // Tolerance on a principal moment: relative to the tensor's size, plus an
+    // absolute 1e-15 kg·m² so that rounding residue exported into real files
+    // (a moment of -5e-20 on a massless link) passes.
+    let tol = 1e-10 * (a[0][0] + a[1][1] + a[2][2]).abs() + 1e-15;
+    let size = a[0][0].abs().max(a[1][1].abs()).max(a[2][2].abs()) + tol;
+    let minor = |i: usize, j: usize| a[i][i] * a[j][j] - a[i][j] * a[j][i];
+    (0..3).all(|i| a[i][i] >= -tol)
+        && [(0, 1), (0, 2), (1, 2)]
+            .iter()
+            .all(|&(i, j)| minor(i, j) >= -tol * size)
+        && m.determinant() >= -tol * size * size
 }
 
 #[cfg(test)]
@@ -209,6 +221,30 @@ mod tests {
         // Pitch of +90° maps z onto x (right-handed about y).
         let r = rpy_to_matrix(DVec3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0));
         assert!((r * DVec3::Z - DVec3::X).length() < 1e-15);
+    }
+
+    #[test]
+    fn semi_definite_tensors_are_accepted_indefinite_ones_not() {
+        assert!(is_positive_semidefinite(&DMat3::ZERO));
+        // A thin rod along z: no moment about its axis.
+        assert!(is_positive_semidefinite(&inertia_tensor(
+            1.0, 0.0, 0.0, 1.0, 0.0, 0.0
+        )));
+        // All six components equal: rank one, semi-definite.
+        assert!(is_positive_semidefinite(&inertia_tensor(
+            1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6
+        )));
+        // Rounding residue on a zero tensor.
+        assert!(is_positive_semidefinite(&inertia_tensor(
+            0.0, 0.0, 2.4e-35, 0.0, 0.0, 0.0
+        )));
+        // Positive diagonal but indefinite.
+        assert!(!is_positive_semidefinite(&inertia_tensor(
+            1.0, 2.0, 0.0, 1.0, 0.0, 1.0
+        )));
+        assert!(!is_positive_semidefinite(&inertia_tensor(
+            -1.0, 0.0, 0.0, 1.0, 0.0, 1.0
+        )));
     }
 
     #[test]

@@ -143,7 +143,7 @@ fn an_inertia_that_is_not_positive_definite() {
     );
     let e = parse_err(&text);
     assert!(
-        matches!(&e.kind, K::InertiaNotPositiveDefinite { link, .. } if link == "odd"),
+        matches!(&e.kind, K::InertiaNotPositiveSemiDefinite { link, .. } if link == "odd"),
         "{e}"
     );
     assert_eq!(e.line, Some(3));
@@ -154,7 +154,7 @@ fn an_inertia_that_is_not_positive_definite() {
     );
     assert!(matches!(
         parse_err(&text).kind,
-        K::InertiaNotPositiveDefinite { .. }
+        K::InertiaNotPositiveSemiDefinite { .. }
     ));
     // A massless link with a zero tensor (a sensor frame) is fine.
     let text = robot(

@@ -11,7 +11,7 @@ use crate::error::{UrdfError, UrdfErrorKind as K};
 use crate::model::{
     JointDynamics, JointKind, JointLimits, Material, MeshRef, Shape, VisualGeometry,
 };
-use crate::spatial::{inertia_tensor, is_positive_definite, Inertia, Pose};
+use crate::spatial::{inertia_tensor, is_positive_semidefinite, Inertia, Pose};
 
 pub(crate) type Result<T> = std::result::Result<T, UrdfError>;
 
@@ -301,14 +301,10 @@ impl<'a, 'input> Reader<'a, 'input> {
                 let (ixx, ixy, ixz) = (get("ixx")?, get("ixy")?, get("ixz")?);
                 let (iyy, iyz, izz) = (get("iyy")?, get("iyz")?, get("izz")?);
                 let tensor = inertia_tensor(ixx, ixy, ixz, iyy, iyz, izz);
-                // A massless link (a sensor frame) may have a zero tensor; any
-                // other tensor must be positive definite.
-                let all_zero = [ixx, ixy, ixz, iyy, iyz, izz].iter().all(|&v| v == 0.0);
-                let massless_point = mass == 0.0 && all_zero;
-                if !massless_point && !is_positive_definite(&tensor) {
+                if !is_positive_semidefinite(&tensor) {
                     return Err(self.err(
                         i,
-                        K::InertiaNotPositiveDefinite {
+                        K::InertiaNotPositiveSemiDefinite {
                             link: link.to_string(),
                             ixx,
                             iyy,
@@ -409,13 +405,11 @@ impl<'a, 'input> Reader<'a, 'input> {
             }
             None => None,
         };
-        let texture = match child(node, "texture") {
-            Some(t) => Some(
-                self.resolver
-                    .resolve(self.required_attr(t, "filename", &element)?),
-            ),
-            None => None,
-        };
+        // An empty <texture/> (common in exported files) means no texture.
+        let texture = child(node, "texture")
+            .and_then(|t| t.attribute("filename"))
+            .filter(|f| !f.is_empty())
+            .map(|f| self.resolver.resolve(f));
         // A bare reference to a named top-level material takes its colour.
         if rgba.is_none() && texture.is_none() {
             if let Some(m) = name.and_then(|n| named.get(n)) {
