@@ -71,8 +71,14 @@ fn cases(model: &Model, states: &[serde_json::Value]) -> Vec<Case> {
         .collect()
 }
 
-fn check_f64(name: &str, model: &Model, cases: &[Case]) {
-    let mut single = Single::new(Tree::new(model));
+fn tree<S: gait_sim::Scalar>(model: &Model, armature: f64) -> Tree<S> {
+    let mut tree = Tree::new(model);
+    tree.set_armature(armature);
+    tree
+}
+
+fn check_f64(name: &str, model: &Model, armature: f64, cases: &[Case]) {
+    let mut single = Single::new(tree(model, armature));
     let mut worst = 0.0_f64;
     for (n, c) in cases.iter().enumerate() {
         single.forward_dynamics(&c.q, &c.v, &c.tau);
@@ -94,13 +100,13 @@ fn check_f64(name: &str, model: &Model, cases: &[Case]) {
 }
 
 /// All cases at once in a batch of lane packs (several packs, a padded last one).
-fn check_batch<T: Real>(name: &str, model: &Model, cases: &[Case], tol: f64)
+fn check_batch<T: Real>(name: &str, model: &Model, armature: f64, cases: &[Case], tol: f64)
 where
     T::Scalar: gait_sim::Scalar,
 {
     use gait_sim::Scalar;
     let worlds = cases.len() * 3 + 1;
-    let mut batch = Batch::<T>::new(model, worlds, 2).unwrap();
+    let mut batch = Batch::<T>::from_tree(tree(model, armature), worlds, 2).unwrap();
     let to = |x: &[f64]| x.iter().map(|&v| T::Scalar::of(v)).collect::<Vec<_>>();
     for w in 0..worlds {
         let c = &cases[w % cases.len()];
@@ -131,10 +137,10 @@ where
     );
 }
 
-fn check_all(name: &str, model: &Model, cases: &[Case]) {
-    check_f64(name, model, cases);
-    check_batch::<F64x4>(name, model, cases, 1e-9);
-    check_batch::<F32x8>(name, model, cases, 1e-4);
+fn check_all(name: &str, model: &Model, armature: f64, cases: &[Case]) {
+    check_f64(name, model, armature, cases);
+    check_batch::<F64x4>(name, model, armature, cases, 1e-9);
+    check_batch::<F32x8>(name, model, armature, cases, 1e-4);
 }
 
 #[test]
@@ -146,7 +152,7 @@ fn go2_equals_the_shared_pinocchio_reference() {
     let go2 = gait_model::builtin::go2();
     let cases = cases(&go2, reference["states"].as_array().unwrap());
     assert_eq!(cases.len(), 20);
-    check_all("go2 (shared)", &go2, &cases);
+    check_all("go2 (shared)", &go2, 0.0, &cases);
 }
 
 /// gait's own reference data (tools/gen_pinocchio_dynamics.py): the Go2 and
@@ -168,6 +174,13 @@ fn robots_equal_committed_pinocchio_references() {
         );
         let cases = cases(&model, robot["states"].as_array().unwrap());
         assert!(cases.len() >= 10);
-        check_all(robot["urdf"].as_str().unwrap(), &model, &cases);
+        let armature = robot["armature"].as_f64().unwrap();
+        let name = format!("{} (armature {armature})", robot["urdf"].as_str().unwrap());
+        assert_eq!(
+            model.nv(),
+            robot["nv"].as_u64().unwrap() as usize,
+            "{name}: nv"
+        );
+        check_all(&name, &model, armature, &cases);
     }
 }
