@@ -285,6 +285,27 @@ impl Model {
         self.bodies.iter().map(|b| b.inertia.mass).sum()
     }
 
+    /// Joints whose whole subtree has neither mass nor inertia (massless
+    /// fingers, sensor joints): each makes the mass matrix singular unless
+    /// the joint is given armature.
+    pub fn massless_subtrees(&self) -> Vec<&str> {
+        let mut carried = vec![false; self.bodies.len()];
+        for (i, b) in self.bodies.iter().enumerate().rev() {
+            let i_com = b.inertia.inertia_com;
+            let trace = i_com.x_axis.x + i_com.y_axis.y + i_com.z_axis.z;
+            carried[i] |= b.inertia.mass > 0.0 || trace > 0.0;
+            if let Some(p) = b.parent {
+                carried[p] |= carried[i];
+            }
+        }
+        self.bodies
+            .iter()
+            .zip(&carried)
+            .filter(|(b, &c)| !c && b.joint.is_some())
+            .filter_map(|(b, _)| b.joint.as_ref().map(|j| j.name.as_str()))
+            .collect()
+    }
+
     /// Parent index of every body (`usize::MAX` for the root), for the
     /// recursive algorithms.
     pub fn parent_indices(&self) -> Vec<usize> {

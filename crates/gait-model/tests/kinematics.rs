@@ -86,6 +86,25 @@ fn all_frames_and_body_inertias_match_pinocchio() {
     }
 }
 
+#[test]
+fn massless_subtrees_are_found() {
+    // The built-in Go2 has none; the arm below has a massless wrist with a massless tool.
+    assert!(builtin::go2().massless_subtrees().is_empty());
+    let urdf = r#"<robot name="arm">
+      <link name="world"/>
+      <link name="l1"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <link name="wrist"/> <link name="tool"/> <link name="loaded"/>
+      <link name="weight"><inertial><mass value="0.2"/></inertial></link>
+      <joint name="j1" type="revolute"><parent link="world"/><child link="l1"/><limit effort="1" velocity="1"/></joint>
+      <joint name="j2" type="revolute"><parent link="l1"/><child link="wrist"/><limit effort="1" velocity="1"/></joint>
+      <joint name="j3" type="prismatic"><parent link="wrist"/><child link="tool"/><limit effort="1" velocity="1"/></joint>
+      <joint name="j4" type="continuous"><parent link="l1"/><child link="loaded"/></joint>
+      <joint name="j5" type="fixed"><parent link="loaded"/><child link="weight"/></joint>
+    </robot>"#;
+    let model = gait_model::parse_str(urdf, None, &Default::default()).unwrap();
+    assert_eq!(model.massless_subtrees(), vec!["j2", "j3"]);
+}
+
 /// A hand-derived case: a planar two-link arm.
 #[test]
 fn planar_arm_matches_hand_derived_positions() {

@@ -9,6 +9,9 @@ use crate::dynamics::{self, Workspace};
 use crate::real::Real;
 use crate::tree::Tree;
 
+/// Batches of at most this many packs are not worth waking the pool for.
+const SEQUENTIAL_PACKS: usize = 4;
+
 /// Errors from setting up a batch.
 #[derive(Debug, thiserror::Error)]
 pub enum BatchError {
@@ -152,6 +155,38 @@ impl<T: Real> Batch<T> {
         let factor = &mut self.factor;
         let inv_d = &mut self.inv_d;
         let qdd = &mut self.qdd;
+        let run =
+            |p: usize, m: &mut [T], l: &mut [T], nle: &mut [T], inv_d: &mut [T], qdd: &mut [T]| {
+                let thread = rayon::current_thread_index().unwrap_or(0);
+                let mut ws = workspaces[thread].lock().expect("workspace lock");
+                dynamics::forward_dynamics(
+                    tree,
+                    &mut ws,
+                    &q[p * nq..(p + 1) * nq],
+                    &v[p * nv..(p + 1) * nv],
+                    &tau[p * nv..(p + 1) * nv],
+                    m,
+                    nle,
+                    l,
+                    inv_d,
+                    qdd,
+                );
+            };
+        // Waking a pool costs tens of microseconds: small batches and
+        // one-thread batches run on the caller's thread.
+        if self.pool.current_num_threads() == 1 || self.packs <= SEQUENTIAL_PACKS {
+            for (p, ((((m, l), nle), inv_d), qdd)) in mass
+                .chunks_mut(nv * nv)
+                .zip(factor.chunks_mut(nv * nv))
+                .zip(bias.chunks_mut(nv))
+                .zip(inv_d.chunks_mut(nv))
+                .zip(qdd.chunks_mut(nv))
+                .enumerate()
+            {
+                run(p, m, l, nle, inv_d, qdd);
+            }
+            return;
+        }
         self.pool.install(|| {
             mass.par_chunks_mut(nv * nv)
                 .zip(factor.par_chunks_mut(nv * nv))
@@ -160,22 +195,7 @@ impl<T: Real> Batch<T> {
                 .zip(qdd.par_chunks_mut(nv))
                 .enumerate()
                 .with_min_len(4)
-                .for_each(|(p, ((((m, l), nle), inv_d), qdd))| {
-                    let thread = rayon::current_thread_index().unwrap_or(0);
-                    let mut ws = workspaces[thread].lock().expect("workspace lock");
-                    dynamics::forward_dynamics(
-                        tree,
-                        &mut ws,
-                        &q[p * nq..(p + 1) * nq],
-                        &v[p * nv..(p + 1) * nv],
-                        &tau[p * nv..(p + 1) * nv],
-                        m,
-                        nle,
-                        l,
-                        inv_d,
-                        qdd,
-                    );
-                });
+                .for_each(|(p, ((((m, l), nle), inv_d), qdd))| run(p, m, l, nle, inv_d, qdd));
         });
     }
 

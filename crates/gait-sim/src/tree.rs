@@ -82,8 +82,8 @@ impl<S: Scalar> Tree<S> {
         let s3 = |v: glam::DVec3| [S::of(v.x), S::of(v.y), S::of(v.z)];
         let q_base = if floating { 7 } else { 0 };
         let mut dof_parent = vec![NONE; nv];
-        for k in 1..base_dofs {
-            dof_parent[k] = k - 1;
+        for (k, parent) in dof_parent.iter_mut().enumerate().take(base_dofs).skip(1) {
+            *parent = k - 1;
         }
         for (i, body) in model.bodies.iter().enumerate() {
             let inertia = &body.inertia;

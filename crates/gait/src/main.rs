@@ -3,7 +3,9 @@
 //! Only the subcommands that work are listed; the others arrive with their
 //! parts (SPEC §1).
 
+mod bench;
 mod describe;
+mod dynamics_cmd;
 
 use std::path::PathBuf;
 
@@ -26,6 +28,38 @@ struct Cli {
 enum Command {
     /// Describe a robot: bodies, joints, frames, collision geometry, mass.
     Model(ModelArgs),
+    /// Mass matrix, bias forces and free accelerations of given states, in
+    /// Pinocchio's conventions (JSON in, JSON out).
+    Dynamics(DynamicsArgs),
+    /// Measure speed against a reference timed in the same run.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Args)]
+struct DynamicsArgs {
+    #[command(flatten)]
+    robot: RobotArgs,
+    /// `{"states": [{"q": [..], "v": [..], "tau": [..]}, ..]}`: q with an
+    /// x-y-z-w quaternion (continuous joints as cos, sin), v in the base frame,
+    /// joints in Pinocchio's depth-first order.
+    #[arg(long, value_name = "STATES.json")]
+    states: PathBuf,
+    /// Armature added to every joint's diagonal of M.
+    #[arg(long, default_value_t = 0.0)]
+    armature: f64,
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Mass matrix + bias + solve per world, 1/64/4096 worlds, 1/2 threads,
+    /// f32/f64; Pinocchio in the same run when Python `pin` is installed.
+    Dynamics {
+        #[command(flatten)]
+        robot: RobotArgs,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Which robot to load.
@@ -100,6 +134,20 @@ fn main() -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{}", report.to_text());
+            }
+        }
+        Command::Dynamics(args) => {
+            let model = args.robot.load()?;
+            println!(
+                "{}",
+                dynamics_cmd::run(&model, &args.states, args.armature)?
+            );
+        }
+        Command::Bench(BenchCommand::Dynamics { robot, json }) => {
+            let model = robot.load()?;
+            print!("{}", bench::dynamics(&model, json)?);
+            if json {
+                println!();
             }
         }
     }

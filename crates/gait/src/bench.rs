@@ -1,0 +1,242 @@
+//! `gait bench …`: measured speed, with a reference timed in the same run.
+
+use std::io::Write;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use gait_model::{Model, RootJoint};
+use gait_sim::{Batch, F32x8, F64x4, Real, Scalar};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+const PINOCCHIO_SCRIPT: &str = include_str!("../../../tools/bench_pinocchio.py");
+
+#[derive(Serialize)]
+struct DynamicsRow {
+    scalar: &'static str,
+    lanes: usize,
+    worlds: usize,
+    threads: usize,
+    /// Wall time of one forward-dynamics call divided by the worlds (median).
+    us_per_world: f64,
+    /// `us_per_world × threads`: the cost in core time.
+    us_per_world_per_core: f64,
+}
+
+#[derive(Serialize)]
+struct DynamicsReport {
+    robot: String,
+    nv: usize,
+    what: &'static str,
+    rows: Vec<DynamicsRow>,
+    pinocchio: Option<serde_json::Value>,
+    pinocchio_not_measured: Option<String>,
+    /// Pinocchio's M + nle + Cholesky per call over gait's f32 time per world
+    /// per core at 4096 worlds and 1 thread.
+    speedup_per_core_vs_pinocchio: Option<f64>,
+}
+
+/// A deterministic spread of states: random orientation, joints inside
+/// their limits, moderate velocities and torques.
+fn fill_states<T: Real>(model: &Model, batch: &mut Batch<T>) {
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut uniform = move |lo: f64, hi: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let of = <T::Scalar as Scalar>::of;
+    for w in 0..batch.worlds() {
+        let mut q = Vec::with_capacity(model.nq());
+        if model.root_joint == RootJoint::Floating {
+            let quat: [f64; 4] = std::array::from_fn(|_| uniform(-1.0, 1.0));
+            let norm = quat.iter().map(|x| x * x).sum::<f64>().sqrt();
+            q.extend([uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(0.2, 0.5)]);
+            q.extend(quat.iter().map(|x| x / norm));
+        }
+        for j in model.joints() {
+            q.push(uniform(j.limits.lower.max(-3.0), j.limits.upper.min(3.0)));
+        }
+        let v: Vec<_> = (0..model.nv()).map(|_| of(uniform(-1.0, 1.0))).collect();
+        let tau: Vec<_> = (0..model.nv()).map(|_| of(uniform(-5.0, 5.0))).collect();
+        batch.set_q(w, &q.into_iter().map(of).collect::<Vec<_>>());
+        batch.set_v(w, &v);
+        batch.set_tau(w, &tau);
+    }
+}
+
+/// Median over samples of the time per call; each sample runs long enough
+/// (≥ 20 ms) to swamp the timer.
+fn median_call_time(mut call: impl FnMut()) -> Duration {
+    call();
+    let mut calls = 1u32;
+    loop {
+        let start = Instant::now();
+        for _ in 0..calls {
+            call();
+        }
+        if start.elapsed() >= Duration::from_millis(20) {
+            break;
+        }
+        calls *= 2;
+    }
+    let mut samples: Vec<Duration> = (0..7)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..calls {
+                call();
+            }
+            start.elapsed() / calls
+        })
+        .collect();
+    samples.sort();
+    samples[samples.len() / 2]
+}
+
+fn bench_one<T: Real>(model: &Model, worlds: usize, threads: usize) -> Result<DynamicsRow> {
+    let mut batch = Batch::<T>::new(model, worlds, threads)?;
+    fill_states(model, &mut batch);
+    let per_call = median_call_time(|| batch.forward_dynamics());
+    let us_per_world = per_call.as_secs_f64() * 1e6 / worlds as f64;
+    Ok(DynamicsRow {
+        scalar: <T::Scalar as Scalar>::name(),
+        lanes: T::LANES,
+        worlds,
+        threads,
+        us_per_world,
+        us_per_world_per_core: us_per_world * threads as f64,
+    })
+}
+
+fn pinocchio(model: &Model) -> std::result::Result<serde_json::Value, String> {
+    let dir = std::env::temp_dir().join(format!("gait-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let urdf = match &model.source {
+        Some(path) => path.clone(),
+        None => {
+            let path = dir.join("go2.urdf");
+            std::fs::write(&path, gait_model::builtin::GO2_URDF).map_err(|e| e.to_string())?;
+            path
+        }
+    };
+    let script = dir.join("bench_pinocchio.py");
+    std::fs::write(&script, PINOCCHIO_SCRIPT).map_err(|e| e.to_string())?;
+    let root = match model.root_joint {
+        RootJoint::Floating => "floating",
+        RootJoint::Fixed => "fixed",
+    };
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(&urdf)
+        .arg(root)
+        .output();
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = out.map_err(|e| format!("python3 did not run: {e}"))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let last = err.lines().last().unwrap_or("").to_string();
+        return Err(format!(
+            "Python pin is not usable ({last}); pip install pin"
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().unwrap_or("");
+    serde_json::from_str(line)
+        .map_err(|e| format!("unexpected output from the Pinocchio script: {e}"))
+}
+
+pub fn dynamics(model: &Model, json: bool) -> Result<String> {
+    let configs: Vec<(bool, usize, usize)> = [false, true]
+        .into_iter()
+        .flat_map(|f64_| {
+            [1, 64, 4096]
+                .into_iter()
+                .flat_map(move |w| [1, 2].map(|t| (f64_, w, t)))
+        })
+        .collect();
+    let progress = ProgressBar::new(configs.len() as u64 + 1).with_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_prefix("bench dynamics");
+    let mut rows = Vec::new();
+    for (use_f64, worlds, threads) in configs {
+        progress.set_message(format!(
+            "{} {worlds} worlds {threads} threads",
+            if use_f64 { "f64" } else { "f32" }
+        ));
+        rows.push(if use_f64 {
+            bench_one::<F64x4>(model, worlds, threads)?
+        } else {
+            bench_one::<F32x8>(model, worlds, threads)?
+        });
+        progress.inc(1);
+    }
+    progress.set_message("Pinocchio");
+    let pin = pinocchio(model);
+    progress.finish_and_clear();
+
+    let reference = rows
+        .iter()
+        .find(|r| r.scalar == "f32" && r.worlds == 4096 && r.threads == 1);
+    let pin_us = pin
+        .as_ref()
+        .ok()
+        .and_then(|p| p["us_per_call_m_nle_cholesky"].as_f64());
+    let report = DynamicsReport {
+        robot: model.name.clone(),
+        nv: model.nv(),
+        what: "mass matrix (CRBA) + bias forces (RNEA) + sparse LTDL factor and solve, per world",
+        speedup_per_core_vs_pinocchio: pin_us
+            .zip(reference)
+            .map(|(p, r)| p / r.us_per_world_per_core),
+        pinocchio: pin.as_ref().ok().cloned(),
+        pinocchio_not_measured: pin.err(),
+        rows,
+    };
+    if json {
+        return Ok(serde_json::to_string_pretty(&report)?);
+    }
+    let mut s = Vec::new();
+    writeln!(
+        s,
+        "forward dynamics of {} (nv {}): {}",
+        report.robot, report.nv, report.what
+    )?;
+    writeln!(
+        s,
+        "{:>6} {:>5} {:>7} {:>7} {:>12} {:>16}",
+        "scalar", "lanes", "worlds", "threads", "µs/world", "µs/world/core"
+    )?;
+    for r in &report.rows {
+        writeln!(
+            s,
+            "{:>6} {:>5} {:>7} {:>7} {:>12.3} {:>16.3}",
+            r.scalar, r.lanes, r.worlds, r.threads, r.us_per_world, r.us_per_world_per_core
+        )?;
+    }
+    match (&report.pinocchio, &report.pinocchio_not_measured) {
+        (Some(p), _) => {
+            writeln!(
+                s,
+                "Pinocchio {} (Python, same run): M + nle + Cholesky {:.3} µs/call, aba {:.3} µs/call (Python overhead {:.3} µs per call included)",
+                p["pinocchio_version"].as_str().unwrap_or("?"),
+                p["us_per_call_m_nle_cholesky"].as_f64().unwrap_or(f64::NAN),
+                p["us_per_call_aba"].as_f64().unwrap_or(f64::NAN),
+                p["us_python_overhead_per_call"].as_f64().unwrap_or(f64::NAN),
+            )?;
+            if let Some(x) = report.speedup_per_core_vs_pinocchio {
+                writeln!(
+                    s,
+                    "speedup per core vs Pinocchio (f32, 4096 worlds, 1 thread): {x:.2}×"
+                )?;
+            }
+        }
+        (None, Some(why)) => writeln!(s, "Pinocchio: not measured: {why}")?,
+        (None, None) => {}
+    }
+    Ok(String::from_utf8(s)?)
+}
