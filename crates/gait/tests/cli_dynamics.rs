@@ -144,3 +144,27 @@ fn bad_states_name_the_state_and_field() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The benchmark runs and reports every configuration (its numbers are
+/// measurements, not checked here).
+#[test]
+fn bench_dynamics_reports_every_configuration() {
+    let out = gait(&["bench", "dynamics", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = report["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 12);
+    for scalar in ["f32", "f64"] {
+        for worlds in [1, 64, 4096] {
+            for threads in [1, 2] {
+                let row = rows
+                    .iter()
+                    .find(|r| r["scalar"] == scalar && r["worlds"] == worlds && r["threads"] == threads)
+                    .unwrap_or_else(|| panic!("{scalar} {worlds} {threads}"));
+                assert!(row["us_per_world"].as_f64().unwrap() > 0.0);
+            }
+        }
+    }
+    // Either Pinocchio was timed, or the report says why not.
+    assert!(report["pinocchio"].is_object() != report["pinocchio_not_measured"].is_string());
+}
