@@ -150,7 +150,11 @@ fn bad_states_name_the_state_and_field() {
 #[test]
 fn bench_dynamics_reports_every_configuration() {
     let out = gait(&["bench", "dynamics", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = report["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 12);
@@ -159,7 +163,9 @@ fn bench_dynamics_reports_every_configuration() {
             for threads in [1, 2] {
                 let row = rows
                     .iter()
-                    .find(|r| r["scalar"] == scalar && r["worlds"] == worlds && r["threads"] == threads)
+                    .find(|r| {
+                        r["scalar"] == scalar && r["worlds"] == worlds && r["threads"] == threads
+                    })
                     .unwrap_or_else(|| panic!("{scalar} {worlds} {threads}"));
                 assert!(row["us_per_world"].as_f64().unwrap() > 0.0);
             }
