@@ -20,6 +20,8 @@ use crate::tree::{JointMotion, Tree};
 #[derive(Clone, Debug)]
 pub struct Workspace<T> {
     pub xform: Vec<Xform<T>>,
+    /// World pose of every body (filled by [`world_poses`]).
+    pub world: Vec<Xform<T>>,
     pub vel: Vec<Motion<T>>,
     pub acc: Vec<Motion<T>>,
     pub force: Vec<Force<T>>,
@@ -30,6 +32,7 @@ impl<T: Real> Workspace<T> {
     pub fn new(bodies: usize) -> Self {
         Self {
             xform: vec![Xform::default(); bodies],
+            world: vec![Xform::default(); bodies],
             vel: vec![Motion::default(); bodies],
             acc: vec![Motion::default(); bodies],
             force: vec![Force::default(); bodies],
@@ -147,6 +150,19 @@ pub fn joint_transforms<T: Real>(tree: &Tree<T::Scalar>, q: &[T], ws: &mut Works
             }
         };
         ws.xform[i] = x;
+    }
+}
+
+/// World pose of every body, from the parent transforms of step 1.
+pub fn world_poses<T: Real>(tree: &Tree<T::Scalar>, ws: &mut Workspace<T>) {
+    ws.world[0] = ws.xform[0];
+    for i in 1..tree.body_count() {
+        let parent = ws.world[tree.parent[i]];
+        let x = ws.xform[i];
+        ws.world[i] = Xform {
+            rot: parent.rot * x.rot,
+            pos: parent.rot.mul_vec(x.pos) + parent.pos,
+        };
     }
 }
 

@@ -27,12 +27,16 @@
 //! over the number type, and serve one `f64` world as well as a pack.
 
 pub mod batch;
+pub mod collision;
+pub mod constraint;
 pub mod conventions;
 pub mod dynamics;
 pub mod real;
+pub mod sim;
 pub mod spatial;
 pub mod tree;
 
 pub use batch::{Batch, BatchError, Single};
 pub use real::{F32x8, F64x4, Real, Scalar};
+pub use sim::{Sim, SimConfig, SimError};
 pub use tree::Tree;

@@ -39,6 +39,19 @@ pub trait Real:
     fn sin_cos(self) -> (Self, Self);
     /// True in every lane where the value is finite.
     fn is_finite_lanes(self) -> [bool; 16];
+    /// 1 in every lane where the value is below zero, else 0.
+    fn negative_mask(self) -> Self;
+    fn max(self, other: Self) -> Self;
+    fn min(self, other: Self) -> Self;
+    fn abs(self) -> Self;
+    /// True if any lane is above zero (for skipping work no world needs).
+    fn any_positive(self) -> bool;
+
+    /// `a` where `mask` is 1, `b` where it is 0.
+    #[inline(always)]
+    fn select(mask: Self, a: Self, b: Self) -> Self {
+        b + mask * (a - b)
+    }
 
     #[inline(always)]
     fn zero() -> Self {
@@ -89,6 +102,38 @@ macro_rules! impl_scalar {
                 let mut out = [true; 16];
                 out[0] = self.is_finite();
                 out
+            }
+            #[inline(always)]
+            fn negative_mask(self) -> Self {
+                if self < 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                if self > o {
+                    self
+                } else {
+                    o
+                }
+            }
+            #[inline(always)]
+            fn min(self, o: Self) -> Self {
+                if self < o {
+                    self
+                } else {
+                    o
+                }
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                <$t>::abs(self)
+            }
+            #[inline(always)]
+            fn any_positive(self) -> bool {
+                self > 0.0
             }
         }
         impl Scalar for $t {
@@ -233,6 +278,34 @@ macro_rules! pack {
                     out[i] = self.0[i].is_finite();
                 }
                 out
+            }
+            #[inline(always)]
+            fn negative_mask(self) -> Self {
+                let mut out = [0.0; $lanes];
+                for i in 0..$lanes {
+                    out[i] = if self.0[i] < 0.0 { 1.0 } else { 0.0 };
+                }
+                Self(out)
+            }
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                self.map2(o, |a, b| if a > b { a } else { b })
+            }
+            #[inline(always)]
+            fn min(self, o: Self) -> Self {
+                self.map2(o, |a, b| if a < b { a } else { b })
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                let mut out = self.0;
+                for v in &mut out {
+                    *v = v.abs();
+                }
+                Self(out)
+            }
+            #[inline(always)]
+            fn any_positive(self) -> bool {
+                self.0.iter().any(|&v| v > 0.0)
             }
         }
     };

@@ -1,0 +1,985 @@
+//! Time stepping of N worlds on the ground: PD actuation, contacts and joint
+//! limits as MuJoCo soft constraints, and semi-implicit Euler integration
+//! with damping treated implicitly (MuJoCo's `implicitfast`).
+//!
+//! One policy step is `substeps` substeps of `dt / substeps`; in each, per
+//! pack of worlds (the stages of MuJoCo's `mj_step`):
+//!
+//! 1. kinematics and dynamics: `M`, `nle` (see [`crate::dynamics`]);
+//! 2. actuation: `τ = clamp(Kp (q* − q) − Kd q̇, ±effort)`, passive damping,
+//!    external wrenches; `a₀ = M⁻¹ (τ + passive + external − nle)`;
+//! 3. collision: contact candidates of every geom against the terrain;
+//! 4. constraints: rows for contacts (pyramidal cone, 4 edges), joint limits
+//!    and friction loss; the dual solved by PGS ([`crate::constraint`]);
+//! 5. integration: `(M + h (damping + Kd)) q̈ = f + Jᵀλ`, `v += h q̈`,
+//!    `q ← q ⊕ h v` (quaternion by the body-frame angular velocity).
+
+use std::sync::Mutex;
+
+use gait_model::{JointKind, Model, RootJoint};
+use rayon::prelude::*;
+
+use crate::collision::{self, Candidate, Geom, Terrain};
+use crate::constraint::{pgs, Impedance, RowBound, SoftParams};
+use crate::dynamics::{self, Workspace};
+use crate::real::{Real, Scalar};
+use crate::spatial::V3;
+use crate::tree::{JointMotion, Tree};
+
+/// Settings of the simulator. Defaults: SPEC §3 and MuJoCo's defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimConfig {
+    /// Policy step (s).
+    pub dt: f64,
+    /// Physics substeps per policy step.
+    pub substeps: usize,
+    /// PD gains (N·m/rad, N·m·s/rad).
+    pub kp: f64,
+    pub kd: f64,
+    /// Torque limit per joint in model order; `None`: the URDF's efforts.
+    pub effort: Option<Vec<f64>>,
+    /// Coulomb friction of contacts.
+    pub friction: f64,
+    /// MuJoCo's `impratio` (friction-to-normal impedance ratio).
+    pub impratio: f64,
+    pub contact: SoftParams,
+    pub joint_limit: SoftParams,
+    pub friction_loss: SoftParams,
+    /// Joint armature, damping and friction loss for every joint;
+    /// `None` keeps the model's.
+    pub armature: Option<f64>,
+    pub damping: Option<f64>,
+    pub frictionloss: Option<f64>,
+    /// Gauss–Seidel sweeps per substep.
+    pub solver_sweeps: usize,
+    /// Contacts solved per pack of worlds at most (the deepest beyond it are
+    /// not dropped: the first found are kept, in geom order).
+    pub max_contacts: usize,
+    pub terrain: Terrain,
+    pub gravity: [f64; 3],
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.02,
+            substeps: 4,
+            kp: 20.0,
+            kd: 0.5,
+            effort: None,
+            friction: 1.0,
+            impratio: 1.0,
+            contact: SoftParams::default(),
+            joint_limit: SoftParams::default(),
+            friction_loss: SoftParams::default(),
+            armature: None,
+            damping: None,
+            frictionloss: None,
+            solver_sweeps: 20,
+            max_contacts: 32,
+            terrain: Terrain::default(),
+            gravity: [0.0, 0.0, -9.81],
+        }
+    }
+}
+
+impl SimConfig {
+    pub fn timestep(&self) -> f64 {
+        self.dt / self.substeps as f64
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("a simulation needs at least one world")]
+    NoWorlds,
+    #[error("substeps must be at least 1")]
+    NoSubsteps,
+    #[error("dt must be positive and finite, got {0}")]
+    BadDt(f64),
+    #[error("effort has {got} values, the robot has {joints} joints")]
+    EffortLength { got: usize, joints: usize },
+    #[error("cannot start a pool of {threads} threads: {reason}")]
+    ThreadPool { threads: usize, reason: String },
+}
+
+/// Everything that is the same for every world, in the simulator's scalar.
+struct Consts<S: Scalar> {
+    tree: Tree<S>,
+    geoms: Vec<Geom>,
+    slots: usize,
+    h: f64,
+    kp: f64,
+    kd: f64,
+    effort: Vec<f64>,
+    damping: Vec<f64>,
+    frictionloss: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// MuJoCo's `body_invweight0` (translation) and `dof_invweight0`.
+    body_invweight: Vec<f64>,
+    dof_invweight: Vec<f64>,
+    friction: f64,
+    mu_reg: f64,
+    contact: Impedance,
+    limit: Impedance,
+    floss: Impedance,
+    sweeps: usize,
+    max_contacts: usize,
+    terrain: Terrain,
+    base_dofs: usize,
+    /// Warm-start slots: 4 per contact slot, 2 per joint (limits), 1 per joint (friction loss).
+    warm_len: usize,
+}
+
+/// Scratch space of one thread.
+struct Scratch<T: Real> {
+    dynamics: Workspace<T>,
+    m: Vec<T>,
+    factor: Vec<T>,
+    inv_d: Vec<T>,
+    nle: Vec<T>,
+    f_smooth: Vec<T>,
+    a0: Vec<T>,
+    qacc: Vec<T>,
+    kv_eff: Vec<T>,
+    jn: Vec<T>,
+    jt: [Vec<T>; 2],
+    candidates: Vec<Candidate<T>>,
+    active: Vec<(usize, usize)>,
+    /// World-frame axis and origin of every dof.
+    dof_axis: Vec<V3<T>>,
+    dof_origin: Vec<V3<T>>,
+    dof_rotational: Vec<bool>,
+    rows: Rows<T>,
+}
+
+/// The constraint rows of one pack.
+struct Rows<T: Real> {
+    n: usize,
+    cap: usize,
+    j: Vec<T>,
+    minv_j: Vec<T>,
+    aref: Vec<T>,
+    r: Vec<T>,
+    bound: Vec<RowBound>,
+    limit: Vec<T>,
+    mask: Vec<T>,
+    warm: Vec<usize>,
+    a: Vec<T>,
+    b: Vec<T>,
+    f: Vec<T>,
+}
+
+impl<T: Real> Rows<T> {
+    fn new(cap: usize, nv: usize) -> Self {
+        Self {
+            n: 0,
+            cap,
+            j: vec![T::zero(); cap * nv],
+            minv_j: vec![T::zero(); cap * nv],
+            aref: vec![T::zero(); cap],
+            r: vec![T::zero(); cap],
+            bound: vec![RowBound::NonNegative; cap],
+            limit: vec![T::zero(); cap],
+            mask: vec![T::zero(); cap],
+            warm: vec![0; cap],
+            a: vec![T::zero(); cap * cap],
+            b: vec![T::zero(); cap],
+            f: vec![T::zero(); cap],
+        }
+    }
+}
+
+/// N worlds of one robot on the ground.
+pub struct Sim<T: Real> {
+    consts: Consts<T::Scalar>,
+    config: SimConfig,
+    worlds: usize,
+    packs: usize,
+    q: Vec<T>,
+    v: Vec<T>,
+    target: Vec<T>,
+    torque: Vec<T>,
+    /// Per body: force (3) and torque (3), world frame, at the body's centre of mass.
+    external: Vec<T>,
+    warm: Vec<T>,
+    contacts: Vec<T>,
+    nonfinite: Vec<bool>,
+    any_external: Vec<bool>,
+    scratch: Vec<Mutex<Scratch<T>>>,
+    pool: rayon::ThreadPool,
+}
+
+fn inverse_weights(model: &Model, tree: &Tree<f64>) -> (Vec<f64>, Vec<f64>) {
+    // MuJoCo's set0: at the neutral pose, A = J M⁻¹ Jᵀ of each body's
+    // centre-of-mass Jacobian (translation part, mean of the diagonal), and
+    // (M⁻¹)_kk for each dof.
+    let nv = tree.nv;
+    let mut single = crate::batch::Single::new(tree.clone());
+    let mut q = vec![0.0; tree.nq];
+    if tree.floating {
+        q[6] = 1.0;
+    }
+    single.forward_dynamics(&q, &vec![0.0; nv], &vec![0.0; nv]);
+    let m = single.mass.clone();
+    let solve = |rhs: &[f64]| -> Vec<f64> {
+        let mut l = m.clone();
+        let mut inv_d = vec![0.0; nv];
+        dynamics::factor(tree, &mut l, &mut inv_d);
+        let mut x = rhs.to_vec();
+        dynamics::solve(tree, &l, &inv_d, &mut x);
+        x
+    };
+    let poses = model.body_poses(&gait_model::Pose::IDENTITY, &vec![0.0; model.joint_count()]);
+    let mut body_w = vec![0.0; tree.body_count()];
+    for (b, weight) in body_w.iter_mut().enumerate() {
+        if b == 0 && !tree.floating {
+            continue; // welded to the world: static
+        }
+        let com = poses[b].transform_point(model.bodies[b].inertia.com);
+        let mut sum = 0.0;
+        for axis in 0..3 {
+            // Row of the translational Jacobian along world axis `axis`.
+            let mut row = vec![0.0; nv];
+            for k in body_dofs(tree, b) {
+                let (dir, origin, rotational) = dof_axis_f64(model, tree, &poses, k);
+                row[k] = if rotational {
+                    dir.cross(com - origin)[axis]
+                } else {
+                    dir[axis]
+                };
+            }
+            let x = solve(&row);
+            sum += row.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>();
+        }
+        *weight = sum / 3.0;
+    }
+    let dof_w = (0..nv)
+        .map(|k| {
+            let mut e = vec![0.0; nv];
+            e[k] = 1.0;
+            solve(&e)[k]
+        })
+        .collect();
+    (body_w, dof_w)
+}
+
+fn dof_axis_f64(
+    model: &Model,
+    tree: &Tree<f64>,
+    poses: &[gait_model::Pose],
+    k: usize,
+) -> (glam::DVec3, glam::DVec3, bool) {
+    let base = if tree.floating { 6 } else { 0 };
+    if k < base {
+        let r = poses[0].rotation;
+        return (r.col(k % 3), poses[0].translation, k >= 3);
+    }
+    let body = k - base + 1;
+    let joint = model.bodies[body].joint.as_ref().expect("joint body");
+    let dir = poses[body].rotation * joint.axis;
+    (
+        dir,
+        poses[body].translation,
+        joint.kind != JointKind::Prismatic,
+    )
+}
+
+impl<T: Real> Sim<T> {
+    pub fn new(
+        model: &Model,
+        config: SimConfig,
+        worlds: usize,
+        threads: usize,
+    ) -> Result<Self, SimError> {
+        if worlds == 0 {
+            return Err(SimError::NoWorlds);
+        }
+        if config.substeps == 0 {
+            return Err(SimError::NoSubsteps);
+        }
+        if !(config.dt > 0.0 && config.dt.is_finite()) {
+            return Err(SimError::BadDt(config.dt));
+        }
+        let nj = model.joint_count();
+        let mut model = model.clone();
+        for b in model.bodies.iter_mut() {
+            if let Some(j) = b.joint.as_mut() {
+                if let Some(a) = config.armature {
+                    j.dynamics.armature = a;
+                }
+                if let Some(d) = config.damping {
+                    j.dynamics.damping = d;
+                }
+                if let Some(f) = config.frictionloss {
+                    j.dynamics.friction = f;
+                }
+            }
+        }
+        let effort: Vec<f64> = match &config.effort {
+            Some(e) if e.len() != nj => {
+                return Err(SimError::EffortLength {
+                    got: e.len(),
+                    joints: nj,
+                })
+            }
+            Some(e) => e.clone(),
+            None => model.joints().map(|j| j.limits.effort).collect(),
+        };
+        let tree = Tree::<T::Scalar>::new(&model);
+        let tree64 = Tree::<f64>::new(&model);
+        let (body_invweight, dof_invweight) = inverse_weights(&model, &tree64);
+        let (geoms, slots) = collision::compile_geoms(&model);
+        let h = config.timestep();
+        let base_dofs = if model.root_joint == RootJoint::Floating {
+            6
+        } else {
+            0
+        };
+        let joints: Vec<_> = model.joints().cloned().collect();
+        let consts = Consts {
+            geoms,
+            slots,
+            h,
+            kp: config.kp,
+            kd: config.kd,
+            effort,
+            damping: joints.iter().map(|j| j.dynamics.damping).collect(),
+            frictionloss: joints.iter().map(|j| j.dynamics.friction).collect(),
+            lower: joints
+                .iter()
+                .map(|j| {
+                    if j.kind == JointKind::Continuous {
+                        f64::NEG_INFINITY
+                    } else {
+                        j.limits.lower
+                    }
+                })
+                .collect(),
+            upper: joints
+                .iter()
+                .map(|j| {
+                    if j.kind == JointKind::Continuous {
+                        f64::INFINITY
+                    } else {
+                        j.limits.upper
+                    }
+                })
+                .collect(),
+            body_invweight,
+            dof_invweight,
+            friction: config.friction,
+            mu_reg: config.friction / config.impratio.max(1e-15).sqrt(),
+            contact: Impedance::new(&config.contact, h),
+            limit: Impedance::new(&config.joint_limit, h),
+            floss: Impedance::new(&config.friction_loss, h),
+            sweeps: config.solver_sweeps,
+            max_contacts: config.max_contacts,
+            terrain: config.terrain,
+            base_dofs,
+            warm_len: slots * 4 + 3 * nj,
+            tree,
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| SimError::ThreadPool {
+                threads,
+                reason: e.to_string(),
+            })?;
+        let packs = worlds.div_ceil(T::LANES);
+        let (nq, nv, nb) = (consts.tree.nq, consts.tree.nv, consts.tree.body_count());
+        let row_cap = consts.max_contacts * 4 + 3 * nj;
+        let scratch = (0..pool.current_num_threads())
+            .map(|_| {
+                Mutex::new(Scratch {
+                    dynamics: Workspace::new(nb),
+                    m: vec![T::zero(); nv * nv],
+                    factor: vec![T::zero(); nv * nv],
+                    inv_d: vec![T::zero(); nv],
+                    nle: vec![T::zero(); nv],
+                    f_smooth: vec![T::zero(); nv],
+                    a0: vec![T::zero(); nv],
+                    qacc: vec![T::zero(); nv],
+                    kv_eff: vec![T::zero(); nv],
+                    jn: vec![T::zero(); nv],
+                    jt: [vec![T::zero(); nv], vec![T::zero(); nv]],
+                    candidates: vec![Candidate::default(); slots],
+                    active: Vec::with_capacity(slots),
+                    dof_axis: vec![V3::zero(); nv],
+                    dof_origin: vec![V3::zero(); nv],
+                    dof_rotational: vec![false; nv],
+                    rows: Rows::new(row_cap, nv),
+                })
+            })
+            .collect();
+        let mut sim = Self {
+            q: vec![T::zero(); packs * nq],
+            v: vec![T::zero(); packs * nv],
+            target: vec![T::zero(); packs * nj],
+            torque: vec![T::zero(); packs * nj],
+            external: vec![T::zero(); packs * nb * 6],
+            warm: vec![T::zero(); packs * consts.warm_len],
+            contacts: vec![T::zero(); packs],
+            nonfinite: vec![false; worlds],
+            any_external: vec![false; packs],
+            consts,
+            config,
+            worlds,
+            packs,
+            scratch,
+            pool,
+        };
+        if sim.consts.tree.floating {
+            for p in 0..packs {
+                sim.q[p * nq + 6] = T::from_f64(1.0);
+            }
+        }
+        Ok(sim)
+    }
+
+    pub fn worlds(&self) -> usize {
+        self.worlds
+    }
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+    pub fn nq(&self) -> usize {
+        self.consts.tree.nq
+    }
+    pub fn nv(&self) -> usize {
+        self.consts.tree.nv
+    }
+    pub fn joint_count(&self) -> usize {
+        self.consts.effort.len()
+    }
+
+    fn put(buf: &mut [T], len: usize, world: usize, values: &[T::Scalar]) {
+        assert_eq!(values.len(), len, "expected {len} values");
+        let (pack, lane) = (world / T::LANES, world % T::LANES);
+        for (k, &x) in values.iter().enumerate() {
+            buf[pack * len + k].set_lane(lane, x);
+        }
+    }
+
+    fn get(buf: &[T], len: usize, world: usize) -> Vec<T::Scalar> {
+        let (pack, lane) = (world / T::LANES, world % T::LANES);
+        (0..len).map(|k| buf[pack * len + k].lane(lane)).collect()
+    }
+
+    /// Sets a world's state (gait's coordinates, see the crate docs).
+    pub fn set_state(&mut self, world: usize, q: &[T::Scalar], v: &[T::Scalar]) {
+        let (nq, nv) = (self.nq(), self.nv());
+        Self::put(&mut self.q, nq, world, q);
+        Self::put(&mut self.v, nv, world, v);
+    }
+    pub fn q(&self, world: usize) -> Vec<T::Scalar> {
+        Self::get(&self.q, self.nq(), world)
+    }
+    pub fn v(&self, world: usize) -> Vec<T::Scalar> {
+        Self::get(&self.v, self.nv(), world)
+    }
+    /// PD position targets of a world, one per joint in model order.
+    pub fn set_targets(&mut self, world: usize, targets: &[T::Scalar]) {
+        let nj = self.joint_count();
+        Self::put(&mut self.target, nj, world, targets);
+    }
+    /// The joint torques applied in the last substep.
+    pub fn torques(&self, world: usize) -> Vec<T::Scalar> {
+        Self::get(&self.torque, self.joint_count(), world)
+    }
+    /// Number of active contacts of a world in the last substep.
+    pub fn contact_count(&self, world: usize) -> usize {
+        self.contacts[world / T::LANES]
+            .lane(world % T::LANES)
+            .to_f64() as usize
+    }
+
+    /// A force and torque (world frame, at the centre of mass of `body`) held
+    /// on a world until [`Sim::clear_external`]: a push.
+    pub fn set_external_wrench(
+        &mut self,
+        world: usize,
+        body: usize,
+        force: [f64; 3],
+        torque: [f64; 3],
+    ) {
+        let nb = self.consts.tree.body_count();
+        let (pack, lane) = (world / T::LANES, world % T::LANES);
+        for (k, x) in force.into_iter().chain(torque).enumerate() {
+            self.external[(pack * nb + body) * 6 + k].set_lane(lane, T::Scalar::of(x));
+        }
+        self.any_external[pack] = true;
+    }
+    pub fn clear_external(&mut self) {
+        self.external.iter_mut().for_each(|x| *x = T::zero());
+        self.any_external.iter_mut().for_each(|x| *x = false);
+    }
+    /// Adds `dv` to a world's velocity (an impulse).
+    pub fn add_velocity(&mut self, world: usize, dv: &[f64]) {
+        let nv = self.nv();
+        let (pack, lane) = (world / T::LANES, world % T::LANES);
+        for (k, &x) in dv.iter().enumerate().take(nv) {
+            let cell = &mut self.v[pack * nv + k];
+            let old = cell.lane(lane).to_f64();
+            cell.set_lane(lane, T::Scalar::of(old + x));
+        }
+    }
+    /// Puts the given worlds in the given state, clears their solver warm
+    /// start, torques and non-finite flags.
+    pub fn reset(&mut self, worlds: &[usize], q: &[T::Scalar], v: &[T::Scalar]) {
+        let (wl, nj) = (self.consts.warm_len, self.joint_count());
+        for &w in worlds {
+            self.set_state(w, q, v);
+            let (pack, lane) = (w / T::LANES, w % T::LANES);
+            for k in 0..wl {
+                self.warm[pack * wl + k].set_lane(lane, T::Scalar::ZERO);
+            }
+            for k in 0..nj {
+                self.torque[pack * nj + k].set_lane(lane, T::Scalar::ZERO);
+            }
+            self.nonfinite[w] = false;
+        }
+    }
+    /// Worlds whose state stopped being finite in the last step (their
+    /// neighbours are unaffected); the caller resets them.
+    pub fn nonfinite_worlds(&self) -> Vec<usize> {
+        (0..self.worlds).filter(|&w| self.nonfinite[w]).collect()
+    }
+    pub fn is_nonfinite(&self, world: usize) -> bool {
+        self.nonfinite[world]
+    }
+
+    /// Advances every world by one policy step (`substeps` substeps).
+    pub fn step(&mut self) {
+        let c = &self.consts;
+        let (nq, nv, nj, nb, wl) = (
+            c.tree.nq,
+            c.tree.nv,
+            c.effort.len(),
+            c.tree.body_count(),
+            c.warm_len,
+        );
+        let scratch = &self.scratch;
+        let substeps = self.config.substeps;
+        let any_external = &self.any_external;
+        let work = |p: usize,
+                    q: &mut [T],
+                    v: &mut [T],
+                    target: &[T],
+                    torque: &mut [T],
+                    ext: &[T],
+                    warm: &mut [T],
+                    contacts: &mut T| {
+            let thread = rayon::current_thread_index().unwrap_or(0);
+            let mut s = scratch[thread].lock().expect("scratch lock");
+            let ext = if any_external[p] { Some(ext) } else { None };
+            for _ in 0..substeps {
+                *contacts = substep(c, &mut s, q, v, target, torque, ext, warm);
+            }
+        };
+        let sequential = self.pool.current_num_threads() == 1 || self.packs <= 2;
+        let chunks = self
+            .q
+            .chunks_mut(nq)
+            .zip(self.v.chunks_mut(nv))
+            .zip(self.target.chunks(nj))
+            .zip(self.torque.chunks_mut(nj))
+            .zip(self.external.chunks(nb * 6))
+            .zip(self.warm.chunks_mut(wl))
+            .zip(self.contacts.iter_mut())
+            .enumerate();
+        if sequential {
+            for (p, ((((((q, v), t), tau), e), w), n)) in chunks {
+                work(p, q, v, t, tau, e, w, n);
+            }
+        } else {
+            let jobs: Vec<_> = chunks.collect();
+            self.pool.install(|| {
+                jobs.into_par_iter().with_min_len(2).for_each(
+                    |(p, ((((((q, v), t), tau), e), w), n))| work(p, q, v, t, tau, e, w, n),
+                );
+            });
+        }
+        // Flag worlds whose state is no longer finite.
+        for w in 0..self.worlds {
+            let (pack, lane) = (w / T::LANES, w % T::LANES);
+            let bad = self.q[pack * nq..(pack + 1) * nq]
+                .iter()
+                .chain(&self.v[pack * nv..(pack + 1) * nv])
+                .any(|x| !x.lane(lane).to_f64().is_finite());
+            self.nonfinite[w] |= bad;
+        }
+    }
+}
+
+/// One substep of one pack. Returns the number of active contacts per lane.
+#[allow(clippy::too_many_arguments)]
+fn substep<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    q: &mut [T],
+    v: &mut [T],
+    target: &[T],
+    torque: &mut [T],
+    external: Option<&[T]>,
+    warm: &mut [T],
+) -> T {
+    let tree = &c.tree;
+    let (nv, nb, base) = (tree.nv, tree.body_count(), c.base_dofs);
+    let h = T::from_f64(c.h);
+    let zero = T::zero();
+    let one = T::from_f64(1.0);
+
+    // 1. Kinematics and dynamics.
+    dynamics::joint_transforms(tree, q, &mut s.dynamics);
+    dynamics::world_poses(tree, &mut s.dynamics);
+    dynamics::bias_forces(tree, v, &mut s.dynamics, &mut s.nle);
+    dynamics::mass_matrix(tree, &mut s.dynamics, &mut s.m);
+    for b in 0..nb {
+        let w = s.dynamics.world[b];
+        if b == 0 {
+            for k in 0..base {
+                s.dof_axis[k] = V3([w.rot.0[0][k % 3], w.rot.0[1][k % 3], w.rot.0[2][k % 3]]);
+                s.dof_origin[k] = w.pos;
+                s.dof_rotational[k] = k >= 3;
+            }
+            continue;
+        }
+        let k = tree.dof[b];
+        s.dof_axis[k] = w.rot.mul_vec(V3(tree.axis[b].map(T::splat)));
+        s.dof_origin[k] = w.pos;
+        s.dof_rotational[k] = tree.motion[b] != JointMotion::Prismatic;
+    }
+
+    // 2. Actuation, passive forces, external wrenches: the smooth force.
+    let kp = T::from_f64(c.kp);
+    let kd = T::from_f64(c.kd);
+    for j in 0..c.effort.len() {
+        let k = base + j;
+        let qj = q[tree.q_index[j + 1]];
+        let raw = kp * (target[j] - qj) - kd * v[k];
+        let e = T::from_f64(c.effort[j]);
+        let tau = raw.max(-e).min(e);
+        torque[j] = tau;
+        // The damping of a saturated actuator is not treated implicitly
+        // (MuJoCo 4's implicitfast skips clamped actuators).
+        let saturated = (raw.abs() - e).negative_mask();
+        s.kv_eff[k] = kd * saturated;
+        s.f_smooth[k] = tau - T::from_f64(c.damping[j]) * v[k] - s.nle[k];
+    }
+    for k in 0..base {
+        s.f_smooth[k] = -s.nle[k];
+    }
+    if let Some(ext) = external {
+        for b in 0..nb {
+            let e = &ext[b * 6..b * 6 + 6];
+            let force = V3([e[0], e[1], e[2]]);
+            let tq = V3([e[3], e[4], e[5]]);
+            let w = s.dynamics.world[b];
+            let com_local = tree.first_moment[b].map(T::splat);
+            let inv_m = if tree.mass[b].to_f64() > 0.0 {
+                1.0 / tree.mass[b].to_f64()
+            } else {
+                0.0
+            };
+            let com = w.rot.mul_vec(V3(com_local).scale(T::from_f64(inv_m))) + w.pos;
+            for k in body_dofs(tree, b) {
+                let col = point_column_ref(&s.dof_axis, &s.dof_origin, &s.dof_rotational, k, com);
+                let mut g = col.dot(force);
+                if s.dof_rotational[k] {
+                    g += s.dof_axis[k].dot(tq);
+                }
+                s.f_smooth[k] += g;
+            }
+        }
+    }
+    dynamics::copy_pattern(tree, &s.m, &mut s.factor);
+    dynamics::factor(tree, &mut s.factor, &mut s.inv_d);
+    s.a0.copy_from_slice(&s.f_smooth);
+    dynamics::solve(tree, &s.factor, &s.inv_d, &mut s.a0);
+
+    // 3. Collision.
+    for g in &c.geoms {
+        let pose = collision::geom_pose(g, &s.dynamics.world[g.body]);
+        let n = collision::slots_of(&g.shape);
+        collision::candidates(
+            g,
+            &pose,
+            &c.terrain,
+            &mut s.candidates[g.first_slot..g.first_slot + n],
+        );
+    }
+    s.active.clear();
+    for g in &c.geoms {
+        for slot in g.first_slot..g.first_slot + collision::slots_of(&g.shape) {
+            if s.candidates[slot].active.any_positive() && s.active.len() < c.max_contacts {
+                s.active.push((slot, g.body));
+            }
+        }
+    }
+    let mut contact_count = zero;
+
+    // 4. Constraint rows.
+    let rows = &mut s.rows;
+    rows.n = 0;
+    let mu = c.friction;
+    let normal = V3::<T>::splat_from([0.0, 0.0, 1.0]);
+    let tangents = [
+        V3::<T>::splat_from([0.0, 1.0, 0.0]),
+        V3::<T>::splat_from([-1.0, 0.0, 0.0]),
+    ];
+    let kb = |imp: &Impedance| (T::from_f64(imp.k), T::from_f64(imp.b));
+    for &(slot, body) in s.active.iter() {
+        let cand = s.candidates[slot];
+        contact_count += cand.active;
+        let chain = body_dofs(tree, body);
+        // Jacobian rows along the normal and the two tangents.
+        let (jn, jt) = (&mut s.jn, &mut s.jt);
+        jn.iter_mut().for_each(|x| *x = zero);
+        jt.iter_mut().flatten().for_each(|x| *x = zero);
+        for k in chain {
+            let col = point_column_ref(&s.dof_axis, &s.dof_origin, &s.dof_rotational, k, cand.pos);
+            jn[k] = col.dot(normal);
+            jt[0][k] = col.dot(tangents[0]);
+            jt[1][k] = col.dot(tangents[1]);
+        }
+        let d = c.contact.impedance(cand.dist);
+        let (k_imp, b_imp) = kb(&c.contact);
+        let tran = c.body_invweight[body] * (1.0 + mu * mu);
+        // R of the first edge, then every edge 2 μ² of it (MuJoCo's pyramid).
+        let r_first = ((one - d) / d * T::from_f64(tran)).max(T::from_f64(1e-15));
+        let r_edge = T::from_f64(2.0 * c.mu_reg * c.mu_reg) * r_first;
+        for (t, jt_dir) in jt.iter().enumerate() {
+            for sign in [1.0, -1.0] {
+                let i = rows.n;
+                if i >= rows.cap {
+                    break;
+                }
+                let sm = T::from_f64(sign * mu);
+                let row = &mut rows.j[i * nv..(i + 1) * nv];
+                let mut vel = zero;
+                for k in 0..nv {
+                    row[k] = jn[k] + sm * jt_dir[k];
+                    vel += row[k] * v[k];
+                }
+                rows.aref[i] = -b_imp * vel - k_imp * d * cand.dist;
+                rows.r[i] = r_edge;
+                rows.bound[i] = RowBound::NonNegative;
+                rows.mask[i] = cand.active;
+                rows.warm[i] = slot * 4 + t * 2 + usize::from(sign < 0.0);
+                rows.n += 1;
+            }
+        }
+    }
+    let slots4 = c.slots * 4;
+    let nj = c.effort.len();
+    for j in 0..nj {
+        let k = base + j;
+        let qj = q[tree.q_index[j + 1]];
+        for (side, limit) in [(0usize, c.lower[j]), (1, c.upper[j])] {
+            if !limit.is_finite() {
+                continue;
+            }
+            // dist = q − lower or upper − q; J = +1 or −1 at the dof.
+            let sign = if side == 0 { 1.0 } else { -1.0 };
+            let dist = T::from_f64(sign) * (qj - T::from_f64(limit));
+            let active = dist.negative_mask();
+            if !active.any_positive() || rows.n >= rows.cap {
+                continue;
+            }
+            let i = rows.n;
+            let row = &mut rows.j[i * nv..(i + 1) * nv];
+            row.iter_mut().for_each(|x| *x = zero);
+            row[k] = T::from_f64(sign);
+            let d = c.limit.impedance(dist);
+            let (k_imp, b_imp) = kb(&c.limit);
+            rows.aref[i] = -b_imp * (T::from_f64(sign) * v[k]) - k_imp * d * dist;
+            rows.r[i] = ((one - d) / d * T::from_f64(c.dof_invweight[k])).max(T::from_f64(1e-15));
+            rows.bound[i] = RowBound::NonNegative;
+            rows.mask[i] = active;
+            rows.warm[i] = slots4 + 2 * j + side;
+            rows.n += 1;
+        }
+        if c.frictionloss[j] > 0.0 && rows.n < rows.cap {
+            let i = rows.n;
+            let row = &mut rows.j[i * nv..(i + 1) * nv];
+            row.iter_mut().for_each(|x| *x = zero);
+            row[k] = one;
+            // Friction loss has no spring (K = 0) and the impedance of zero violation.
+            let d = c.floss.impedance(zero);
+            let (_, b_imp) = kb(&c.floss);
+            rows.aref[i] = -b_imp * v[k];
+            rows.r[i] = ((one - d) / d * T::from_f64(c.dof_invweight[k])).max(T::from_f64(1e-15));
+            rows.bound[i] = RowBound::Box;
+            rows.limit[i] = T::from_f64(c.frictionloss[j]);
+            rows.mask[i] = one;
+            rows.warm[i] = slots4 + 2 * nj + j;
+            rows.n += 1;
+        }
+    }
+
+    // M⁻¹ Jᵀ, the Delassus matrix J M⁻¹ Jᵀ + R and b = J a₀ − a_ref.
+    let n = rows.n;
+    for i in 0..n {
+        let (src, dst) = (
+            &rows.j[i * nv..(i + 1) * nv],
+            &mut rows.minv_j[i * nv..(i + 1) * nv],
+        );
+        dst.copy_from_slice(src);
+        dynamics::solve(tree, &s.factor, &s.inv_d, dst);
+    }
+    for i in 0..n {
+        let ji = &rows.j[i * nv..(i + 1) * nv];
+        for jdx in i..n {
+            let mj = &rows.minv_j[jdx * nv..(jdx + 1) * nv];
+            let mut acc = zero;
+            for k in 0..nv {
+                acc += ji[k] * mj[k];
+            }
+            rows.a[i * rows.cap + jdx] = acc;
+            rows.a[jdx * rows.cap + i] = acc;
+        }
+        rows.a[i * rows.cap + i] += rows.r[i];
+        let mut ja0 = zero;
+        for k in 0..nv {
+            ja0 += ji[k] * s.a0[k];
+        }
+        rows.b[i] = ja0 - rows.aref[i];
+        rows.f[i] = warm[rows.warm[i]];
+    }
+    pgs(
+        n,
+        rows.cap,
+        &rows.a,
+        &rows.b,
+        &rows.bound,
+        &rows.limit,
+        &rows.mask,
+        &mut rows.f,
+        c.sweeps,
+    );
+    warm.iter_mut().for_each(|x| *x = zero);
+    for i in 0..n {
+        warm[rows.warm[i]] = rows.f[i];
+    }
+
+    // 5. Integration: (M + h (damping + Kd)) q̈ = f_smooth + Jᵀ f.
+    s.qacc.copy_from_slice(&s.f_smooth);
+    for i in 0..n {
+        let fi = rows.f[i];
+        let ji = &rows.j[i * nv..(i + 1) * nv];
+        for k in 0..nv {
+            s.qacc[k] += ji[k] * fi;
+        }
+    }
+    for j in 0..nj {
+        let k = base + j;
+        s.m[k * nv + k] += h * (T::from_f64(c.damping[j]) + s.kv_eff[k]);
+    }
+    dynamics::copy_pattern(tree, &s.m, &mut s.factor);
+    dynamics::factor(tree, &mut s.factor, &mut s.inv_d);
+    dynamics::solve(tree, &s.factor, &s.inv_d, &mut s.qacc);
+    for k in 0..nv {
+        v[k] += h * s.qacc[k];
+    }
+    for b in 1..nb {
+        q[tree.q_index[b]] += h * v[tree.dof[b]];
+    }
+    if tree.floating {
+        let r = s.dynamics.world[0].rot;
+        let dp = r.mul_vec(V3([v[0], v[1], v[2]])).scale(h);
+        for k in 0..3 {
+            q[k] += dp.0[k];
+        }
+        integrate_quaternion(q, [v[3], v[4], v[5]], h);
+    }
+    contact_count
+}
+
+/// The dofs that move body `b`: its own, its ancestors', the base's.
+fn body_dofs<S: Scalar>(tree: &Tree<S>, b: usize) -> ChainIter<'_> {
+    if b == 0 {
+        ChainIter {
+            own: None,
+            rest: &[],
+            base: if tree.floating { 6 } else { 0 },
+            next_base: 0,
+        }
+    } else {
+        let d = tree.dof[b];
+        ChainIter {
+            own: Some(d),
+            rest: &tree.ancestors[d],
+            base: 0,
+            next_base: 0,
+        }
+    }
+}
+
+/// The dofs that move a body, without allocating.
+struct ChainIter<'a> {
+    own: Option<usize>,
+    rest: &'a [usize],
+    base: usize,
+    next_base: usize,
+}
+
+impl Iterator for ChainIter<'_> {
+    type Item = usize;
+    fn next(&mut self) -> Option<usize> {
+        if let Some(d) = self.own.take() {
+            return Some(d);
+        }
+        if let Some((&d, rest)) = self.rest.split_first() {
+            self.rest = rest;
+            return Some(d);
+        }
+        if self.next_base < self.base {
+            self.next_base += 1;
+            return Some(self.next_base - 1);
+        }
+        None
+    }
+}
+
+/// World-frame linear velocity Jacobian column of dof `k` at point `p`.
+#[inline(always)]
+fn point_column_ref<T: Real>(
+    axis: &[V3<T>],
+    origin: &[V3<T>],
+    rotational: &[bool],
+    k: usize,
+    p: V3<T>,
+) -> V3<T> {
+    if rotational[k] {
+        axis[k].cross(p - origin[k])
+    } else {
+        axis[k]
+    }
+}
+
+/// `quat ← normalise(quat ⊗ exp(h ω / 2))` with ω in the body frame (q[3..7] = x, y, z, w).
+fn integrate_quaternion<T: Real>(q: &mut [T], w: [T; 3], h: T) {
+    let [wx, wy, wz] = w;
+    let half = T::from_f64(0.5);
+    let angle = (wx * wx + wy * wy + wz * wz).sqrt() * h;
+    let (s, c) = (angle * half).sin_cos();
+    // sin(θ/2)/|ω| without dividing by zero: sinc-like via s/(angle) * h.
+    let tiny = (angle - T::from_f64(1e-12)).negative_mask();
+    let scale = T::select(tiny, half * h, s * h / (angle + tiny));
+    let (rx, ry, rz, rw) = (wx * scale, wy * scale, wz * scale, c);
+    let (x, y, z, qw) = (q[3], q[4], q[5], q[6]);
+    // Hamilton product quat ⊗ r.
+    let nx = qw * rx + x * rw + y * rz - z * ry;
+    let ny = qw * ry - x * rz + y * rw + z * rx;
+    let nz = qw * rz + x * ry - y * rx + z * rw;
+    let nw = qw * rw - x * rx - y * ry - z * rz;
+    let norm = (nx * nx + ny * ny + nz * nz + nw * nw).sqrt();
+    let inv = T::from_f64(1.0) / norm;
+    q[3] = nx * inv;
+    q[4] = ny * inv;
+    q[5] = nz * inv;
+    q[6] = nw * inv;
+}
