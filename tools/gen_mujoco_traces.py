@@ -1,0 +1,167 @@
+#!/usr/bin/env python3
+"""Regenerates crates/gait-sim/tests/data/mujoco_traces.json: MuJoCo runs of gait's Go2
+URDF (and a box) on a floor, which the simulator's tests compare against.
+
+    pip install mujoco numpy
+    python3 tools/gen_mujoco_traces.py
+
+Settings are gait's defaults (gait_sim::SimConfig): policy dt 0.02 s in 4 substeps
+(timestep 0.005 s), implicitfast, pyramidal cone, friction 1, default solref/solimp,
+joint armature 0.1 (Genesis'), PD as position actuators (kp 20, kv 0.5) with force
+limits from the URDF efforts, robot-robot contacts off. MuJoCo's own solver (Newton,
+converged) is the reference.
+"""
+import json
+import pathlib
+
+import mujoco
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+OUT = ROOT / "crates/gait-sim/tests/data/mujoco_traces.json"
+TIMESTEP = 0.005
+SUBSTEPS = 4
+ARMATURE = 0.1
+KP, KV = 20.0, 0.5
+COMPILER = ('<mujoco><compiler inertiafromgeom="false" discardvisual="true" '
+            'fusestatic="true" balanceinertia="false"/></mujoco>')
+
+
+def load(urdf_path, actuated):
+    urdf = urdf_path.read_text()
+    head = urdf.index(">", urdf.index("<robot")) + 1
+    spec = mujoco.MjSpec.from_string(urdf[:head] + COMPILER + urdf[head:])
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    spec.option.iterations = 200
+    spec.option.tolerance = 1e-12
+    spec.worldbody.first_body().add_freejoint()
+    for g in spec.geoms:
+        g.contype, g.conaffinity = 1, 0  # no self-collision
+        g.friction = [1.0, 0.005, 0.0001]
+    floor = spec.worldbody.add_geom()
+    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+    floor.size = [0, 0, 1]
+    floor.contype, floor.conaffinity = 1, 1
+    floor.friction = [1.0, 0.005, 0.0001]
+    for j in spec.joints:
+        if j.type != mujoco.mjtJoint.mjJNT_FREE:
+            j.armature = ARMATURE
+    if actuated:
+        for j in spec.joints:
+            if j.type == mujoco.mjtJoint.mjJNT_FREE:
+                continue
+            a = spec.add_actuator()
+            a.target = j.name
+            a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            a.set_to_position(kp=KP, kv=KV)
+            a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            a.forcerange = [-j.actfrcrange[1] if j.actfrcrange[1] > 0 else -1e9, j.actfrcrange[1] if j.actfrcrange[1] > 0 else 1e9]
+    model = spec.compile()
+    return model
+
+
+def default_pose(model):
+    pose = []
+    for j in range(1, model.njnt):
+        name = model.joint(j).name
+        pose.append(0.0 if "hip" in name else (0.8 if name.startswith("F") else 1.0) if "thigh" in name else -1.5)
+    return np.array(pose)
+
+
+def run(model, data, steps, ctrl_fn=None, record=None):
+    rows = []
+    for step in range(steps):
+        if ctrl_fn is not None:
+            data.ctrl[:] = ctrl_fn(data.time)
+        for _ in range(SUBSTEPS):
+            mujoco.mj_step(model, data)
+        rows.append(record(data))
+    return rows
+
+
+def base(data):
+    return {"t": round(data.time, 10), "pos": data.qpos[:3].tolist(), "quat_wxyz": data.qpos[3:7].tolist()}
+
+
+def main():
+    go2_urdf = ROOT / "robots/go2/go2.urdf"
+    out = {"generator": f"mujoco {mujoco.__version__}, tools/gen_mujoco_traces.py",
+           "timestep": TIMESTEP, "substeps": SUBSTEPS, "armature": ARMATURE, "kp": KP, "kv": KV}
+
+    model = load(go2_urdf, actuated=True)
+    stand = default_pose(model)
+    out["joint_order"] = [model.joint(j).name for j in range(1, model.njnt)]
+    out["effort"] = [float(model.actuator(a).forcerange[1]) for a in range(model.nu)]
+
+    def fresh(z=0.42):
+        data = mujoco.MjData(model)
+        data.qpos[:3] = [0, 0, z]
+        data.qpos[3:7] = [1, 0, 0, 0]
+        data.qpos[7:] = stand
+        data.ctrl[:] = stand
+        return data
+
+    # a. drop from 0.42 m, PD holding the default pose, 2 s.
+    data = fresh()
+    out["drop"] = run(model, data, 100, record=base)
+
+    # c. standing (after the drop), then a 1 m/s sideways base velocity, 1 s.
+    data.qvel[1] += 1.0  # world-frame y
+    out["side_push"] = {"start_qpos": data.qpos.tolist(), "start_qvel": data.qvel.tolist(),
+                        "trace": run(model, data, 50, record=base)}
+
+    # d. open-loop trot-like targets, 3 s, from standing.
+    data = fresh()
+    run(model, data, 50, record=base)
+    start_q, start_v, t0 = data.qpos.tolist(), data.qvel.tolist(), data.time
+    freq, amp_thigh, amp_calf = 2.5, 0.25, 0.35
+    phase = {"FL": 0.0, "RR": 0.0, "FR": np.pi, "RL": np.pi}
+
+    def trot(t):
+        target = stand.copy()
+        for k, name in enumerate(out["joint_order"]):
+            leg = name[:2]
+            w = 2 * np.pi * freq * (t - t0) + phase[leg]
+            if "thigh" in name:
+                target[k] += amp_thigh * np.sin(w)
+            elif "calf" in name:
+                target[k] += amp_calf * np.sin(w + np.pi / 2) - 0.15
+        return target
+
+    out["trot"] = {"start_qpos": start_q, "start_qvel": start_v, "start_time": t0, "freq": freq,
+                   "amp_thigh": amp_thigh, "amp_calf": amp_calf, "calf_offset": -0.15,
+                   "phase": phase, "trace": run(model, data, 150, ctrl_fn=trot, record=base)}
+
+    # b. passive collapse: no actuation, from 0.42 m in the default pose, 3 s.
+    passive = load(go2_urdf, actuated=False)
+    data = mujoco.MjData(passive)
+    data.qpos[:3] = [0, 0, 0.42]
+    data.qpos[3:7] = [1, 0, 0, 0]
+    data.qpos[7:] = stand
+    out["passive"] = run(passive, data, 150, record=base)
+
+    # e. a box sliding from 1 m/s.
+    box = load(ROOT / "crates/gait-sim/tests/data/box.urdf", actuated=False)
+    data = mujoco.MjData(box)
+    data.qpos[:3] = [0, 0, 0.05]
+    data.qpos[3:7] = [1, 0, 0, 0]
+    run(box, data, 25, record=base)  # settle
+    data.qvel[0] = 1.0
+    start = data.qpos[:3].copy()
+    out["box_slide"] = {"start_qpos": data.qpos.tolist(), "start_qvel": data.qvel.tolist(),
+                        "trace": run(box, data, 25, record=base)}
+    dist = data.qpos[0] - start[0]
+    print(f"box stops after {dist:.5f} m; v^2/(2 mu g) = {1 / (2 * 9.81):.5f} m")
+    print("drop final z", out["drop"][-1]["pos"][2], "passive final z", out["passive"][-1]["pos"][2])
+    tr = out["trot"]["trace"]
+    print("trot mean vx", (tr[-1]["pos"][0] - start_q[0]) / 3.0, "final z", tr[-1]["pos"][2])
+    sp = out["side_push"]["trace"]
+    print("side push displacement", np.array(sp[-1]["pos"][:2]) - np.array(out["side_push"]["start_qpos"][:2]))
+    OUT.write_text(json.dumps(out) + "\n")
+    print(f"wrote {OUT.relative_to(ROOT)}; model nv {model.nv}, ngeom {model.ngeom}, mass {sum(model.body_mass):.4f}")
+
+
+if __name__ == "__main__":
+    main()
