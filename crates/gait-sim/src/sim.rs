@@ -417,8 +417,8 @@ impl<T: Real> Sim<T> {
         let mut sim = Self {
             q: vec![T::zero(); packs * nq],
             v: vec![T::zero(); packs * nv],
-            target: vec![T::zero(); packs * nj],
-            torque: vec![T::zero(); packs * nj],
+            target: vec![T::zero(); packs * nj.max(1)],
+            torque: vec![T::zero(); packs * nj.max(1)],
             external: vec![T::zero(); packs * nb * 6],
             warm: vec![T::zero(); packs * consts.warm_len],
             contacts: vec![T::zero(); packs],
@@ -455,17 +455,20 @@ impl<T: Real> Sim<T> {
         self.consts.effort.len()
     }
 
+    /// Buffers hold `len.max(1)` values per pack (a robot may have no joints).
     fn put(buf: &mut [T], len: usize, world: usize, values: &[T::Scalar]) {
         assert_eq!(values.len(), len, "expected {len} values");
         let (pack, lane) = (world / T::LANES, world % T::LANES);
         for (k, &x) in values.iter().enumerate() {
-            buf[pack * len + k].set_lane(lane, x);
+            buf[pack * len.max(1) + k].set_lane(lane, x);
         }
     }
 
     fn get(buf: &[T], len: usize, world: usize) -> Vec<T::Scalar> {
         let (pack, lane) = (world / T::LANES, world % T::LANES);
-        (0..len).map(|k| buf[pack * len + k].lane(lane)).collect()
+        (0..len)
+            .map(|k| buf[pack * len.max(1) + k].lane(lane))
+            .collect()
     }
 
     /// Sets a world's state (gait's coordinates, see the crate docs).
@@ -537,7 +540,7 @@ impl<T: Real> Sim<T> {
                 self.warm[pack * wl + k].set_lane(lane, T::Scalar::ZERO);
             }
             for k in 0..nj {
-                self.torque[pack * nj + k].set_lane(lane, T::Scalar::ZERO);
+                self.torque[pack * nj.max(1) + k].set_lane(lane, T::Scalar::ZERO);
             }
             self.nonfinite[w] = false;
         }
@@ -584,8 +587,8 @@ impl<T: Real> Sim<T> {
             .q
             .chunks_mut(nq)
             .zip(self.v.chunks_mut(nv))
-            .zip(self.target.chunks(nj))
-            .zip(self.torque.chunks_mut(nj))
+            .zip(self.target.chunks(nj.max(1)))
+            .zip(self.torque.chunks_mut(nj.max(1)))
             .zip(self.external.chunks(nb * 6))
             .zip(self.warm.chunks_mut(wl))
             .zip(self.contacts.iter_mut())

@@ -95,3 +95,168 @@ fn drop_in_the_default_pose_matches_mujoco() {
     assert!(e <= 0.005, "RMS {e}");
     assert!(last <= 0.003, "final height differs by {last}");
 }
+
+fn positions(trace: &serde_json::Value) -> Vec<[f64; 3]> {
+    trace
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            let p = floats(&s["pos"]);
+            [p[0], p[1], p[2]]
+        })
+        .collect()
+}
+
+/// Angle between two orientations given as gait (x, y, z, w) and MuJoCo (w, x, y, z) quaternions.
+fn angle_between(q_xyzw: &[f64], mj_wxyz: &[f64]) -> f64 {
+    let dot = q_xyzw[0] * mj_wxyz[1]
+        + q_xyzw[1] * mj_wxyz[2]
+        + q_xyzw[2] * mj_wxyz[3]
+        + q_xyzw[3] * mj_wxyz[0];
+    2.0 * dot.abs().min(1.0).acos()
+}
+
+#[test]
+fn passive_collapse_matches_mujoco() {
+    let r = reference();
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let cfg = SimConfig {
+        kp: 0.0,
+        kd: 0.0,
+        ..config(&r)
+    };
+    let mut sim = Sim::<f64>::new(&go2, cfg, 1, 1).unwrap();
+    let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
+    q.extend(&pose);
+    sim.set_state(0, &q, &[0.0; 18]);
+    let trace = r["passive"].as_array().unwrap();
+    for _ in 0..trace.len() {
+        sim.step();
+    }
+    let end = trace.last().unwrap();
+    let (q, want_z) = (sim.q(0), end["pos"][2].as_f64().unwrap());
+    let angle = angle_between(&q[3..7], &floats(&end["quat_wxyz"]));
+    eprintln!(
+        "passive: final height {:.4} vs MuJoCo {want_z:.4}; orientation differs by {:.2}°",
+        q[2],
+        angle.to_degrees()
+    );
+    assert!((q[2] - want_z).abs() <= 0.01);
+    assert!(angle.to_degrees() <= 5.0);
+}
+
+#[test]
+fn sideways_push_of_the_standing_robot_matches_mujoco() {
+    let r = reference();
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let mut sim = Sim::<f64>::new(&go2, config(&r), 1, 1).unwrap();
+    let push = &r["side_push"];
+    let (q, v) = from_mujoco(&floats(&push["start_qpos"]), &floats(&push["start_qvel"]));
+    sim.set_state(0, &q, &v);
+    sim.set_targets(0, &pose);
+    let want = positions(&push["trace"]);
+    let mut worst: f64 = 0.0;
+    for w in &want {
+        sim.step();
+        let p = sim.q(0);
+        worst = worst.max(((p[0] - w[0]).powi(2) + (p[1] - w[1]).powi(2)).sqrt());
+    }
+    let p = sim.q(0);
+    eprintln!("side push: base path within {worst:.4} m of MuJoCo's; end ({:.3}, {:.3}) vs ({:.3}, {:.3})", p[0], p[1], want[want.len() - 1][0], want[want.len() - 1][1]);
+    assert!(worst <= 0.03);
+}
+
+#[test]
+fn open_loop_trot_speed_matches_mujoco() {
+    let r = reference();
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let mut sim = Sim::<f64>::new(&go2, config(&r), 1, 1).unwrap();
+    let trot = &r["trot"];
+    let (q, v) = from_mujoco(&floats(&trot["start_qpos"]), &floats(&trot["start_qvel"]));
+    sim.set_state(0, &q, &v);
+    let (freq, amp_thigh, amp_calf) = (
+        trot["freq"].as_f64().unwrap(),
+        trot["amp_thigh"].as_f64().unwrap(),
+        trot["amp_calf"].as_f64().unwrap(),
+    );
+    let want = positions(&trot["trace"]);
+    let names: Vec<String> = go2.joints().map(|j| j.name.clone()).collect();
+    for step in 0..want.len() {
+        let t = step as f64 * 0.02;
+        let targets: Vec<f64> = names
+            .iter()
+            .zip(&pose)
+            .map(|(name, &p)| {
+                let w = 2.0 * std::f64::consts::PI * freq * t
+                    + trot["phase"][&name[..2]].as_f64().unwrap();
+                if name.contains("thigh") {
+                    p + amp_thigh * w.sin()
+                } else if name.contains("calf") {
+                    p - amp_calf * w.sin().max(0.0)
+                } else {
+                    p
+                }
+            })
+            .collect();
+        sim.set_targets(0, &targets);
+        sim.step();
+    }
+    let duration = want.len() as f64 * 0.02;
+    let ours = (sim.q(0)[0] - q[0]) / duration;
+    let theirs = (want[want.len() - 1][0] - q[0]) / duration;
+    eprintln!("trot: mean forward speed {ours:.4} m/s vs MuJoCo {theirs:.4} m/s");
+    assert!(theirs.abs() > 0.2, "the reference pattern must move");
+    assert!((ours - theirs).abs() <= 0.15 * theirs.abs());
+}
+
+fn slide_box(substeps: usize, start_q: &[f64], start_v: &[f64], steps: usize) -> f64 {
+    let model = gait_model::load_file(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/box.urdf"),
+        &Default::default(),
+    )
+    .unwrap();
+    let cfg = SimConfig {
+        substeps,
+        kp: 0.0,
+        kd: 0.0,
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::<f64>::new(&model, cfg, 1, 1).unwrap();
+    sim.set_state(0, start_q, start_v);
+    for _ in 0..steps {
+        sim.step();
+    }
+    sim.q(0)[0] - start_q[0]
+}
+
+#[test]
+fn a_sliding_box_stops_where_coulomb_friction_says() {
+    let r = reference();
+    let slide = &r["box_slide"];
+    let (q, v) = from_mujoco(&floats(&slide["start_qpos"]), &floats(&slide["start_qvel"]));
+    let trace = positions(&slide["trace"]);
+    let mujoco = trace[trace.len() - 1][0] - q[0];
+    let (mu, g, v0): (f64, f64, f64) = (1.0, 9.81, 1.0);
+    // At the default substep (5 ms), against MuJoCo and against the exact
+    // solution of semi-implicit Euler with deceleration μg:
+    // v ← max(0, v − μ g h), x ← x + h v.
+    let ours = slide_box(4, &q, &v, trace.len());
+    let h: f64 = 0.005;
+    let (mut speed, mut discrete) = (v0, 0.0);
+    while speed > 0.0 {
+        speed = (speed - mu * g * h).max(0.0);
+        discrete += h * speed;
+    }
+    eprintln!("box: gait {ours:.5} m, MuJoCo {mujoco:.5} m, semi-implicit Euler {discrete:.5} m, v²/(2μg) {:.5} m", v0 * v0 / (2.0 * mu * g));
+    assert!((ours - mujoco).abs() <= 0.02 * mujoco);
+    assert!((ours - discrete).abs() <= 0.02 * discrete);
+    // With a fine substep (0.5 ms) the continuous answer v²/(2μg) holds to 2 %.
+    let fine = slide_box(40, &q, &v, trace.len());
+    let exact = v0 * v0 / (2.0 * mu * g);
+    eprintln!("box at 0.5 ms: {fine:.5} m vs v²/(2μg) {exact:.5} m");
+    assert!((fine - exact).abs() <= 0.02 * exact);
+}
