@@ -27,13 +27,13 @@ COMPILER = ('<mujoco><compiler inertiafromgeom="false" discardvisual="true" '
             'fusestatic="true" balanceinertia="false"/></mujoco>')
 
 
-def load(urdf_path, actuated):
+def load(urdf_path, actuated, cone=mujoco.mjtCone.mjCONE_PYRAMIDAL):
     urdf = urdf_path.read_text()
     head = urdf.index(">", urdf.index("<robot")) + 1
     spec = mujoco.MjSpec.from_string(urdf[:head] + COMPILER + urdf[head:])
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    spec.option.cone = cone
     spec.option.iterations = 200
     spec.option.tolerance = 1e-12
     spec.worldbody.first_body().add_freejoint()
@@ -157,6 +157,24 @@ def main():
     out["box_slide"] = {"start_qpos": data.qpos.tolist(), "start_qvel": data.qvel.tolist(),
                         "trace": run(box, data, 25, record=base)}
     dist = data.qpos[0] - start[0]
+
+    # The same drop and slide with the elliptic cone.
+    elliptic = mujoco.mjtCone.mjCONE_ELLIPTIC
+    model_e = load(go2_urdf, actuated=True, cone=elliptic)
+    data = mujoco.MjData(model_e)
+    data.qpos[:3] = [0, 0, 0.42]
+    data.qpos[3:7] = [1, 0, 0, 0]
+    data.qpos[7:] = stand
+    data.ctrl[:] = stand
+    out["drop_elliptic"] = run(model_e, data, 100, record=base)
+    box_e = load(ROOT / "crates/gait-sim/tests/data/box.urdf", actuated=False, cone=elliptic)
+    data = mujoco.MjData(box_e)
+    data.qpos[:3] = [0, 0, 0.05]
+    data.qpos[3:7] = [1, 0, 0, 0]
+    run(box_e, data, 25, record=base)
+    data.qvel[0] = 1.0
+    out["box_slide_elliptic"] = {"start_qpos": data.qpos.tolist(), "start_qvel": data.qvel.tolist(),
+                                 "trace": run(box_e, data, 25, record=base)}
     print(f"box stops after {dist:.5f} m; v^2/(2 mu g) = {1 / (2 * 9.81):.5f} m")
     print("drop final z", out["drop"][-1]["pos"][2], "passive final z", out["passive"][-1]["pos"][2])
     tr = out["trot"]["trace"]

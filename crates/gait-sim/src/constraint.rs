@@ -117,6 +117,74 @@ pub enum RowBound {
     NonNegative,
     /// |f| ≤ the row's bound: dof friction loss.
     Box,
+    /// The normal row of an elliptic-cone contact; the next two rows are its
+    /// friction rows, and the row's `limit` is μ: ‖f_t‖ ≤ μ f_n, f_n ≥ 0.
+    EllipticNormal,
+    /// A friction row of an elliptic contact (updated with its normal row).
+    EllipticFriction,
+}
+
+/// The friction cone of contacts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Cone {
+    /// Four edges J_n ± μ J_t per contact, each f ≥ 0 (MuJoCo's default).
+    #[default]
+    Pyramidal,
+    /// One normal and two friction rows per contact, ‖f_t‖ ≤ μ f_n.
+    Elliptic,
+}
+
+/// Minimises `½ xᵀ A x + cᵀ x` over the disk `‖x‖ ≤ radius` (A 2×2
+/// symmetric positive definite), by Newton's method on the multiplier of
+/// the disk constraint, a fixed number of iterations so that lanes agree.
+#[inline(always)]
+pub fn disk_qp<T: Real>(a: [T; 3], c: [T; 2], radius: T) -> [T; 2] {
+    let [a00, a01, a11] = a;
+    let zero = T::zero();
+    let solve = |lambda: T| {
+        let (m00, m11) = (a00 + lambda, a11 + lambda);
+        let det = m00 * m11 - a01 * a01;
+        let inv = T::from_f64(1.0) / det;
+        [
+            -(m11 * c[0] - a01 * c[1]) * inv,
+            -(m00 * c[1] - a01 * c[0]) * inv,
+        ]
+    };
+    let free = solve(zero);
+    let r2 = radius * radius;
+    let outside = (r2 - (free[0] * free[0] + free[1] * free[1])).negative_mask();
+    if !outside.any_positive() {
+        return free;
+    }
+    // φ(λ) = 1/‖x(λ)‖ − 1/r is concave-ish and monotone: Newton from λ = 0.
+    let mut lambda = zero;
+    for _ in 0..12 {
+        let x = solve(lambda);
+        let (m00, m11) = (a00 + lambda, a11 + lambda);
+        let det = m00 * m11 - a01 * a01;
+        let inv = T::from_f64(1.0) / det;
+        // dx/dλ = −(A + λ)⁻¹ x
+        let dx = [
+            -(m11 * x[0] - a01 * x[1]) * inv,
+            -(m00 * x[1] - a01 * x[0]) * inv,
+        ];
+        let norm2 = x[0] * x[0] + x[1] * x[1];
+        let norm = norm2.sqrt();
+        let dnorm = (x[0] * dx[0] + x[1] * dx[1]) / norm;
+        // Newton on 1/‖x‖ − 1/r (well behaved): step = (1/‖x‖ − 1/r) / (−dnorm/‖x‖²)
+        let phi = T::from_f64(1.0) / norm - T::from_f64(1.0) / radius;
+        let dphi = -dnorm / norm2;
+        lambda = (lambda - phi / dphi).max(zero);
+    }
+    let x = solve(lambda);
+    // Land exactly on the disk where the constraint binds.
+    let norm = (x[0] * x[0] + x[1] * x[1]).sqrt();
+    let scale = T::select(outside, radius / norm, T::from_f64(1.0));
+    let scaled = [x[0] * scale, x[1] * scale];
+    [
+        T::select(outside, scaled[0], free[0]),
+        T::select(outside, scaled[1], free[1]),
+    ]
 }
 
 /// Projected Gauss–Seidel over `n` rows. `a` is the dense `n × n` matrix
@@ -138,19 +206,53 @@ pub fn pgs<T: Real>(
     for i in 0..n {
         f[i] *= mask[i];
     }
+    let residual = |i: usize, f: &[T]| {
+        let row = &a[i * stride..i * stride + n];
+        let mut res = b[i];
+        for (aij, fj) in row.iter().zip(&f[..n]) {
+            res += *aij * *fj;
+        }
+        res
+    };
     for _ in 0..sweeps {
-        for i in 0..n {
-            let row = &a[i * stride..i * stride + n];
-            let mut res = b[i];
-            for (aij, fj) in row.iter().zip(&f[..n]) {
-                res += *aij * *fj;
+        let mut i = 0;
+        while i < n {
+            match bound[i] {
+                RowBound::EllipticNormal => {
+                    // Normal with the friction held, then the friction on
+                    // the disk ‖f_t‖ ≤ μ f_n with the normal held (MuJoCo's
+                    // PGS does the same split).
+                    let res = residual(i, f);
+                    let fnorm = (f[i] - res / a[i * stride + i]).max(zero) * mask[i];
+                    f[i] = fnorm;
+                    let (t1, t2) = (i + 1, i + 2);
+                    let a11 = a[t1 * stride + t1];
+                    let a12 = a[t1 * stride + t2];
+                    let a22 = a[t2 * stride + t2];
+                    // Residual without the block's own friction.
+                    let c1 = residual(t1, f) - a11 * f[t1] - a12 * f[t2];
+                    let c2 = residual(t2, f) - a12 * f[t1] - a22 * f[t2];
+                    let x = disk_qp(
+                        [a11, a12, a22],
+                        [c1, c2],
+                        limit[i] * fnorm + T::from_f64(1e-30),
+                    );
+                    f[t1] = x[0] * mask[i];
+                    f[t2] = x[1] * mask[i];
+                    i += 3;
+                }
+                RowBound::EllipticFriction => i += 1,
+                kind => {
+                    let res = residual(i, f);
+                    let mut fi = f[i] - res / a[i * stride + i];
+                    fi = match kind {
+                        RowBound::Box => fi.max(-limit[i]).min(limit[i]),
+                        _ => fi.max(zero),
+                    };
+                    f[i] = fi * mask[i];
+                    i += 1;
+                }
             }
-            let mut fi = f[i] - res / row[i];
-            fi = match bound[i] {
-                RowBound::NonNegative => fi.max(zero),
-                RowBound::Box => fi.max(-limit[i]).min(limit[i]),
-            };
-            f[i] = fi * mask[i];
         }
     }
 }
@@ -188,6 +290,33 @@ mod tests {
             let d: f64 = imp.impedance(r);
             assert!((d - (0.9 + 0.05 * y)).abs() < 1e-12, "r {r}: {d}");
         }
+    }
+
+    #[test]
+    fn disk_qp_matches_the_projected_solution_of_an_isotropic_problem() {
+        // A = 2·1: the solution is the unconstrained one (−c/2) clipped to the disk.
+        let x: [f64; 2] = disk_qp([2.0, 0.0, 2.0], [-4.0, -3.0], 1.0);
+        assert!(
+            (x[0] - 0.8).abs() < 1e-9 && (x[1] - 0.6).abs() < 1e-9,
+            "{x:?}"
+        );
+        // Inside the disk: untouched.
+        let x: [f64; 2] = disk_qp([2.0, 0.5, 1.0], [-0.2, 0.1], 10.0);
+        let det = 2.0 * 1.0 - 0.25;
+        assert!((x[0] - (0.2 * 1.0 + 0.5 * 0.1) / det).abs() < 1e-12);
+        // Anisotropic and binding: the KKT condition (A x + c) ∥ −x holds.
+        let (a, c) = ([3.0, 1.0, 1.0], [-5.0, 1.0]);
+        let x: [f64; 2] = disk_qp(a, c, 0.5);
+        let g = [
+            a[0] * x[0] + a[1] * x[1] + c[0],
+            a[1] * x[0] + a[2] * x[1] + c[1],
+        ];
+        assert!(((x[0] * x[0] + x[1] * x[1]).sqrt() - 0.5).abs() < 1e-9);
+        assert!(
+            (g[0] * x[1] - g[1] * x[0]).abs() < 1e-7,
+            "gradient not normal to the disk: {g:?} at {x:?}"
+        );
+        assert!(g[0] * x[0] + g[1] * x[1] < 0.0);
     }
 
     #[test]

@@ -26,6 +26,10 @@
 //! a thread pool. The algorithms in [`dynamics`] are written once, generic
 //! over the number type, and serve one `f64` world as well as a pack.
 
+// Numeric kernels walk several arrays with one index; iterator chains would
+// hide the algebra.
+#![allow(clippy::needless_range_loop)]
+
 pub mod batch;
 pub mod collision;
 pub mod constraint;

@@ -20,7 +20,7 @@ use gait_model::{JointKind, Model, RootJoint};
 use rayon::prelude::*;
 
 use crate::collision::{self, Candidate, Geom, Terrain};
-use crate::constraint::{pgs, Impedance, RowBound, SoftParams};
+use crate::constraint::{pgs, Cone, Impedance, RowBound, SoftParams};
 use crate::dynamics::{self, Workspace};
 use crate::real::{Real, Scalar};
 use crate::spatial::V3;
@@ -40,6 +40,8 @@ pub struct SimConfig {
     pub effort: Option<Vec<f64>>,
     /// Coulomb friction of contacts.
     pub friction: f64,
+    /// Friction cone: pyramidal (MuJoCo's default) or elliptic.
+    pub cone: Cone,
     /// MuJoCo's `impratio` (friction-to-normal impedance ratio).
     pub impratio: f64,
     pub contact: SoftParams,
@@ -68,6 +70,7 @@ impl Default for SimConfig {
             kd: 0.5,
             effort: None,
             friction: 1.0,
+            cone: Cone::Pyramidal,
             impratio: 1.0,
             contact: SoftParams::default(),
             joint_limit: SoftParams::default(),
@@ -121,6 +124,8 @@ struct Consts<S: Scalar> {
     dof_invweight: Vec<f64>,
     friction: f64,
     mu_reg: f64,
+    cone: Cone,
+    impratio: f64,
     contact: Impedance,
     limit: Impedance,
     floss: Impedance,
@@ -370,6 +375,8 @@ impl<T: Real> Sim<T> {
             body_invweight,
             dof_invweight,
             friction: config.friction,
+            cone: config.cone,
+            impratio: config.impratio.max(1e-15),
             mu_reg: config.friction / config.impratio.max(1e-15).sqrt(),
             contact: Impedance::new(&config.contact, h),
             limit: Impedance::new(&config.joint_limit, h),
@@ -735,6 +742,9 @@ fn substep<T: Real>(
     ];
     let kb = |imp: &Impedance| (T::from_f64(imp.k), T::from_f64(imp.b));
     for &(slot, body) in s.active.iter() {
+        if rows.n + 4 > rows.cap {
+            break;
+        }
         let cand = s.candidates[slot];
         contact_count += cand.active;
         let chain = body_dofs(tree, body);
@@ -750,29 +760,60 @@ fn substep<T: Real>(
         }
         let d = c.contact.impedance(cand.dist);
         let (k_imp, b_imp) = kb(&c.contact);
-        let tran = c.body_invweight[body] * (1.0 + mu * mu);
-        // R of the first edge, then every edge 2 μ² of it (MuJoCo's pyramid).
-        let r_first = ((one - d) / d * T::from_f64(tran)).max(T::from_f64(1e-15));
-        let r_edge = T::from_f64(2.0 * c.mu_reg * c.mu_reg) * r_first;
-        for (t, jt_dir) in jt.iter().enumerate() {
-            for sign in [1.0, -1.0] {
-                let i = rows.n;
-                if i >= rows.cap {
-                    break;
+        let spring = k_imp * d * cand.dist;
+        let row_of = RowSpec {
+            nv,
+            v,
+            b_imp,
+            mask: cand.active,
+        };
+        match c.cone {
+            Cone::Pyramidal => {
+                // R of the first edge, then every edge 2 μ² of it (MuJoCo's pyramid).
+                let tran = c.body_invweight[body] * (1.0 + mu * mu);
+                let r_first = ((one - d) / d * T::from_f64(tran)).max(T::from_f64(1e-15));
+                let r_edge = T::from_f64(2.0 * c.mu_reg * c.mu_reg) * r_first;
+                for (t, jt_dir) in jt.iter().enumerate() {
+                    for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
+                        let sm = T::from_f64(sign * mu);
+                        let build = |k: usize| jn[k] + sm * jt_dir[k];
+                        row_of.push(
+                            rows,
+                            build,
+                            spring,
+                            r_edge,
+                            RowBound::NonNegative,
+                            zero,
+                            slot * 4 + t * 2 + e,
+                        );
+                    }
                 }
-                let sm = T::from_f64(sign * mu);
-                let row = &mut rows.j[i * nv..(i + 1) * nv];
-                let mut vel = zero;
-                for k in 0..nv {
-                    row[k] = jn[k] + sm * jt_dir[k];
-                    vel += row[k] * v[k];
+            }
+            Cone::Elliptic => {
+                // Normal and friction rows; friction R = R_n / impratio; no spring on friction.
+                let tran = c.body_invweight[body];
+                let r_n = ((one - d) / d * T::from_f64(tran)).max(T::from_f64(1e-15));
+                let r_t = r_n * T::from_f64(1.0 / c.impratio);
+                row_of.push(
+                    rows,
+                    |k| jn[k],
+                    spring,
+                    r_n,
+                    RowBound::EllipticNormal,
+                    T::from_f64(mu),
+                    slot * 4,
+                );
+                for (t, jt_dir) in jt.iter().enumerate() {
+                    row_of.push(
+                        rows,
+                        |k| jt_dir[k],
+                        zero,
+                        r_t,
+                        RowBound::EllipticFriction,
+                        zero,
+                        slot * 4 + 1 + t,
+                    );
                 }
-                rows.aref[i] = -b_imp * vel - k_imp * d * cand.dist;
-                rows.r[i] = r_edge;
-                rows.bound[i] = RowBound::NonNegative;
-                rows.mask[i] = cand.active;
-                rows.warm[i] = slot * 4 + t * 2 + usize::from(sign < 0.0);
-                rows.n += 1;
             }
         }
     }
@@ -944,6 +985,49 @@ impl Iterator for ChainIter<'_> {
             return Some(self.next_base - 1);
         }
         None
+    }
+}
+
+/// What the contact rows of one contact share.
+struct RowSpec<'a, T> {
+    nv: usize,
+    v: &'a [T],
+    b_imp: T,
+    mask: T,
+}
+
+impl<T: Real> RowSpec<'_, T> {
+    /// Appends a row `J = build(k)` with `a_ref = −B J v − spring`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn push(
+        &self,
+        rows: &mut Rows<T>,
+        build: impl Fn(usize) -> T,
+        spring: T,
+        r: T,
+        bound: RowBound,
+        limit: T,
+        warm: usize,
+    ) {
+        let i = rows.n;
+        if i >= rows.cap {
+            return;
+        }
+        let nv = self.nv;
+        let row = &mut rows.j[i * nv..(i + 1) * nv];
+        let mut vel = T::zero();
+        for k in 0..nv {
+            row[k] = build(k);
+            vel += row[k] * self.v[k];
+        }
+        rows.aref[i] = -self.b_imp * vel - spring;
+        rows.r[i] = r;
+        rows.bound[i] = bound;
+        rows.limit[i] = limit;
+        rows.mask[i] = self.mask;
+        rows.warm[i] = warm;
+        rows.n += 1;
     }
 }
 

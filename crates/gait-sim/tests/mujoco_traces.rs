@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use gait_model::Model;
+use gait_sim::constraint::Cone;
 use gait_sim::{Sim, SimConfig};
 
 fn reference() -> serde_json::Value {
@@ -58,15 +59,23 @@ fn rms(a: &[f64], b: &[f64]) -> f64 {
 
 #[test]
 fn drop_in_the_default_pose_matches_mujoco() {
-    let r = reference();
+    drop_matches(&reference(), "drop", Cone::Pyramidal);
+}
+
+#[test]
+fn drop_with_the_elliptic_cone_matches_mujoco() {
+    drop_matches(&reference(), "drop_elliptic", Cone::Elliptic);
+}
+
+fn drop_matches(r: &serde_json::Value, key: &str, cone: Cone) {
     let go2 = gait_model::builtin::go2();
     let pose = stand(&go2);
-    let mut sim = Sim::<f64>::new(&go2, config(&r), 1, 1).unwrap();
+    let mut sim = Sim::<f64>::new(&go2, SimConfig { cone, ..config(r) }, 1, 1).unwrap();
     let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
     q.extend(&pose);
     sim.set_state(0, &q, &[0.0; 18]);
     sim.set_targets(0, &pose);
-    let want: Vec<f64> = r["drop"]
+    let want: Vec<f64> = r[key]
         .as_array()
         .unwrap()
         .iter()
@@ -80,7 +89,7 @@ fn drop_in_the_default_pose_matches_mujoco() {
     let e = rms(&got, &want);
     let last = (got.last().unwrap() - want.last().unwrap()).abs();
     eprintln!(
-        "drop: RMS {e:.5} m, final {:.5} vs MuJoCo {:.5}",
+        "{key}: RMS {e:.5} m, final {:.5} vs MuJoCo {:.5}",
         got.last().unwrap(),
         want.last().unwrap()
     );
@@ -213,7 +222,7 @@ fn open_loop_trot_speed_matches_mujoco() {
     assert!((ours - theirs).abs() <= 0.15 * theirs.abs());
 }
 
-fn slide_box(substeps: usize, start_q: &[f64], start_v: &[f64], steps: usize) -> f64 {
+fn slide_box(substeps: usize, start_q: &[f64], start_v: &[f64], steps: usize, cone: Cone) -> f64 {
     let model = gait_model::load_file(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/box.urdf"),
         &Default::default(),
@@ -223,6 +232,7 @@ fn slide_box(substeps: usize, start_q: &[f64], start_v: &[f64], steps: usize) ->
         substeps,
         kp: 0.0,
         kd: 0.0,
+        cone,
         ..SimConfig::default()
     };
     let mut sim = Sim::<f64>::new(&model, cfg, 1, 1).unwrap();
@@ -244,7 +254,7 @@ fn a_sliding_box_stops_where_coulomb_friction_says() {
     // At the default substep (5 ms), against MuJoCo and against the exact
     // solution of semi-implicit Euler with deceleration μg:
     // v ← max(0, v − μ g h), x ← x + h v.
-    let ours = slide_box(4, &q, &v, trace.len());
+    let ours = slide_box(4, &q, &v, trace.len(), Cone::Pyramidal);
     let h: f64 = 0.005;
     let (mut speed, mut discrete) = (v0, 0.0);
     while speed > 0.0 {
@@ -255,8 +265,23 @@ fn a_sliding_box_stops_where_coulomb_friction_says() {
     assert!((ours - mujoco).abs() <= 0.02 * mujoco);
     assert!((ours - discrete).abs() <= 0.02 * discrete);
     // With a fine substep (0.5 ms) the continuous answer v²/(2μg) holds to 2 %.
-    let fine = slide_box(40, &q, &v, trace.len());
+    let fine = slide_box(40, &q, &v, trace.len(), Cone::Pyramidal);
     let exact = v0 * v0 / (2.0 * mu * g);
     eprintln!("box at 0.5 ms: {fine:.5} m vs v²/(2μg) {exact:.5} m");
+    assert!((fine - exact).abs() <= 0.02 * exact);
+}
+
+#[test]
+fn a_sliding_box_with_the_elliptic_cone_matches_mujoco() {
+    let r = reference();
+    let slide = &r["box_slide_elliptic"];
+    let (q, v) = from_mujoco(&floats(&slide["start_qpos"]), &floats(&slide["start_qvel"]));
+    let trace = positions(&slide["trace"]);
+    let mujoco = trace[trace.len() - 1][0] - q[0];
+    let ours = slide_box(4, &q, &v, trace.len(), Cone::Elliptic);
+    let fine = slide_box(40, &q, &v, trace.len(), Cone::Elliptic);
+    let exact = 1.0 / (2.0 * 9.81);
+    eprintln!("elliptic box: gait {ours:.5} m, MuJoCo {mujoco:.5} m; at 0.5 ms {fine:.5} m vs v²/(2μg) {exact:.5} m");
+    assert!((ours - mujoco).abs() <= 0.02 * mujoco);
     assert!((fine - exact).abs() <= 0.02 * exact);
 }
