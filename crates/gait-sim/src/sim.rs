@@ -495,6 +495,41 @@ impl<T: Real> Sim<T> {
         let nj = self.joint_count();
         Self::put(&mut self.target, nj, world, targets);
     }
+    /// PD targets of every world at once: `worlds × joints` values, world by
+    /// world (the environment's batched action).
+    pub fn set_all_targets(&mut self, targets: &[T::Scalar]) {
+        let nj = self.joint_count();
+        assert_eq!(
+            targets.len(),
+            self.worlds * nj,
+            "expected worlds × joints targets"
+        );
+        for (w, t) in targets.chunks(nj.max(1)).enumerate() {
+            let (pack, lane) = (w / T::LANES, w % T::LANES);
+            for (k, &x) in t.iter().enumerate() {
+                self.target[pack * nj.max(1) + k].set_lane(lane, x);
+            }
+        }
+    }
+
+    /// Bytes of state and scratch per world (buffers of the packs plus the
+    /// per-thread scratch, divided by the worlds).
+    pub fn memory_per_world(&self) -> usize {
+        let t = std::mem::size_of::<T>();
+        let state = self.q.len()
+            + self.v.len()
+            + self.target.len()
+            + self.torque.len()
+            + self.external.len()
+            + self.warm.len()
+            + self.contacts.len();
+        let rows = self.scratch.first().map_or(0, |s| {
+            let s = s.lock().expect("scratch lock");
+            s.rows.j.len() * 2 + s.rows.a.len() + s.m.len() * 2 + s.candidates.len() * 5
+        });
+        (state * t + rows * t * self.scratch.len()) / self.worlds
+    }
+
     /// The joint torques applied in the last substep.
     pub fn torques(&self, world: usize) -> Vec<T::Scalar> {
         Self::get(&self.torque, self.joint_count(), world)

@@ -1,0 +1,193 @@
+//! Behaviour of the simulator's interface: lanes and threads do not change
+//! results, pushes and impulses act as Newton says, resets touch only the
+//! worlds reset, a broken world is reported and disturbs no other, joint
+//! limits hold, torques stay within their limits.
+
+use std::path::Path;
+
+use gait_model::Model;
+use gait_sim::{F32x8, F64x4, Real, Scalar, Sim, SimConfig};
+
+fn stand(model: &Model) -> Vec<f64> {
+    model
+        .joints()
+        .map(|j| {
+            if j.name.contains("hip") {
+                0.0
+            } else if j.name.contains("thigh") {
+                if j.name.starts_with('F') {
+                    0.8
+                } else {
+                    1.0
+                }
+            } else {
+                -1.5
+            }
+        })
+        .collect()
+}
+
+fn of<T: Real>(x: &[f64]) -> Vec<T::Scalar> {
+    x.iter().map(|&v| T::Scalar::of(v)).collect()
+}
+
+/// `worlds` Go2s dropped from slightly different heights, stepped `steps` times.
+fn dropped<T: Real>(worlds: usize, threads: usize, steps: usize) -> Sim<T> {
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let cfg = SimConfig {
+        armature: Some(0.1),
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::<T>::new(&go2, cfg, worlds, threads).unwrap();
+    for w in 0..worlds {
+        let mut q = vec![0.0, 0.0, 0.40 + 0.001 * w as f64, 0.0, 0.0, 0.0, 1.0];
+        q.extend(&pose);
+        sim.set_state(w, &of::<T>(&q), &of::<T>(&[0.0; 18]));
+        sim.set_targets(w, &of::<T>(&pose));
+    }
+    for _ in 0..steps {
+        sim.step();
+    }
+    sim
+}
+
+#[test]
+fn f32_lanes_agree_with_f64() {
+    let a = dropped::<F32x8>(10, 1, 50);
+    let b = dropped::<f64>(1, 1, 50);
+    let (za, zb) = (a.q(0)[2] as f64, b.q(0)[2]);
+    assert!((za - zb).abs() < 1e-3, "f32 {za} vs f64 {zb}");
+    let c = dropped::<F64x4>(5, 1, 50);
+    assert!((c.q(0)[2] - zb).abs() < 1e-9);
+}
+
+#[test]
+fn thread_count_does_not_change_the_numbers() {
+    let a = dropped::<F32x8>(100, 1, 20);
+    let b = dropped::<F32x8>(100, 2, 20);
+    for w in 0..100 {
+        assert_eq!(a.q(w), b.q(w), "world {w}");
+        assert_eq!(a.v(w), b.v(w), "world {w}");
+    }
+    assert_ne!(a.q(0), a.q(99));
+}
+
+fn free_box() -> Model {
+    gait_model::load_file(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/box.urdf"),
+        &Default::default(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_push_and_an_impulse_in_free_flight_follow_newton() {
+    let model = free_box();
+    let cfg = SimConfig {
+        kp: 0.0,
+        kd: 0.0,
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::<f64>::new(&model, cfg, 2, 1).unwrap();
+    for w in 0..2 {
+        sim.set_state(w, &[0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 1.0], &[0.0; 6]);
+    }
+    // World 0: 10 N along x for one policy step; world 1: nothing.
+    sim.set_external_wrench(0, 0, [10.0, 0.0, 0.0], [0.0; 3]);
+    sim.step();
+    sim.clear_external();
+    let v0 = sim.v(0);
+    let v1 = sim.v(1);
+    assert!(
+        (v0[0] - 10.0 * 0.02).abs() < 1e-12,
+        "Δv = F/m · dt: {}",
+        v0[0]
+    );
+    assert!((v0[2] + 9.81 * 0.02).abs() < 1e-12, "gravity: {}", v0[2]);
+    assert_eq!(v1[0], 0.0);
+    // An impulse of 1 m/s along y (base frame = world frame here).
+    sim.add_velocity(1, &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    let y = sim.q(1)[1];
+    sim.step();
+    assert!((sim.q(1)[1] - y - 0.02).abs() < 1e-12);
+}
+
+#[test]
+fn a_reset_touches_only_the_worlds_reset() {
+    let mut sim = dropped::<F32x8>(12, 1, 10);
+    let before: Vec<_> = (0..12).map(|w| sim.q(w)).collect();
+    let go2 = gait_model::builtin::go2();
+    let mut q = vec![1.0, 2.0, 0.5, 0.0, 0.0, 0.0, 1.0];
+    q.extend(stand(&go2));
+    sim.reset(&[3, 9], &of::<F32x8>(&q), &of::<F32x8>(&[0.0; 18]));
+    for w in 0..12 {
+        if w == 3 || w == 9 {
+            assert_eq!(sim.q(w), of::<F32x8>(&q));
+        } else {
+            assert_eq!(sim.q(w), before[w]);
+        }
+    }
+}
+
+#[test]
+fn a_broken_world_is_reported_and_disturbs_no_other() {
+    let mut control = dropped::<F32x8>(16, 2, 5);
+    let mut broken = dropped::<F32x8>(16, 2, 5);
+    let mut v = broken.v(5);
+    v[7] = f32::NAN;
+    let q = broken.q(5);
+    broken.set_state(5, &q, &v);
+    for _ in 0..5 {
+        control.step();
+        broken.step();
+    }
+    assert_eq!(broken.nonfinite_worlds(), vec![5]);
+    assert!(control.nonfinite_worlds().is_empty());
+    for w in (0..16).filter(|&w| w != 5) {
+        assert_eq!(broken.q(w), control.q(w), "world {w} was disturbed");
+    }
+}
+
+#[test]
+fn a_joint_limit_stops_a_driven_arm() {
+    // A fixed-base one-joint arm whose PD target lies beyond its limit.
+    let urdf = r#"<robot name="arm"><link name="world"/>
+      <link name="rod"><inertial><origin xyz="0.25 0 0"/><mass value="1"/>
+        <inertia ixx="0.001" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <joint name="hinge" type="revolute"><parent link="world"/><child link="rod"/><axis xyz="0 0 1"/>
+        <limit lower="-0.5" upper="0.5" effort="5" velocity="10"/></joint></robot>"#;
+    let model = gait_model::parse_str(urdf, None, &Default::default()).unwrap();
+    let mut sim = Sim::<f64>::new(&model, SimConfig::default(), 1, 1).unwrap();
+    sim.set_state(0, &[0.0], &[0.0]);
+    sim.set_targets(0, &[1.5]);
+    let mut highest: f64 = 0.0;
+    for _ in 0..100 {
+        sim.step();
+        highest = highest.max(sim.q(0)[0]);
+    }
+    let q = sim.q(0)[0];
+    // Soft limit: a small steady violation under the PD torque (20 N·m/rad × 1 rad).
+    assert!(q > 0.49 && q < 0.52, "settled at {q}");
+    // It hits the limit at about 7.7 rad/s; the soft constraint (time constant
+    // 0.02 s) lets it overshoot by a few hundredths of a radian.
+    assert!(highest < 0.6, "overshoot to {highest}");
+    // The torque is the clamped PD law: 20 · (1.5 − q) > 5 N·m, so the effort limit.
+    assert!((sim.torques(0)[0] - 5.0).abs() < 1e-12);
+}
+
+#[test]
+fn standing_torques_respect_the_effort_limits() {
+    let sim = dropped::<F32x8>(8, 1, 100);
+    let go2 = gait_model::builtin::go2();
+    for w in 0..8 {
+        let tau = sim.torques(w);
+        assert!(
+            tau.iter().any(|t| t.abs() > 1.0),
+            "standing needs torque: {tau:?}"
+        );
+        for (t, j) in tau.iter().zip(go2.joints()) {
+            assert!((*t as f64).abs() <= j.limits.effort + 1e-4);
+        }
+    }
+}
