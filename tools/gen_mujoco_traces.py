@@ -13,6 +13,7 @@ converged) is the reference.
 """
 import json
 import pathlib
+import sys
 
 import mujoco
 import numpy as np
@@ -23,51 +24,16 @@ TIMESTEP = 0.005
 SUBSTEPS = 4
 ARMATURE = 0.1
 KP, KV = 20.0, 0.5
-COMPILER = ('<mujoco><compiler inertiafromgeom="false" discardvisual="true" '
-            'fusestatic="true" balanceinertia="false"/></mujoco>')
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from mujoco_go2 import default_pose as pose_list, load_urdf_text  # noqa: E402
 
 
 def load(urdf_path, actuated, cone=mujoco.mjtCone.mjCONE_PYRAMIDAL):
-    urdf = urdf_path.read_text()
-    head = urdf.index(">", urdf.index("<robot")) + 1
-    spec = mujoco.MjSpec.from_string(urdf[:head] + COMPILER + urdf[head:])
-    spec.option.timestep = TIMESTEP
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = cone
-    spec.option.iterations = 200
-    spec.option.tolerance = 1e-12
-    spec.worldbody.first_body().add_freejoint()
-    for g in spec.geoms:
-        g.contype, g.conaffinity = 1, 0  # no self-collision
-        g.friction = [1.0, 0.005, 0.0001]
-    floor = spec.worldbody.add_geom()
-    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
-    floor.size = [0, 0, 1]
-    floor.contype, floor.conaffinity = 1, 1
-    floor.friction = [1.0, 0.005, 0.0001]
-    for j in spec.joints:
-        if j.type != mujoco.mjtJoint.mjJNT_FREE:
-            j.armature = ARMATURE
-    if actuated:
-        for j in spec.joints:
-            if j.type == mujoco.mjtJoint.mjJNT_FREE:
-                continue
-            a = spec.add_actuator()
-            a.target = j.name
-            a.trntype = mujoco.mjtTrn.mjTRN_JOINT
-            a.set_to_position(kp=KP, kv=KV)
-            a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            a.forcerange = [-j.actfrcrange[1] if j.actfrcrange[1] > 0 else -1e9, j.actfrcrange[1] if j.actfrcrange[1] > 0 else 1e9]
-    model = spec.compile()
-    return model
+    return load_urdf_text(urdf_path.read_text(), actuated, TIMESTEP, ARMATURE, KP, KV, cone)
 
 
 def default_pose(model):
-    pose = []
-    for j in range(1, model.njnt):
-        name = model.joint(j).name
-        pose.append(0.0 if "hip" in name else (0.8 if name.startswith("F") else 1.0) if "thigh" in name else -1.5)
-    return np.array(pose)
+    return np.array(pose_list(model))
 
 
 def run(model, data, steps, ctrl_fn=None, record=None):

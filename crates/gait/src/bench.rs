@@ -6,11 +6,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use gait_model::{Model, RootJoint};
-use gait_sim::{Batch, F32x8, F64x4, Real, Scalar};
+use gait_sim::{Batch, F32x8, F64x4, Real, Scalar, Sim, SimConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 const PINOCCHIO_SCRIPT: &str = include_str!("../../../tools/bench_pinocchio.py");
+const MUJOCO_SCRIPT: &str = include_str!("../../../tools/bench_mujoco.py");
+const MUJOCO_MODEL_SCRIPT: &str = include_str!("../../../tools/mujoco_go2.py");
 
 #[derive(Serialize)]
 struct DynamicsRow {
@@ -95,7 +97,11 @@ fn median_call_time(mut call: impl FnMut()) -> Duration {
     samples[samples.len() / 2]
 }
 
-fn bench_one<T: Real>(model: &Model, worlds: usize, threads: usize) -> Result<DynamicsRow> {
+fn bench_dynamics_one<T: Real>(
+    model: &Model,
+    worlds: usize,
+    threads: usize,
+) -> Result<DynamicsRow> {
     let mut batch = Batch::<T>::new(model, worlds, threads)?;
     fill_states(model, &mut batch);
     let per_call = median_call_time(|| batch.forward_dynamics());
@@ -110,7 +116,13 @@ fn bench_one<T: Real>(model: &Model, worlds: usize, threads: usize) -> Result<Dy
     })
 }
 
-fn pinocchio(model: &Model) -> std::result::Result<serde_json::Value, String> {
+/// Writes the robot's URDF and the given scripts to a temporary folder and
+/// runs the first script with Python; returns its last line as JSON.
+fn run_python(
+    model: &Model,
+    scripts: &[(&str, &str)],
+    args: &[String],
+) -> std::result::Result<serde_json::Value, String> {
     let dir = std::env::temp_dir().join(format!("gait-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let urdf = match &model.source {
@@ -121,30 +133,38 @@ fn pinocchio(model: &Model) -> std::result::Result<serde_json::Value, String> {
             path
         }
     };
-    let script = dir.join("bench_pinocchio.py");
-    std::fs::write(&script, PINOCCHIO_SCRIPT).map_err(|e| e.to_string())?;
-    let root = match model.root_joint {
-        RootJoint::Floating => "floating",
-        RootJoint::Fixed => "fixed",
-    };
+    for (name, text) in scripts {
+        std::fs::write(dir.join(name), text).map_err(|e| e.to_string())?;
+    }
     let out = Command::new("python3")
-        .arg(&script)
+        .arg(dir.join(scripts[0].0))
         .arg(&urdf)
-        .arg(root)
+        .args(args)
         .output();
     let _ = std::fs::remove_dir_all(&dir);
     let out = out.map_err(|e| format!("python3 did not run: {e}"))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
         let last = err.lines().last().unwrap_or("").to_string();
-        return Err(format!(
-            "Python pin is not usable ({last}); pip install pin"
-        ));
+        return Err(format!("the Python reference failed ({last})"));
     }
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().last().unwrap_or("");
     serde_json::from_str(line)
-        .map_err(|e| format!("unexpected output from the Pinocchio script: {e}"))
+        .map_err(|e| format!("unexpected output from the reference script: {e}"))
+}
+
+fn pinocchio(model: &Model) -> std::result::Result<serde_json::Value, String> {
+    let root = match model.root_joint {
+        RootJoint::Floating => "floating",
+        RootJoint::Fixed => "fixed",
+    };
+    run_python(
+        model,
+        &[("bench_pinocchio.py", PINOCCHIO_SCRIPT)],
+        &[root.to_string()],
+    )
+    .map_err(|e| format!("{e}; pip install pin"))
 }
 
 pub fn dynamics(model: &Model, json: bool) -> Result<String> {
@@ -169,9 +189,9 @@ pub fn dynamics(model: &Model, json: bool) -> Result<String> {
             if use_f64 { "f64" } else { "f32" }
         ));
         rows.push(if use_f64 {
-            bench_one::<F64x4>(model, worlds, threads)?
+            bench_dynamics_one::<F64x4>(model, worlds, threads)?
         } else {
-            bench_one::<F32x8>(model, worlds, threads)?
+            bench_dynamics_one::<F32x8>(model, worlds, threads)?
         });
         progress.inc(1);
     }
@@ -236,6 +256,190 @@ pub fn dynamics(model: &Model, json: bool) -> Result<String> {
             }
         }
         (None, Some(why)) => writeln!(s, "Pinocchio: not measured: {why}")?,
+        (None, None) => {}
+    }
+    Ok(String::from_utf8(s)?)
+}
+
+#[derive(Serialize)]
+struct SimRow {
+    worlds: usize,
+    threads: usize,
+    /// Environment (policy) steps per second, all worlds together (median).
+    env_steps_per_s: f64,
+    /// Core time per world and substep.
+    us_per_world_substep_per_core: f64,
+    mean_contacts: f64,
+}
+
+#[derive(Serialize)]
+struct SimReport {
+    robot: String,
+    dt: f64,
+    substeps: usize,
+    scalar: &'static str,
+    what: &'static str,
+    memory_bytes_per_world: usize,
+    rows: Vec<SimRow>,
+    mujoco: Option<serde_json::Value>,
+    mujoco_not_measured: Option<String>,
+    /// MuJoCo's time per substep over gait's core time per world-substep
+    /// (f32, 4096 worlds, 1 thread).
+    ratio_per_core_vs_mujoco: Option<f64>,
+}
+
+fn bench_sim_one(
+    model: &Model,
+    config: &SimConfig,
+    worlds: usize,
+    threads: usize,
+) -> Result<(SimRow, usize)> {
+    let mut sim = Sim::<F32x8>::new(model, config.clone(), worlds, threads)?;
+    let stand: Vec<f64> = gait_model::builtin::go2_default_pose(model);
+    let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
+    q.extend(&stand);
+    let q: Vec<f32> = q.iter().map(|&x| x as f32).collect();
+    let zeros = vec![0.0f32; model.nv()];
+    for w in 0..worlds {
+        sim.set_state(w, &q, &zeros);
+    }
+    // Random PD targets around the standing pose, fresh every policy step
+    // (drawn beforehand, so that the timing is the simulator's).
+    let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+    let target_sets: Vec<Vec<f32>> = (0..8)
+        .map(|_| {
+            (0..worlds * stand.len())
+                .map(|k| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+                    (stand[k % stand.len()] + 0.6 * (u - 0.5)) as f32
+                })
+                .collect()
+        })
+        .collect();
+    let mut n = 0usize;
+    let per_step = median_call_time(|| {
+        sim.set_all_targets(&target_sets[n % target_sets.len()]);
+        sim.step();
+        n += 1;
+    });
+    let contacts = (0..worlds).map(|w| sim.contact_count(w)).sum::<usize>() as f64 / worlds as f64;
+    let secs = per_step.as_secs_f64();
+    Ok((
+        SimRow {
+            worlds,
+            threads,
+            env_steps_per_s: worlds as f64 / secs,
+            us_per_world_substep_per_core: secs * 1e6 * threads as f64
+                / (worlds * config.substeps) as f64,
+            mean_contacts: contacts,
+        },
+        sim.memory_per_world(),
+    ))
+}
+
+pub fn sim(model: &Model, json: bool) -> Result<String> {
+    let config = SimConfig {
+        armature: Some(0.1),
+        ..SimConfig::default()
+    };
+    let configs: Vec<(usize, usize)> = [1, 64, 1024, 4096]
+        .into_iter()
+        .flat_map(|w| [1, 2].map(|t| (w, t)))
+        .collect();
+    let progress = ProgressBar::new(configs.len() as u64 + 1).with_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_prefix("bench sim");
+    let mut rows = Vec::new();
+    let mut memory = 0;
+    for (worlds, threads) in configs {
+        progress.set_message(format!("{worlds} worlds {threads} threads"));
+        let (row, mem) = bench_sim_one(model, &config, worlds, threads)?;
+        if worlds == 4096 {
+            memory = mem;
+        }
+        rows.push(row);
+        progress.inc(1);
+    }
+    progress.set_message("MuJoCo");
+    let mujoco = run_python(
+        model,
+        &[
+            ("bench_mujoco.py", MUJOCO_SCRIPT),
+            ("mujoco_go2.py", MUJOCO_MODEL_SCRIPT),
+        ],
+        &[config.timestep().to_string(), config.substeps.to_string()],
+    )
+    .map_err(|e| format!("{e}; pip install mujoco"));
+    progress.finish_and_clear();
+    let reference = rows.iter().find(|r| r.worlds == 4096 && r.threads == 1);
+    let mj_us = mujoco
+        .as_ref()
+        .ok()
+        .and_then(|m| m["us_per_substep"].as_f64());
+    let report = SimReport {
+        robot: model.name.clone(),
+        dt: config.dt,
+        substeps: config.substeps,
+        scalar: "f32",
+        what: "policy steps of PD control, contacts (pyramidal cone, PGS) and implicit-damping Euler, random PD targets",
+        memory_bytes_per_world: memory,
+        ratio_per_core_vs_mujoco: mj_us.zip(reference).map(|(m, r)| m / r.us_per_world_substep_per_core),
+        mujoco: mujoco.as_ref().ok().cloned(),
+        mujoco_not_measured: mujoco.err(),
+        rows,
+    };
+    if json {
+        return Ok(serde_json::to_string_pretty(&report)?);
+    }
+    let mut s = Vec::new();
+    writeln!(
+        s,
+        "simulation of {} at dt {} s, {} substeps ({}): {}",
+        report.robot, report.dt, report.substeps, report.scalar, report.what
+    )?;
+    writeln!(
+        s,
+        "{:>7} {:>7} {:>14} {:>22} {:>9}",
+        "worlds", "threads", "env steps/s", "µs/world-substep/core", "contacts"
+    )?;
+    for r in &report.rows {
+        writeln!(
+            s,
+            "{:>7} {:>7} {:>14.0} {:>22.3} {:>9.2}",
+            r.worlds,
+            r.threads,
+            r.env_steps_per_s,
+            r.us_per_world_substep_per_core,
+            r.mean_contacts
+        )?;
+    }
+    writeln!(
+        s,
+        "memory per world (4096 worlds): {} bytes",
+        report.memory_bytes_per_world
+    )?;
+    match (&report.mujoco, &report.mujoco_not_measured) {
+        (Some(m), _) => {
+            writeln!(
+                s,
+                "MuJoCo {} (same model and substep, 1 thread, same run): {:.3} µs per substep",
+                m["mujoco_version"].as_str().unwrap_or("?"),
+                m["us_per_substep"].as_f64().unwrap_or(f64::NAN)
+            )?;
+            if let Some(x) = report.ratio_per_core_vs_mujoco {
+                writeln!(
+                    s,
+                    "ratio per core vs MuJoCo (4096 worlds, 1 thread): {x:.2}×"
+                )?;
+            }
+        }
+        (None, Some(why)) => writeln!(s, "MuJoCo: not measured: {why}")?,
         (None, None) => {}
     }
     Ok(String::from_utf8(s)?)

@@ -60,6 +60,15 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Policy steps per second (dt 0.02, default substeps) at 1/64/1024/4096
+    /// worlds, 1/2 threads, random PD targets; MuJoCo in the same run when
+    /// Python `mujoco` is installed.
+    Sim {
+        #[command(flatten)]
+        robot: RobotArgs,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Which robot to load.
@@ -146,6 +155,13 @@ fn main() -> Result<()> {
         Command::Bench(BenchCommand::Dynamics { robot, json }) => {
             let model = robot.load()?;
             print!("{}", bench::dynamics(&model, json)?);
+            if json {
+                println!();
+            }
+        }
+        Command::Bench(BenchCommand::Sim { robot, json }) => {
+            let model = robot.load()?;
+            print!("{}", bench::sim(&model, json)?);
             if json {
                 println!();
             }
