@@ -25,6 +25,7 @@ SUBSTEPS = 4
 ARMATURE = 0.1
 KP, KV = 20.0, 0.5
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from mujoco_go2 import COMPILER as COMPILER_TAG  # noqa: E402
 from mujoco_go2 import default_pose as pose_list, load_urdf_text  # noqa: E402
 
 
@@ -141,6 +142,24 @@ def main():
     data.qvel[0] = 1.0
     out["box_slide_elliptic"] = {"start_qpos": data.qpos.tolist(), "start_qvel": data.qvel.tolist(),
                                  "trace": run(box_e, data, 25, record=base)}
+    # f. friction loss: a turntable driven by PD (kv 0) towards two targets, 1 s.
+    spec = mujoco.MjSpec.from_string((ROOT / "crates/gait-sim/tests/data/turntable.urdf").read_text().replace(
+        '<robot name="turntable">', '<robot name="turntable">' + COMPILER_TAG, 1))
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.iterations, spec.option.tolerance = 200, 1e-12
+    act = spec.add_actuator()
+    act.target, act.trntype = "spin", mujoco.mjtTrn.mjTRN_JOINT
+    act.set_to_position(kp=KP, kv=0.0)
+    table = spec.compile()
+    out["friction_loss"] = []
+    for target in [0.01, 0.5]:
+        data = mujoco.MjData(table)
+        data.ctrl[:] = target
+        for _ in range(50 * SUBSTEPS):
+            mujoco.mj_step(table, data)
+        out["friction_loss"].append({"target": target, "final_q": float(data.qpos[0])})
+
     print(f"box stops after {dist:.5f} m; v^2/(2 mu g) = {1 / (2 * 9.81):.5f} m")
     print("drop final z", out["drop"][-1]["pos"][2], "passive final z", out["passive"][-1]["pos"][2])
     tr = out["trot"]["trace"]

@@ -285,3 +285,41 @@ fn a_sliding_box_with_the_elliptic_cone_matches_mujoco() {
     assert!((ours - mujoco).abs() <= 0.02 * mujoco);
     assert!((fine - exact).abs() <= 0.02 * exact);
 }
+
+#[test]
+fn friction_loss_matches_mujoco() {
+    // A turntable with 0.5 N·m of friction loss driven by PD (Kd 0) towards
+    // 0.01 rad (0.2 N·m: held, but for the soft constraint's creep) and
+    // 0.5 rad (10 N·m: it turns).
+    let r = reference();
+    let model = gait_model::load_file(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/turntable.urdf"),
+        &Default::default(),
+    )
+    .unwrap();
+    let mut finals = Vec::new();
+    for case in r["friction_loss"].as_array().unwrap() {
+        let target = case["target"].as_f64().unwrap();
+        let mut sim = Sim::<f64>::new(
+            &model,
+            SimConfig {
+                kd: 0.0,
+                ..SimConfig::default()
+            },
+            1,
+            1,
+        )
+        .unwrap();
+        sim.set_state(0, &[0.0], &[0.0]);
+        sim.set_targets(0, &[target]);
+        for _ in 0..50 {
+            sim.step();
+        }
+        let (ours, theirs) = (sim.q(0)[0], case["final_q"].as_f64().unwrap());
+        eprintln!("friction loss, target {target}: gait {ours:.9} MuJoCo {theirs:.9}");
+        assert!((ours - theirs).abs() < 1e-6);
+        finals.push(ours / target);
+    }
+    // Held: it covers a fraction of the way that turning does not.
+    assert!(finals[0] < 0.7 && finals[1] > 0.95, "{finals:?}");
+}

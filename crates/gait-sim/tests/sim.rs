@@ -121,11 +121,11 @@ fn a_reset_touches_only_the_worlds_reset() {
     let mut q = vec![1.0, 2.0, 0.5, 0.0, 0.0, 0.0, 1.0];
     q.extend(stand(&go2));
     sim.reset(&[3, 9], &of::<F32x8>(&q), &of::<F32x8>(&[0.0; 18]));
-    for w in 0..12 {
+    for (w, old) in before.iter().enumerate() {
         if w == 3 || w == 9 {
             assert_eq!(sim.q(w), of::<F32x8>(&q));
         } else {
-            assert_eq!(sim.q(w), before[w]);
+            assert_eq!(&sim.q(w), old);
         }
     }
 }

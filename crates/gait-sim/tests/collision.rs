@@ -1,0 +1,151 @@
+//! Ground contacts of each primitive against hand-derived positions and
+//! depths (MuJoCo's conventions: the contact point halfway between the
+//! surfaces, at most four points for a box or a cylinder).
+
+use gait_model::{Pose, Shape};
+use gait_sim::collision::{candidates, geom_pose, slots_of, Candidate, Geom, Terrain};
+use gait_sim::spatial::{Xform, M3, V3};
+use glam::{DMat3, DVec3};
+
+fn geom(shape: Shape) -> Geom {
+    Geom {
+        body: 0,
+        rot: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        pos: [0.0; 3],
+        shape,
+        first_slot: 0,
+    }
+}
+
+fn contacts(shape: Shape, pose: Pose) -> Vec<Candidate<f64>> {
+    let g = geom(shape);
+    let r = pose.rotation;
+    let body = Xform {
+        rot: M3([
+            [r.x_axis.x, r.y_axis.x, r.z_axis.x],
+            [r.x_axis.y, r.y_axis.y, r.z_axis.y],
+            [r.x_axis.z, r.y_axis.z, r.z_axis.z],
+        ]),
+        pos: V3(pose.translation.to_array()),
+    };
+    let world = geom_pose(&g, &body);
+    let mut out = vec![Candidate::default(); slots_of(&shape)];
+    candidates(&g, &world, &Terrain::Plane { height: 0.0 }, &mut out);
+    out.into_iter().filter(|c| c.active == 1.0).collect()
+}
+
+fn at(x: f64, y: f64, z: f64) -> Pose {
+    Pose::new(DMat3::IDENTITY, DVec3::new(x, y, z))
+}
+
+fn close(a: &V3<f64>, b: [f64; 3]) -> bool {
+    (0..3).all(|k| (a.0[k] - b[k]).abs() < 1e-12)
+}
+
+#[test]
+fn a_sphere_touches_at_its_lowest_point() {
+    let c = contacts(Shape::Sphere { radius: 0.1 }, at(0.3, -0.2, 0.09));
+    assert_eq!(c.len(), 1);
+    assert!((c[0].dist + 0.01).abs() < 1e-12);
+    // Halfway between the sphere's lowest point (z = −0.01) and the plane.
+    assert!(close(&c[0].pos, [0.3, -0.2, -0.005]));
+    assert!(contacts(Shape::Sphere { radius: 0.1 }, at(0.0, 0.0, 0.1001)).is_empty());
+}
+
+#[test]
+fn a_lying_capsule_touches_at_both_ends() {
+    // Axis along x after a quarter turn about y; ends at x = ±0.2.
+    let pose = Pose::from_xyz_rpy(
+        DVec3::new(0.0, 0.0, 0.045),
+        DVec3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0),
+    );
+    let c = contacts(
+        Shape::Capsule {
+            radius: 0.05,
+            length: 0.4,
+        },
+        pose,
+    );
+    assert_eq!(c.len(), 2);
+    for cand in &c {
+        assert!((cand.dist + 0.005).abs() < 1e-12);
+        assert!((cand.pos.0[0].abs() - 0.2).abs() < 1e-12);
+        assert!((cand.pos.0[2] + 0.0025).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn a_box_resting_flat_touches_at_its_four_bottom_corners() {
+    let c = contacts(
+        Shape::Box {
+            size: DVec3::new(0.4, 0.2, 0.1),
+        },
+        at(1.0, 0.0, 0.049),
+    );
+    assert_eq!(c.len(), 4);
+    let mut corners: Vec<(f64, f64)> = c.iter().map(|k| (k.pos.0[0], k.pos.0[1])).collect();
+    corners.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let want = [(0.8, -0.1), (0.8, 0.1), (1.2, -0.1), (1.2, 0.1)];
+    for (g, w) in corners.iter().zip(want) {
+        assert!(
+            (g.0 - w.0).abs() < 1e-12 && (g.1 - w.1).abs() < 1e-12,
+            "{corners:?}"
+        );
+    }
+    assert!(c
+        .iter()
+        .all(|k| (k.dist + 0.001).abs() < 1e-12 && (k.pos.0[2] + 0.0005).abs() < 1e-12));
+    // Tilted about x so that one long edge is lowest: two corners touch.
+    let tilted = Pose::from_xyz_rpy(DVec3::new(0.0, 0.0, 0.08), DVec3::new(0.5, 0.0, 0.0));
+    let c = contacts(
+        Shape::Box {
+            size: DVec3::new(0.4, 0.2, 0.1),
+        },
+        tilted,
+    );
+    assert_eq!(c.len(), 2);
+    let lowest = 0.08 - 0.1 * 0.5_f64.sin() - 0.05 * 0.5_f64.cos();
+    assert!(c.iter().all(|k| (k.dist - lowest).abs() < 1e-12));
+}
+
+#[test]
+fn a_standing_cylinder_touches_at_four_rim_points_and_a_lying_one_along_a_line() {
+    // Upright, slightly sunk: MuJoCo's four points: one rim point, the
+    // same rim point on the top cap is out of reach, two more at ±120°.
+    let c = contacts(
+        Shape::Cylinder {
+            radius: 0.1,
+            length: 0.3,
+        },
+        at(0.0, 0.0, 0.149),
+    );
+    assert_eq!(c.len(), 3, "the far-cap point is 0.3 m up");
+    for k in &c {
+        assert!((k.dist + 0.001).abs() < 1e-12);
+        let r = (k.pos.0[0].powi(2) + k.pos.0[1].powi(2)).sqrt();
+        assert!((r - 0.1).abs() < 1e-12, "rim point at radius {r}");
+    }
+    // Lying along x: the lowest generator line, both cap ends touch.
+    let lying = Pose::from_xyz_rpy(
+        DVec3::new(0.0, 0.0, 0.099),
+        DVec3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0),
+    );
+    let c = contacts(
+        Shape::Cylinder {
+            radius: 0.1,
+            length: 0.3,
+        },
+        lying,
+    );
+    assert!(c.len() >= 2);
+    let ends: Vec<f64> = c
+        .iter()
+        .filter(|k| (k.dist + 0.001).abs() < 1e-9)
+        .map(|k| k.pos.0[0])
+        .collect();
+    assert!(
+        ends.iter().any(|x| (x - 0.15).abs() < 1e-9)
+            && ends.iter().any(|x| (x + 0.15).abs() < 1e-9),
+        "{ends:?}"
+    );
+}
