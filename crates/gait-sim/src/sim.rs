@@ -54,8 +54,8 @@ pub struct SimConfig {
     pub frictionloss: Option<f64>,
     /// Gauss–Seidel sweeps per substep.
     pub solver_sweeps: usize,
-    /// Contacts solved per pack of worlds at most (the deepest beyond it are
-    /// not dropped: the first found are kept, in geom order).
+    /// Contacts solved per pack of worlds at most; beyond it, the first found
+    /// (in geom order) are kept and the rest counted by [`Sim::dropped_contacts`].
     pub max_contacts: usize,
     pub terrain: Terrain,
     pub gravity: [f64; 3],
@@ -79,7 +79,7 @@ impl Default for SimConfig {
             damping: None,
             frictionloss: None,
             solver_sweeps: 20,
-            max_contacts: 32,
+            max_contacts: 48,
             terrain: Terrain::default(),
             gravity: [0.0, 0.0, -9.81],
         }
@@ -152,6 +152,8 @@ struct Scratch<T: Real> {
     jt: [Vec<T>; 2],
     candidates: Vec<Candidate<T>>,
     active: Vec<(usize, usize)>,
+    /// Contact slots active in some lane but beyond `max_contacts`.
+    dropped: usize,
     /// World-frame axis and origin of every dof.
     dof_axis: Vec<V3<T>>,
     dof_origin: Vec<V3<T>>,
@@ -210,6 +212,8 @@ pub struct Sim<T: Real> {
     external: Vec<T>,
     warm: Vec<T>,
     contacts: Vec<T>,
+    /// Per pack: contact slots left out by the `max_contacts` cap, summed over substeps.
+    dropped: Vec<usize>,
     nonfinite: Vec<bool>,
     any_external: Vec<bool>,
     scratch: Vec<Mutex<Scratch<T>>>,
@@ -414,6 +418,7 @@ impl<T: Real> Sim<T> {
                     jt: [vec![T::zero(); nv], vec![T::zero(); nv]],
                     candidates: vec![Candidate::default(); slots],
                     active: Vec::with_capacity(slots),
+                    dropped: 0,
                     dof_axis: vec![V3::zero(); nv],
                     dof_origin: vec![V3::zero(); nv],
                     dof_rotational: vec![false; nv],
@@ -429,6 +434,7 @@ impl<T: Real> Sim<T> {
             external: vec![T::zero(); packs * nb * 6],
             warm: vec![T::zero(); packs * consts.warm_len],
             contacts: vec![T::zero(); packs],
+            dropped: vec![0; packs],
             nonfinite: vec![false; worlds],
             any_external: vec![false; packs],
             consts,
@@ -534,6 +540,13 @@ impl<T: Real> Sim<T> {
     pub fn torques(&self, world: usize) -> Vec<T::Scalar> {
         Self::get(&self.torque, self.joint_count(), world)
     }
+    /// Contact slots (summed over packs and substeps since the start) that
+    /// were active but not solved because a pack had more than
+    /// `max_contacts`: zero unless the cap is too small.
+    pub fn dropped_contacts(&self) -> usize {
+        self.dropped.iter().sum()
+    }
+
     /// Number of active contacts of a world in the last substep.
     pub fn contact_count(&self, world: usize) -> usize {
         self.contacts[world / T::LANES]
@@ -616,12 +629,13 @@ impl<T: Real> Sim<T> {
                     torque: &mut [T],
                     ext: &[T],
                     warm: &mut [T],
-                    contacts: &mut T| {
+                    (contacts, dropped): (&mut T, &mut usize)| {
             let thread = rayon::current_thread_index().unwrap_or(0);
             let mut s = scratch[thread].lock().expect("scratch lock");
             let ext = if any_external[p] { Some(ext) } else { None };
             for _ in 0..substeps {
                 *contacts = substep(c, &mut s, q, v, target, torque, ext, warm);
+                *dropped += s.dropped;
             }
         };
         let sequential = self.pool.current_num_threads() == 1 || self.packs <= 2;
@@ -633,7 +647,7 @@ impl<T: Real> Sim<T> {
             .zip(self.torque.chunks_mut(nj.max(1)))
             .zip(self.external.chunks(nb * 6))
             .zip(self.warm.chunks_mut(wl))
-            .zip(self.contacts.iter_mut())
+            .zip(self.contacts.iter_mut().zip(self.dropped.iter_mut()))
             .enumerate();
         if sequential {
             for (p, ((((((q, v), t), tau), e), w), n)) in chunks {
@@ -757,10 +771,15 @@ fn substep<T: Real>(
         );
     }
     s.active.clear();
+    s.dropped = 0;
     for g in &c.geoms {
         for slot in g.first_slot..g.first_slot + collision::slots_of(&g.shape) {
-            if s.candidates[slot].active.any_positive() && s.active.len() < c.max_contacts {
-                s.active.push((slot, g.body));
+            if s.candidates[slot].active.any_positive() {
+                if s.active.len() < c.max_contacts {
+                    s.active.push((slot, g.body));
+                } else {
+                    s.dropped += 1;
+                }
             }
         }
     }
