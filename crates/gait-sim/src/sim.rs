@@ -78,7 +78,7 @@ impl Default for SimConfig {
             armature: None,
             damping: None,
             frictionloss: None,
-            solver_sweeps: 20,
+            solver_sweeps: 10,
             max_contacts: 48,
             terrain: Terrain::default(),
             gravity: [0.0, 0.0, -9.81],
@@ -150,6 +150,7 @@ struct Scratch<T: Real> {
     kv_eff: Vec<T>,
     jn: Vec<T>,
     jt: [Vec<T>; 2],
+    chain: Vec<usize>,
     candidates: Vec<Candidate<T>>,
     active: Vec<(usize, usize)>,
     /// Contact slots active in some lane but beyond `max_contacts`.
@@ -173,6 +174,9 @@ struct Rows<T: Real> {
     limit: Vec<T>,
     mask: Vec<T>,
     warm: Vec<usize>,
+    /// The dofs where each row's Jacobian can be non-zero (`nv` slots per row).
+    support: Vec<usize>,
+    support_len: Vec<usize>,
     a: Vec<T>,
     b: Vec<T>,
     f: Vec<T>,
@@ -191,6 +195,8 @@ impl<T: Real> Rows<T> {
             limit: vec![T::zero(); cap],
             mask: vec![T::zero(); cap],
             warm: vec![0; cap],
+            support: vec![0; cap * nv],
+            support_len: vec![0; cap],
             a: vec![T::zero(); cap * cap],
             b: vec![T::zero(); cap],
             f: vec![T::zero(); cap],
@@ -415,6 +421,7 @@ impl<T: Real> Sim<T> {
                     qacc: vec![T::zero(); nv],
                     kv_eff: vec![T::zero(); nv],
                     jn: vec![T::zero(); nv],
+                    chain: vec![0; nv],
                     jt: [vec![T::zero(); nv], vec![T::zero(); nv]],
                     candidates: vec![Candidate::default(); slots],
                     active: Vec::with_capacity(slots),
@@ -801,12 +808,17 @@ fn substep<T: Real>(
         }
         let cand = s.candidates[slot];
         contact_count += cand.active;
-        let chain = body_dofs(tree, body);
+        let mut chain_len = 0;
+        for k in body_dofs(tree, body) {
+            s.chain[chain_len] = k;
+            chain_len += 1;
+        }
+        let chain = &s.chain[..chain_len];
         // Jacobian rows along the normal and the two tangents.
         let (jn, jt) = (&mut s.jn, &mut s.jt);
         jn.iter_mut().for_each(|x| *x = zero);
         jt.iter_mut().flatten().for_each(|x| *x = zero);
-        for k in chain {
+        for &k in chain {
             let col = point_column_ref(&s.dof_axis, &s.dof_origin, &s.dof_rotational, k, cand.pos);
             jn[k] = col.dot(normal);
             jt[0][k] = col.dot(tangents[0]);
@@ -818,6 +830,7 @@ fn substep<T: Real>(
         let row_of = RowSpec {
             nv,
             v,
+            support: chain,
             b_imp,
             mask: cand.active,
         };
@@ -891,6 +904,8 @@ fn substep<T: Real>(
             let row = &mut rows.j[i * nv..(i + 1) * nv];
             row.iter_mut().for_each(|x| *x = zero);
             row[k] = T::from_f64(sign);
+            rows.support[i * nv] = k;
+            rows.support_len[i] = 1;
             let d = c.limit.impedance(dist);
             let (k_imp, b_imp) = kb(&c.limit);
             rows.aref[i] = -b_imp * (T::from_f64(sign) * v[k]) - k_imp * d * dist;
@@ -905,6 +920,8 @@ fn substep<T: Real>(
             let row = &mut rows.j[i * nv..(i + 1) * nv];
             row.iter_mut().for_each(|x| *x = zero);
             row[k] = one;
+            rows.support[i * nv] = k;
+            rows.support_len[i] = 1;
             // Friction loss has no spring (K = 0) and the impedance of zero violation.
             let d = c.floss.impedance(zero);
             let (_, b_imp) = kb(&c.floss);
@@ -929,11 +946,13 @@ fn substep<T: Real>(
         dynamics::solve(tree, &s.factor, &s.inv_d, dst);
     }
     for i in 0..n {
+        // Row i's Jacobian is non-zero only on its support (a leg and the base).
         let ji = &rows.j[i * nv..(i + 1) * nv];
+        let support = &rows.support[i * nv..i * nv + rows.support_len[i]];
         for jdx in i..n {
             let mj = &rows.minv_j[jdx * nv..(jdx + 1) * nv];
             let mut acc = zero;
-            for k in 0..nv {
+            for &k in support {
                 acc += ji[k] * mj[k];
             }
             rows.a[i * rows.cap + jdx] = acc;
@@ -941,7 +960,7 @@ fn substep<T: Real>(
         }
         rows.a[i * rows.cap + i] += rows.r[i];
         let mut ja0 = zero;
-        for k in 0..nv {
+        for &k in support {
             ja0 += ji[k] * s.a0[k];
         }
         rows.b[i] = ja0 - rows.aref[i];
@@ -968,7 +987,7 @@ fn substep<T: Real>(
     for i in 0..n {
         let fi = rows.f[i];
         let ji = &rows.j[i * nv..(i + 1) * nv];
-        for k in 0..nv {
+        for &k in &rows.support[i * nv..i * nv + rows.support_len[i]] {
             s.qacc[k] += ji[k] * fi;
         }
     }
@@ -1046,6 +1065,8 @@ impl Iterator for ChainIter<'_> {
 struct RowSpec<'a, T> {
     nv: usize,
     v: &'a [T],
+    /// The dofs that move the contact's body: where its rows can be non-zero.
+    support: &'a [usize],
     b_imp: T,
     mask: T,
 }
@@ -1070,11 +1091,14 @@ impl<T: Real> RowSpec<'_, T> {
         }
         let nv = self.nv;
         let row = &mut rows.j[i * nv..(i + 1) * nv];
+        row.iter_mut().for_each(|x| *x = T::zero());
         let mut vel = T::zero();
-        for k in 0..nv {
+        for (n, &k) in self.support.iter().enumerate() {
             row[k] = build(k);
             vel += row[k] * self.v[k];
+            rows.support[i * nv + n] = k;
         }
+        rows.support_len[i] = self.support.len();
         rows.aref[i] = -self.b_imp * vel - spring;
         rows.r[i] = r;
         rows.bound[i] = bound;
