@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use crate::dynamics::{self, Workspace};
 use crate::real::Real;
+use crate::soa;
 use crate::tree::Tree;
 
 /// Batches of at most this many packs are not worth waking the pool for.
@@ -105,15 +106,11 @@ impl<T: Real> Batch<T> {
 
     fn put(buf: &mut [T], len: usize, world: usize, values: &[T::Scalar]) {
         assert_eq!(values.len(), len, "expected {len} values");
-        let (pack, lane) = (world / T::LANES, world % T::LANES);
-        for (k, &x) in values.iter().enumerate() {
-            buf[pack * len + k].set_lane(lane, x);
-        }
+        soa::put(buf, len, world, values);
     }
 
     fn get(buf: &[T], len: usize, world: usize) -> Vec<T::Scalar> {
-        let (pack, lane) = (world / T::LANES, world % T::LANES);
-        (0..len).map(|k| buf[pack * len + k].lane(lane)).collect()
+        soa::get(buf, len, len, world)
     }
 
     pub fn set_q(&mut self, world: usize, q: &[T::Scalar]) {

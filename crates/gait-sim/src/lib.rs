@@ -37,6 +37,7 @@ pub mod conventions;
 pub mod dynamics;
 pub mod real;
 pub mod sim;
+pub mod soa;
 pub mod spatial;
 pub mod tree;
 

@@ -23,6 +23,7 @@ use crate::collision::{self, Candidate, Geom, Terrain};
 use crate::constraint::{pgs, Cone, Impedance, RowBound, SoftParams};
 use crate::dynamics::{self, Workspace};
 use crate::real::{Real, Scalar};
+use crate::soa;
 use crate::spatial::V3;
 use crate::tree::{JointMotion, Tree};
 
@@ -478,17 +479,11 @@ impl<T: Real> Sim<T> {
     /// Buffers hold `len.max(1)` values per pack (a robot may have no joints).
     fn put(buf: &mut [T], len: usize, world: usize, values: &[T::Scalar]) {
         assert_eq!(values.len(), len, "expected {len} values");
-        let (pack, lane) = (world / T::LANES, world % T::LANES);
-        for (k, &x) in values.iter().enumerate() {
-            buf[pack * len.max(1) + k].set_lane(lane, x);
-        }
+        soa::put(buf, len.max(1), world, values);
     }
 
     fn get(buf: &[T], len: usize, world: usize) -> Vec<T::Scalar> {
-        let (pack, lane) = (world / T::LANES, world % T::LANES);
-        (0..len)
-            .map(|k| buf[pack * len.max(1) + k].lane(lane))
-            .collect()
+        soa::get(buf, len.max(1), len, world)
     }
 
     /// Sets a world's state (gait's coordinates, see the crate docs).
