@@ -66,7 +66,7 @@ impl<T: Real> Batch<T> {
                 reason: e.to_string(),
             })?;
         let packs = worlds.div_ceil(T::LANES);
-        let (nq, nv, nb) = (tree.nq, tree.nv, tree.body_count());
+        let (nq, nv) = (tree.nq, tree.nv);
         let mut q = vec![T::zero(); packs * nq];
         if tree.floating {
             // The neutral state: identity orientation.
@@ -75,7 +75,7 @@ impl<T: Real> Batch<T> {
             }
         }
         let workspaces = (0..pool.current_num_threads())
-            .map(|_| Mutex::new(Workspace::new(nb)))
+            .map(|_| Mutex::new(Workspace::for_tree(&tree)))
             .collect();
         Ok(Self {
             worlds,
@@ -217,7 +217,7 @@ impl Single {
     pub fn new(tree: Tree<f64>) -> Self {
         let nv = tree.nv;
         Self {
-            ws: Workspace::new(tree.body_count()),
+            ws: Workspace::for_tree(&tree),
             mass: vec![0.0; nv * nv],
             bias: vec![0.0; nv],
             qdd: vec![0.0; nv],

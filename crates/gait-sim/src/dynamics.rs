@@ -26,6 +26,9 @@ pub struct Workspace<T> {
     pub acc: Vec<Motion<T>>,
     pub force: Vec<Force<T>>,
     pub composite: Vec<BodyInertia<T>>,
+    /// The root body's mass properties, which may differ per world (an added
+    /// payload, a shifted centre of mass); set from the tree by `for_tree`.
+    pub base_inertia: BodyInertia<T>,
 }
 
 impl<T: Real> Workspace<T> {
@@ -37,12 +40,20 @@ impl<T: Real> Workspace<T> {
             acc: vec![Motion::default(); bodies],
             force: vec![Force::default(); bodies],
             composite: vec![BodyInertia::default(); bodies],
+            base_inertia: BodyInertia::default(),
         }
+    }
+
+    /// A workspace whose root mass properties are the tree's.
+    pub fn for_tree(tree: &Tree<T::Scalar>) -> Self {
+        let mut ws = Self::new(tree.body_count());
+        ws.base_inertia = body_inertia(tree, 0);
+        ws
     }
 }
 
 #[inline(always)]
-fn body_inertia<T: Real>(tree: &Tree<T::Scalar>, i: usize) -> BodyInertia<T> {
+pub(crate) fn body_inertia<T: Real>(tree: &Tree<T::Scalar>, i: usize) -> BodyInertia<T> {
     BodyInertia {
         m: T::splat(tree.mass[i]),
         h: V3(tree.first_moment[i].map(T::splat)),
@@ -180,7 +191,7 @@ pub fn bias_forces<T: Real>(tree: &Tree<T::Scalar>, v: &[T], ws: &mut Workspace<
             lin: root.rot.tmul_vec(-g),
             ang: V3::zero(),
         };
-        let inertia = body_inertia::<T>(tree, 0);
+        let inertia = ws.base_inertia;
         let momentum = inertia.apply(&ws.vel[0]);
         ws.force[0] = inertia.apply(&ws.acc[0]) + ws.vel[0].cross_force(&momentum);
     } else {
@@ -229,7 +240,8 @@ pub fn bias_forces<T: Real>(tree: &Tree<T::Scalar>, v: &[T], ws: &mut Workspace<
 pub fn mass_matrix<T: Real>(tree: &Tree<T::Scalar>, ws: &mut Workspace<T>, m: &mut [T]) {
     let nv = tree.nv;
     let nb = tree.body_count();
-    for i in 0..nb {
+    ws.composite[0] = ws.base_inertia;
+    for i in 1..nb {
         ws.composite[i] = body_inertia(tree, i);
     }
     for i in (1..nb).rev() {

@@ -23,7 +23,6 @@ use crate::collision::{self, Candidate, Geom, Terrain};
 use crate::constraint::{pgs, Cone, Impedance, RowBound, SoftParams};
 use crate::dynamics::{self, Workspace};
 use crate::real::{Real, Scalar};
-use crate::soa;
 use crate::spatial::V3;
 use crate::tree::{JointMotion, Tree};
 
@@ -107,14 +106,31 @@ pub enum SimError {
     ThreadPool { threads: usize, reason: String },
 }
 
+/// Physical parameters that may differ between worlds (domain randomisation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldParams {
+    /// Coulomb friction of this world's contacts.
+    pub friction: f64,
+    /// PD gains.
+    pub kp: f64,
+    pub kd: f64,
+    /// Scales the actuator torque and its limits (1: nominal motors).
+    pub motor_strength: f64,
+    /// Mass added to the base (kg), at the base's centre of mass.
+    pub added_base_mass: f64,
+    /// Shift of the base's centre of mass (m, base frame).
+    pub base_com_offset: [f64; 3],
+}
+
 /// Everything that is the same for every world, in the simulator's scalar.
+/// Per-lane parameters stored per pack: friction, kp, kd, motor strength.
+const PARAMS: usize = 4;
+
 struct Consts<S: Scalar> {
     tree: Tree<S>,
     geoms: Vec<Geom>,
     slots: usize,
     h: f64,
-    kp: f64,
-    kd: f64,
     effort: Vec<f64>,
     damping: Vec<f64>,
     frictionloss: Vec<f64>,
@@ -123,8 +139,6 @@ struct Consts<S: Scalar> {
     /// MuJoCo's `body_invweight0` (translation) and `dof_invweight0`.
     body_invweight: Vec<f64>,
     dof_invweight: Vec<f64>,
-    friction: f64,
-    mu_reg: f64,
     cone: Cone,
     impratio: f64,
     contact: Impedance,
@@ -205,24 +219,39 @@ impl<T: Real> Rows<T> {
     }
 }
 
-/// N worlds of one robot on the ground.
-pub struct Sim<T: Real> {
-    consts: Consts<T::Scalar>,
-    config: SimConfig,
-    worlds: usize,
-    packs: usize,
+/// The state of one pack of `LANES` worlds.
+#[derive(Clone)]
+struct Pack<T: Real> {
     q: Vec<T>,
     v: Vec<T>,
     target: Vec<T>,
     torque: Vec<T>,
     /// Per body: force (3) and torque (3), world frame, at the body's centre of mass.
     external: Vec<T>,
+    any_external: bool,
+    /// Warm start of the constraint forces, by row identity.
     warm: Vec<T>,
-    contacts: Vec<T>,
-    /// Per pack: contact slots left out by the `max_contacts` cap, summed over substeps.
-    dropped: Vec<usize>,
+    /// Active contacts per lane in the last substep.
+    contacts: T,
+    /// Per body: 1 where it touched the ground during the last step.
+    body_contact: Vec<T>,
+    /// Friction, kp, kd, motor strength per lane.
+    params: [T; PARAMS],
+    /// The base's mass properties per lane.
+    base_inertia: crate::spatial::BodyInertia<T>,
+    /// Contact slots left out by the `max_contacts` cap, summed over substeps.
+    dropped: usize,
+}
+
+/// N worlds of one robot on the ground.
+pub struct Sim<T: Real> {
+    consts: Consts<T::Scalar>,
+    /// The model's base mass properties (for per-world payloads).
+    base_model: gait_model::Inertia,
+    config: SimConfig,
+    worlds: usize,
+    packs: Vec<Pack<T>>,
     nonfinite: Vec<bool>,
-    any_external: Vec<bool>,
     scratch: Vec<Mutex<Scratch<T>>>,
     pool: rayon::ThreadPool,
 }
@@ -358,8 +387,6 @@ impl<T: Real> Sim<T> {
             geoms,
             slots,
             h,
-            kp: config.kp,
-            kd: config.kd,
             effort,
             damping: joints.iter().map(|j| j.dynamics.damping).collect(),
             frictionloss: joints.iter().map(|j| j.dynamics.friction).collect(),
@@ -385,10 +412,8 @@ impl<T: Real> Sim<T> {
                 .collect(),
             body_invweight,
             dof_invweight,
-            friction: config.friction,
             cone: config.cone,
             impratio: config.impratio.max(1e-15),
-            mu_reg: config.friction / config.impratio.max(1e-15).sqrt(),
             contact: Impedance::new(&config.contact, h),
             limit: Impedance::new(&config.joint_limit, h),
             floss: Impedance::new(&config.friction_loss, h),
@@ -412,7 +437,7 @@ impl<T: Real> Sim<T> {
         let scratch = (0..pool.current_num_threads())
             .map(|_| {
                 Mutex::new(Scratch {
-                    dynamics: Workspace::new(nb),
+                    dynamics: Workspace::for_tree(&consts.tree),
                     m: vec![T::zero(); nv * nv],
                     factor: vec![T::zero(); nv * nv],
                     inv_d: vec![T::zero(); nv],
@@ -434,28 +459,38 @@ impl<T: Real> Sim<T> {
                 })
             })
             .collect();
+        let pack = Pack {
+            q: vec![T::zero(); nq],
+            v: vec![T::zero(); nv],
+            target: vec![T::zero(); nj],
+            torque: vec![T::zero(); nj],
+            external: vec![T::zero(); nb * 6],
+            any_external: false,
+            warm: vec![T::zero(); consts.warm_len],
+            contacts: T::zero(),
+            body_contact: vec![T::zero(); nb],
+            params: [T::zero(); PARAMS],
+            base_inertia: dynamics::body_inertia(&consts.tree, 0),
+            dropped: 0,
+        };
         let mut sim = Self {
-            q: vec![T::zero(); packs * nq],
-            v: vec![T::zero(); packs * nv],
-            target: vec![T::zero(); packs * nj.max(1)],
-            torque: vec![T::zero(); packs * nj.max(1)],
-            external: vec![T::zero(); packs * nb * 6],
-            warm: vec![T::zero(); packs * consts.warm_len],
-            contacts: vec![T::zero(); packs],
-            dropped: vec![0; packs],
+            packs: (0..packs).map(|_| pack.clone()).collect(),
             nonfinite: vec![false; worlds],
-            any_external: vec![false; packs],
+            base_model: model.bodies[0].inertia,
             consts,
             config,
             worlds,
-            packs,
             scratch,
             pool,
         };
         if sim.consts.tree.floating {
-            for p in 0..packs {
-                sim.q[p * nq + 6] = T::from_f64(1.0);
+            for p in &mut sim.packs {
+                p.q[6] = T::from_f64(1.0);
             }
+        }
+        let nominal = sim.nominal_params();
+        for w in 0..worlds {
+            sim.set_world_params(w, &nominal);
         }
         Ok(sim)
     }
@@ -475,34 +510,94 @@ impl<T: Real> Sim<T> {
     pub fn joint_count(&self) -> usize {
         self.consts.effort.len()
     }
-
-    /// Buffers hold `len.max(1)` values per pack (a robot may have no joints).
-    fn put(buf: &mut [T], len: usize, world: usize, values: &[T::Scalar]) {
-        assert_eq!(values.len(), len, "expected {len} values");
-        soa::put(buf, len.max(1), world, values);
+    pub fn body_count(&self) -> usize {
+        self.consts.tree.body_count()
     }
 
-    fn get(buf: &[T], len: usize, world: usize) -> Vec<T::Scalar> {
-        soa::get(buf, len.max(1), len, world)
+    fn locate(world: usize) -> (usize, usize) {
+        (world / T::LANES, world % T::LANES)
+    }
+
+    fn put(buf: &mut [T], lane: usize, values: &[T::Scalar]) {
+        assert_eq!(values.len(), buf.len(), "expected {} values", buf.len());
+        for (cell, &x) in buf.iter_mut().zip(values) {
+            cell.set_lane(lane, x);
+        }
+    }
+
+    fn get(buf: &[T], lane: usize) -> Vec<T::Scalar> {
+        buf.iter().map(|x| x.lane(lane)).collect()
+    }
+
+    /// The parameters every world starts with (from the configuration).
+    pub fn nominal_params(&self) -> WorldParams {
+        WorldParams {
+            friction: self.config.friction,
+            kp: self.config.kp,
+            kd: self.config.kd,
+            motor_strength: 1.0,
+            added_base_mass: 0.0,
+            base_com_offset: [0.0; 3],
+        }
+    }
+
+    /// Gives one world its own friction, gains, motors and base mass.
+    pub fn set_world_params(&mut self, world: usize, p: &WorldParams) {
+        let (pack, lane) = Self::locate(world);
+        let pk = &mut self.packs[pack];
+        for (cell, x) in pk
+            .params
+            .iter_mut()
+            .zip([p.friction, p.kp, p.kd, p.motor_strength])
+        {
+            cell.set_lane(lane, T::Scalar::of(x));
+        }
+        // The base's mass properties with the payload and the shifted centre
+        // of mass, in the (m, m c, I about the origin) form of the dynamics.
+        let base = &self.base_model;
+        let m = base.mass + p.added_base_mass;
+        let com = base.com + glam::DVec3::from_array(p.base_com_offset);
+        let about_origin = gait_model::Inertia {
+            mass: m,
+            com,
+            inertia_com: base.inertia_com,
+        }
+        .inertia_about_origin();
+        let h = com * m;
+        let b = &mut pk.base_inertia;
+        b.m.set_lane(lane, T::Scalar::of(m));
+        for k in 0..3 {
+            b.h.0[k].set_lane(lane, T::Scalar::of(h[k]));
+        }
+        let i = about_origin;
+        let sym = [
+            i.x_axis.x, i.y_axis.y, i.z_axis.z, i.y_axis.x, i.z_axis.x, i.z_axis.y,
+        ];
+        for (k, x) in sym.into_iter().enumerate() {
+            b.i.0[k].set_lane(lane, T::Scalar::of(x));
+        }
     }
 
     /// Sets a world's state (gait's coordinates, see the crate docs).
     pub fn set_state(&mut self, world: usize, q: &[T::Scalar], v: &[T::Scalar]) {
-        let (nq, nv) = (self.nq(), self.nv());
-        Self::put(&mut self.q, nq, world, q);
-        Self::put(&mut self.v, nv, world, v);
+        let (pack, lane) = Self::locate(world);
+        Self::put(&mut self.packs[pack].q, lane, q);
+        Self::put(&mut self.packs[pack].v, lane, v);
     }
     pub fn q(&self, world: usize) -> Vec<T::Scalar> {
-        Self::get(&self.q, self.nq(), world)
+        let (pack, lane) = Self::locate(world);
+        Self::get(&self.packs[pack].q, lane)
     }
     pub fn v(&self, world: usize) -> Vec<T::Scalar> {
-        Self::get(&self.v, self.nv(), world)
+        let (pack, lane) = Self::locate(world);
+        Self::get(&self.packs[pack].v, lane)
     }
     /// PD position targets of a world, one per joint in model order.
     pub fn set_targets(&mut self, world: usize, targets: &[T::Scalar]) {
-        let nj = self.joint_count();
-        Self::put(&mut self.target, nj, world, targets);
+        let (pack, lane) = Self::locate(world);
+        Self::put(&mut self.packs[pack].target, lane, targets);
     }
+
     /// PD targets of every world at once: `worlds × joints` values, world by
     /// world (the environment's batched action).
     pub fn set_all_targets(&mut self, targets: &[T::Scalar]) {
@@ -513,47 +608,90 @@ impl<T: Real> Sim<T> {
             "expected worlds × joints targets"
         );
         for (w, t) in targets.chunks(nj.max(1)).enumerate() {
-            let (pack, lane) = (w / T::LANES, w % T::LANES);
-            for (k, &x) in t.iter().enumerate() {
-                self.target[pack * nj.max(1) + k].set_lane(lane, x);
+            let (pack, lane) = Self::locate(w);
+            for (cell, &x) in self.packs[pack].target.iter_mut().zip(t) {
+                cell.set_lane(lane, x);
             }
         }
     }
 
-    /// Bytes of state and scratch per world (buffers of the packs plus the
+    /// Every world's q, v and applied joint torques into flat buffers
+    /// (`worlds × nq`, `worlds × nv`, `worlds × joints`), without allocating.
+    pub fn export_state(&self, q: &mut [T::Scalar], v: &mut [T::Scalar], torque: &mut [T::Scalar]) {
+        let (nq, nv, nj) = (self.nq(), self.nv(), self.joint_count());
+        assert!(
+            q.len() == self.worlds * nq
+                && v.len() == self.worlds * nv
+                && torque.len() == self.worlds * nj
+        );
+        for w in 0..self.worlds {
+            let (pack, lane) = Self::locate(w);
+            let pk = &self.packs[pack];
+            for k in 0..nq {
+                q[w * nq + k] = pk.q[k].lane(lane);
+            }
+            for k in 0..nv {
+                v[w * nv + k] = pk.v[k].lane(lane);
+            }
+            for k in 0..nj {
+                torque[w * nj + k] = pk.torque[k].lane(lane);
+            }
+        }
+    }
+
+    /// Whether each body of each world touched the ground during the last
+    /// step (`worlds × bodies`).
+    pub fn export_body_contacts(&self, out: &mut [bool]) {
+        let nb = self.body_count();
+        assert_eq!(out.len(), self.worlds * nb);
+        for w in 0..self.worlds {
+            let (pack, lane) = Self::locate(w);
+            for b in 0..nb {
+                out[w * nb + b] = self.packs[pack].body_contact[b].lane(lane).to_f64() > 0.0;
+            }
+        }
+    }
+
+    /// Bytes of state and scratch per world (the packs' buffers plus the
     /// per-thread scratch, divided by the worlds).
     pub fn memory_per_world(&self) -> usize {
         let t = std::mem::size_of::<T>();
-        let state = self.q.len()
-            + self.v.len()
-            + self.target.len()
-            + self.torque.len()
-            + self.external.len()
-            + self.warm.len()
-            + self.contacts.len();
+        let pack = self.packs.first().map_or(0, |p| {
+            (p.q.len()
+                + p.v.len()
+                + p.target.len()
+                + p.torque.len()
+                + p.external.len()
+                + p.warm.len()
+                + p.body_contact.len()
+                + PARAMS
+                + 11)
+                * t
+        });
         let rows = self.scratch.first().map_or(0, |s| {
             let s = s.lock().expect("scratch lock");
             s.rows.j.len() * 2 + s.rows.a.len() + s.m.len() * 2 + s.candidates.len() * 5
         });
-        (state * t + rows * t * self.scratch.len()) / self.worlds
+        (pack * self.packs.len() + rows * t * self.scratch.len()) / self.worlds
     }
 
     /// The joint torques applied in the last substep.
     pub fn torques(&self, world: usize) -> Vec<T::Scalar> {
-        Self::get(&self.torque, self.joint_count(), world)
+        let (pack, lane) = Self::locate(world);
+        Self::get(&self.packs[pack].torque, lane)
     }
+
     /// Contact slots (summed over packs and substeps since the start) that
     /// were active but not solved because a pack had more than
     /// `max_contacts`: zero unless the cap is too small.
     pub fn dropped_contacts(&self) -> usize {
-        self.dropped.iter().sum()
+        self.packs.iter().map(|p| p.dropped).sum()
     }
 
     /// Number of active contacts of a world in the last substep.
     pub fn contact_count(&self, world: usize) -> usize {
-        self.contacts[world / T::LANES]
-            .lane(world % T::LANES)
-            .to_f64() as usize
+        let (pack, lane) = Self::locate(world);
+        self.packs[pack].contacts.lane(lane).to_f64() as usize
     }
 
     /// A force and torque (world frame, at the centre of mass of `body`) held
@@ -565,45 +703,47 @@ impl<T: Real> Sim<T> {
         force: [f64; 3],
         torque: [f64; 3],
     ) {
-        let nb = self.consts.tree.body_count();
-        let (pack, lane) = (world / T::LANES, world % T::LANES);
+        let (pack, lane) = Self::locate(world);
+        let pk = &mut self.packs[pack];
         for (k, x) in force.into_iter().chain(torque).enumerate() {
-            self.external[(pack * nb + body) * 6 + k].set_lane(lane, T::Scalar::of(x));
+            pk.external[body * 6 + k].set_lane(lane, T::Scalar::of(x));
         }
-        self.any_external[pack] = true;
+        pk.any_external = true;
     }
     pub fn clear_external(&mut self) {
-        self.external.iter_mut().for_each(|x| *x = T::zero());
-        self.any_external.iter_mut().for_each(|x| *x = false);
+        for p in &mut self.packs {
+            p.external.iter_mut().for_each(|x| *x = T::zero());
+            p.any_external = false;
+        }
     }
     /// Adds `dv` to a world's velocity (an impulse).
     pub fn add_velocity(&mut self, world: usize, dv: &[f64]) {
-        let nv = self.nv();
-        let (pack, lane) = (world / T::LANES, world % T::LANES);
-        for (k, &x) in dv.iter().enumerate().take(nv) {
-            let cell = &mut self.v[pack * nv + k];
+        let (pack, lane) = Self::locate(world);
+        for (cell, &x) in self.packs[pack].v.iter_mut().zip(dv) {
             let old = cell.lane(lane).to_f64();
             cell.set_lane(lane, T::Scalar::of(old + x));
         }
     }
     /// Puts the given worlds in the given state, clears their solver warm
-    /// start, torques and non-finite flags.
+    /// start, torques, contacts and non-finite flags.
     pub fn reset(&mut self, worlds: &[usize], q: &[T::Scalar], v: &[T::Scalar]) {
-        let (wl, nj) = (self.consts.warm_len, self.joint_count());
         for &w in worlds {
             self.set_state(w, q, v);
-            let (pack, lane) = (w / T::LANES, w % T::LANES);
-            for k in 0..wl {
-                self.warm[pack * wl + k].set_lane(lane, T::Scalar::ZERO);
-            }
-            for k in 0..nj {
-                self.torque[pack * nj.max(1) + k].set_lane(lane, T::Scalar::ZERO);
+            let (pack, lane) = Self::locate(w);
+            let pk = &mut self.packs[pack];
+            for cell in pk
+                .warm
+                .iter_mut()
+                .chain(pk.torque.iter_mut())
+                .chain(pk.body_contact.iter_mut())
+            {
+                cell.set_lane(lane, T::Scalar::ZERO);
             }
             self.nonfinite[w] = false;
         }
     }
-    /// Worlds whose state stopped being finite in the last step (their
-    /// neighbours are unaffected); the caller resets them.
+    /// Worlds whose state stopped being finite (their neighbours are
+    /// unaffected); the caller resets them.
     pub fn nonfinite_worlds(&self) -> Vec<usize> {
         (0..self.worlds).filter(|&w| self.nonfinite[w]).collect()
     }
@@ -612,64 +752,34 @@ impl<T: Real> Sim<T> {
     }
 
     /// Advances every world by one policy step (`substeps` substeps).
+    /// Parallel over packs; allocates nothing.
     pub fn step(&mut self) {
         let c = &self.consts;
-        let (nq, nv, nj, nb, wl) = (
-            c.tree.nq,
-            c.tree.nv,
-            c.effort.len(),
-            c.tree.body_count(),
-            c.warm_len,
-        );
         let scratch = &self.scratch;
         let substeps = self.config.substeps;
-        let any_external = &self.any_external;
-        let work = |p: usize,
-                    q: &mut [T],
-                    v: &mut [T],
-                    target: &[T],
-                    torque: &mut [T],
-                    ext: &[T],
-                    warm: &mut [T],
-                    (contacts, dropped): (&mut T, &mut usize)| {
+        let work = |pack: &mut Pack<T>| {
             let thread = rayon::current_thread_index().unwrap_or(0);
             let mut s = scratch[thread].lock().expect("scratch lock");
-            let ext = if any_external[p] { Some(ext) } else { None };
+            pack.body_contact.iter_mut().for_each(|x| *x = T::zero());
             for _ in 0..substeps {
-                *contacts = substep(c, &mut s, q, v, target, torque, ext, warm);
-                *dropped += s.dropped;
+                substep(c, &mut s, pack);
             }
         };
-        let sequential = self.pool.current_num_threads() == 1 || self.packs <= 2;
-        let chunks = self
-            .q
-            .chunks_mut(nq)
-            .zip(self.v.chunks_mut(nv))
-            .zip(self.target.chunks(nj.max(1)))
-            .zip(self.torque.chunks_mut(nj.max(1)))
-            .zip(self.external.chunks(nb * 6))
-            .zip(self.warm.chunks_mut(wl))
-            .zip(self.contacts.iter_mut().zip(self.dropped.iter_mut()))
-            .enumerate();
-        if sequential {
-            for (p, ((((((q, v), t), tau), e), w), n)) in chunks {
-                work(p, q, v, t, tau, e, w, n);
-            }
+        if self.pool.current_num_threads() == 1 || self.packs.len() <= 2 {
+            self.packs.iter_mut().for_each(work);
         } else {
-            let jobs: Vec<_> = chunks.collect();
-            self.pool.install(|| {
-                jobs.into_par_iter().with_min_len(2).for_each(
-                    |(p, ((((((q, v), t), tau), e), w), n))| work(p, q, v, t, tau, e, w, n),
-                );
-            });
+            let packs = &mut self.packs;
+            self.pool
+                .install(|| packs.par_iter_mut().with_min_len(2).for_each(work));
         }
         // Flag worlds whose state is no longer finite.
         for w in 0..self.worlds {
-            let (pack, lane) = (w / T::LANES, w % T::LANES);
-            let bad = self.q[pack * nq..(pack + 1) * nq]
-                .iter()
-                .chain(&self.v[pack * nv..(pack + 1) * nv])
-                .any(|x| !x.lane(lane).to_f64().is_finite());
+            let (pack, lane) = Self::locate(w);
+            let pk = &self.packs[pack];
+            let bad =
+                pk.q.iter()
+                    .chain(&pk.v)
+                    .any(|x| !x.lane(lane).to_f64().is_finite());
             self.nonfinite[w] |= bad;
         }
     }
@@ -677,16 +787,28 @@ impl<T: Real> Sim<T> {
 
 /// One substep of one pack. Returns the number of active contacts per lane.
 #[allow(clippy::too_many_arguments)]
-fn substep<T: Real>(
-    c: &Consts<T::Scalar>,
-    s: &mut Scratch<T>,
-    q: &mut [T],
-    v: &mut [T],
-    target: &[T],
-    torque: &mut [T],
-    external: Option<&[T]>,
-    warm: &mut [T],
-) -> T {
+fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T>) {
+    let Pack {
+        q,
+        v,
+        target,
+        torque,
+        external,
+        any_external,
+        warm,
+        contacts,
+        body_contact,
+        params,
+        base_inertia,
+        dropped,
+    } = pack;
+    let external = if *any_external {
+        Some(&external[..])
+    } else {
+        None
+    };
+    let [mu, kp, kd, strength] = *params;
+    s.dynamics.base_inertia = *base_inertia;
     let tree = &c.tree;
     let (nv, nb, base) = (tree.nv, tree.body_count(), c.base_dofs);
     let h = T::from_f64(c.h);
@@ -715,19 +837,18 @@ fn substep<T: Real>(
     }
 
     // 2. Actuation, passive forces, external wrenches: the smooth force.
-    let kp = T::from_f64(c.kp);
-    let kd = T::from_f64(c.kd);
     for j in 0..c.effort.len() {
         let k = base + j;
         let qj = q[tree.q_index[j + 1]];
-        let raw = kp * (target[j] - qj) - kd * v[k];
-        let e = T::from_f64(c.effort[j]);
+        // Motor strength scales the torque and its limit alike.
+        let raw = strength * (kp * (target[j] - qj) - kd * v[k]);
+        let e = T::from_f64(c.effort[j]) * strength;
         let tau = raw.max(-e).min(e);
         torque[j] = tau;
         // The damping of a saturated actuator is not treated implicitly
         // (MuJoCo 4's implicitfast skips clamped actuators).
-        let saturated = (raw.abs() - e).negative_mask();
-        s.kv_eff[k] = kd * saturated;
+        let unsaturated = (raw.abs() - e).negative_mask();
+        s.kv_eff[k] = strength * kd * unsaturated;
         s.f_smooth[k] = tau - T::from_f64(c.damping[j]) * v[k] - s.nle[k];
     }
     for k in 0..base {
@@ -790,7 +911,6 @@ fn substep<T: Real>(
     // 4. Constraint rows.
     let rows = &mut s.rows;
     rows.n = 0;
-    let mu = c.friction;
     let normal = V3::<T>::splat_from([0.0, 0.0, 1.0]);
     let tangents = [
         V3::<T>::splat_from([0.0, 1.0, 0.0]),
@@ -803,6 +923,7 @@ fn substep<T: Real>(
         }
         let cand = s.candidates[slot];
         contact_count += cand.active;
+        body_contact[body] = body_contact[body].max(cand.active);
         let mut chain_len = 0;
         for k in body_dofs(tree, body) {
             s.chain[chain_len] = k;
@@ -832,12 +953,12 @@ fn substep<T: Real>(
         match c.cone {
             Cone::Pyramidal => {
                 // R of the first edge, then every edge 2 μ² of it (MuJoCo's pyramid).
-                let tran = c.body_invweight[body] * (1.0 + mu * mu);
-                let r_first = ((one - d) / d * T::from_f64(tran)).max(T::from_f64(1e-15));
-                let r_edge = T::from_f64(2.0 * c.mu_reg * c.mu_reg) * r_first;
+                let tran = T::from_f64(c.body_invweight[body]) * (one + mu * mu);
+                let r_first = ((one - d) / d * tran).max(T::from_f64(1e-15));
+                let r_edge = T::from_f64(2.0 / c.impratio) * mu * mu * r_first;
                 for (t, jt_dir) in jt.iter().enumerate() {
                     for (e, sign) in [1.0, -1.0].into_iter().enumerate() {
-                        let sm = T::from_f64(sign * mu);
+                        let sm = T::from_f64(sign) * mu;
                         let build = |k: usize| jn[k] + sm * jt_dir[k];
                         row_of.push(
                             rows,
@@ -862,7 +983,7 @@ fn substep<T: Real>(
                     spring,
                     r_n,
                     RowBound::EllipticNormal,
-                    T::from_f64(mu),
+                    mu,
                     slot * 4,
                 );
                 for (t, jt_dir) in jt.iter().enumerate() {
@@ -1007,7 +1128,8 @@ fn substep<T: Real>(
         }
         integrate_quaternion(q, [v[3], v[4], v[5]], h);
     }
-    contact_count
+    *contacts = contact_count;
+    *dropped += s.dropped;
 }
 
 /// The dofs that move body `b`: its own, its ancestors', the base's.

@@ -191,3 +191,100 @@ fn standing_torques_respect_the_effort_limits() {
         }
     }
 }
+
+#[test]
+fn per_world_parameters_change_only_their_world() {
+    use gait_sim::sim::WorldParams;
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let cfg = SimConfig {
+        armature: Some(0.1),
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::<F64x4>::new(&go2, cfg, 4, 1).unwrap();
+    let nominal = sim.nominal_params();
+    let mut q = vec![0.0, 0.0, 0.40, 0.0, 0.0, 0.0, 1.0];
+    q.extend(&pose);
+    for w in 0..4 {
+        sim.set_state(w, &q, &[0.0; 18]);
+        sim.set_targets(w, &pose);
+    }
+    sim.set_world_params(
+        1,
+        &WorldParams {
+            added_base_mass: 3.0,
+            ..nominal
+        },
+    );
+    sim.set_world_params(
+        2,
+        &WorldParams {
+            motor_strength: 0.8,
+            ..nominal
+        },
+    );
+    sim.set_world_params(
+        3,
+        &WorldParams {
+            kp: 40.0,
+            ..nominal
+        },
+    );
+    for _ in 0..100 {
+        sim.step();
+    }
+    let z: Vec<f64> = (0..4).map(|w| sim.q(w)[2]).collect();
+    // A heavier base or weaker motors sag; stiffer gains stand taller.
+    assert!(
+        z[1] < z[0] - 0.005 && z[2] < z[0] - 0.005 && z[3] > z[0] + 0.005,
+        "{z:?}"
+    );
+    // Contacts: the calves (which carry the feet) touch, the base does not.
+    let mut contacts = vec![false; 4 * sim.body_count()];
+    sim.export_body_contacts(&mut contacts);
+    let calves: Vec<usize> = ["FL_calf", "FR_calf", "RL_calf", "RR_calf"]
+        .iter()
+        .map(|n| go2.body_index(n).unwrap())
+        .collect();
+    assert!(calves.iter().all(|&b| contacts[b]));
+    assert!(!contacts[0], "the base is off the ground");
+}
+
+#[test]
+fn friction_is_a_per_world_setting() {
+    use gait_sim::sim::WorldParams;
+    let model = free_box();
+    let mut sim = Sim::<f64>::new(
+        &model,
+        SimConfig {
+            kp: 0.0,
+            kd: 0.0,
+            substeps: 20,
+            ..SimConfig::default()
+        },
+        2,
+        1,
+    )
+    .unwrap();
+    let nominal = sim.nominal_params();
+    sim.set_world_params(
+        1,
+        &WorldParams {
+            friction: 0.5,
+            ..nominal
+        },
+    );
+    for w in 0..2 {
+        sim.set_state(
+            w,
+            &[0.0, 0.0, 0.0499, 0.0, 0.0, 0.0, 1.0],
+            &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        );
+    }
+    for _ in 0..50 {
+        sim.step();
+    }
+    let (a, b) = (sim.q(0)[0], sim.q(1)[0]);
+    // v²/(2μg): half the friction, twice the distance.
+    assert!((b / a - 2.0).abs() < 0.05, "{a} {b}");
+}
