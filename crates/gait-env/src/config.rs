@@ -1,0 +1,455 @@
+//! Every number of the task, as TOML with built-in presets. `seed` is SPEC
+//! §3–7 exactly; any field can be overridden from a file or `key=value`.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::jump::JumpConfig;
+use crate::rewards::KernelForm;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// Parallel environments.
+    pub num_envs: usize,
+    /// Seed of every random stream (commands, resets, randomisation, noise).
+    pub seed: u64,
+    /// Worker threads (0: every core).
+    pub threads: usize,
+    pub sim: SimSettings,
+    pub control: ControlConfig,
+    pub observation: ObservationConfig,
+    pub commands: CommandConfig,
+    pub rewards: RewardConfig,
+    pub jump: JumpConfig,
+    pub episode: EpisodeConfig,
+    pub randomization: RandomizationConfig,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            num_envs: 4096,
+            seed: 1,
+            threads: 0,
+            sim: SimSettings::default(),
+            control: ControlConfig::default(),
+            observation: ObservationConfig::default(),
+            commands: CommandConfig::default(),
+            rewards: RewardConfig::default(),
+            jump: JumpConfig::default(),
+            episode: EpisodeConfig::default(),
+            randomization: RandomizationConfig::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSettings {
+    /// Policy step (s) and physics substeps in it.
+    pub dt: f64,
+    pub substeps: usize,
+    pub kp: f64,
+    pub kd: f64,
+    pub friction: f64,
+    /// Joint armature (Genesis adds 0.1), damping and friction loss.
+    pub armature: f64,
+    pub damping: f64,
+    pub frictionloss: f64,
+    /// Torque limit of the calves (N·m): 35.55 in the seed's URDF, 45.43 in
+    /// Unitree's newer description.
+    pub calf_effort: f64,
+    /// `pyramidal` or `elliptic`.
+    pub cone: String,
+    pub solver_sweeps: usize,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            dt: 0.02,
+            substeps: 4,
+            kp: 20.0,
+            kd: 0.5,
+            friction: 1.0,
+            armature: 0.1,
+            damping: 0.0,
+            frictionloss: 0.0,
+            calf_effort: 35.55,
+            cone: "pyramidal".into(),
+            solver_sweeps: 10,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// q* = q_default + action_scale · a
+    pub action_scale: f64,
+    /// Actions are clipped to ±clip_actions.
+    pub clip_actions: f64,
+    /// The joints in the policy's order (actions and observations).
+    pub policy_joint_order: Vec<String>,
+    /// The default (standing) pose, by joint name.
+    pub default_joint_angles: BTreeMap<String, f64>,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        let order: Vec<String> = gait_model::builtin::GO2_POLICY_JOINT_ORDER
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let default_joint_angles = order
+            .iter()
+            .map(|n| {
+                let angle = if n.contains("hip") {
+                    0.0
+                } else if n.contains("thigh") {
+                    if n.starts_with('F') {
+                        0.8
+                    } else {
+                        1.0
+                    }
+                } else {
+                    -1.5
+                };
+                (n.clone(), angle)
+            })
+            .collect();
+        Self {
+            action_scale: 0.25,
+            clip_actions: 100.0,
+            policy_joint_order: order,
+            default_joint_angles,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObservationConfig {
+    pub ang_vel_scale: f64,
+    pub gravity_scale: f64,
+    /// vx, vy, ωz, height, jump active, jump phase.
+    pub command_scales: [f64; 6],
+    pub dof_pos_scale: f64,
+    pub dof_vel_scale: f64,
+    pub action_scale: f64,
+    /// Uniform noise added to the observation (before scaling), when enabled.
+    pub noise: bool,
+    pub noise_ang_vel: f64,
+    pub noise_gravity: f64,
+    pub noise_dof_pos: f64,
+    pub noise_dof_vel: f64,
+    /// Privileged observations for the critic: base linear velocity (3),
+    /// foot contacts (4), ground friction (1).
+    pub privileged: bool,
+}
+
+impl Default for ObservationConfig {
+    fn default() -> Self {
+        Self {
+            ang_vel_scale: 0.25,
+            gravity_scale: 1.0,
+            command_scales: [2.0, 2.0, 0.25, 1.0, 1.0, 1.0],
+            dof_pos_scale: 1.0,
+            dof_vel_scale: 0.05,
+            action_scale: 1.0,
+            noise: false,
+            noise_ang_vel: 0.2,
+            noise_gravity: 0.05,
+            noise_dof_pos: 0.01,
+            noise_dof_vel: 1.5,
+            privileged: false,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandConfig {
+    /// Commands are resampled every this many seconds and at reset.
+    pub resample_s: f64,
+    /// Ranges (min, max): forward and back, strafing, turning, base height.
+    pub vx: [f64; 2],
+    pub vy: [f64; 2],
+    pub wz: [f64; 2],
+    pub height: [f64; 2],
+    /// Share of resampled commands that stand still (zero velocity, nominal height).
+    pub standing_share: f64,
+    /// Base height while standing (m).
+    pub nominal_height: f64,
+    /// Jump triggers per second (Poisson) while no jump runs, and the apex range (m).
+    pub jump_rate: f64,
+    pub jump_apex: [f64; 2],
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        Self {
+            resample_s: 4.0,
+            vx: [-1.0, 2.0],
+            vy: [-0.8, 0.8],
+            wz: [-1.5, 1.5],
+            height: [0.22, 0.34],
+            standing_share: 0.1,
+            nominal_height: 0.3,
+            jump_rate: 0.05,
+            jump_apex: [0.45, 0.6],
+        }
+    }
+}
+
+/// Per-second weights (multiplied by dt) and kernel widths of SPEC §5.
+/// Penalty weights are negative.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    pub lin_vel: f64,
+    pub yaw_rate: f64,
+    pub height: f64,
+    pub action_rate: f64,
+    pub pose: f64,
+    pub vertical_velocity: f64,
+    pub torque: f64,
+    pub orientation: f64,
+    pub lin_vel_sigma: f64,
+    pub yaw_rate_sigma: f64,
+    pub height_sigma: f64,
+    /// `sigma_squared` (the seed's exp(−e²/σ²)) or `sigma` (Genesis' exp(−e²/σ)).
+    pub kernel: KernelForm,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            lin_vel: 1.0,
+            yaw_rate: 0.5,
+            height: 0.3,
+            action_rate: -0.01,
+            pose: -0.1,
+            vertical_velocity: -0.5,
+            torque: -1e-4,
+            orientation: -0.2,
+            lin_vel_sigma: 0.25,
+            yaw_rate_sigma: 0.25,
+            height_sigma: 0.1,
+            kernel: KernelForm::SigmaSquared,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeConfig {
+    pub length_s: f64,
+    /// Roll or pitch beyond this ends the episode (degrees).
+    pub max_tilt_deg: f64,
+    pub terminate_on_base_contact: bool,
+    pub terminate_on_thigh_contact: bool,
+    /// Initial base height (m), joint-angle noise (rad) and base-velocity noise (m/s, rad/s).
+    pub init_height: f64,
+    pub init_joint_noise: f64,
+    pub init_velocity_noise: f64,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            length_s: 20.0,
+            max_tilt_deg: 10.0,
+            terminate_on_base_contact: true,
+            terminate_on_thigh_contact: true,
+            init_height: 0.42,
+            init_joint_noise: 0.0,
+            init_velocity_noise: 0.0,
+        }
+    }
+}
+
+/// A range sampled uniformly when `enabled`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Randomized {
+    pub enabled: bool,
+    pub range: [f64; 2],
+}
+
+impl Randomized {
+    pub fn off(nominal: f64) -> Self {
+        Self {
+            enabled: false,
+            range: [nominal, nominal],
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomizationConfig {
+    pub friction: Randomized,
+    /// Mass added to the base (kg).
+    pub added_base_mass: Randomized,
+    /// Centre-of-mass offset of the base along each axis (m).
+    pub base_com_offset: Randomized,
+    /// Scale of motor torque.
+    pub motor_strength: Randomized,
+    /// Scales of Kp and Kd.
+    pub kp_scale: Randomized,
+    pub kd_scale: Randomized,
+    /// Random base velocity impulses every `push_interval_s`, up to `push_velocity` (m/s) in xy.
+    pub pushes: bool,
+    pub push_interval_s: f64,
+    pub push_velocity: f64,
+}
+
+impl Default for RandomizationConfig {
+    fn default() -> Self {
+        Self {
+            friction: Randomized {
+                enabled: false,
+                range: [0.5, 1.25],
+            },
+            added_base_mass: Randomized {
+                enabled: false,
+                range: [-1.0, 3.0],
+            },
+            base_com_offset: Randomized {
+                enabled: false,
+                range: [-0.02, 0.02],
+            },
+            motor_strength: Randomized {
+                enabled: false,
+                range: [0.9, 1.1],
+            },
+            kp_scale: Randomized {
+                enabled: false,
+                range: [0.9, 1.1],
+            },
+            kd_scale: Randomized {
+                enabled: false,
+                range: [0.9, 1.1],
+            },
+            pushes: false,
+            push_interval_s: 5.0,
+            push_velocity: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("unknown preset '{0}' (built in: seed, genesis)")]
+    UnknownPreset(String),
+    #[error("{origin}: {message}")]
+    Toml { origin: String, message: String },
+    #[error("override '{0}': expected key.path=value")]
+    BadOverride(String),
+}
+
+/// The built-in presets.
+pub const PRESETS: [&str; 2] = ["seed", "genesis"];
+
+impl EnvConfig {
+    /// A built-in preset: `seed` (SPEC exactly) or `genesis` (Genesis' kernel form).
+    pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        match name {
+            "seed" => Ok(Self::default()),
+            "genesis" => {
+                let mut c = Self::default();
+                c.rewards.kernel = KernelForm::Sigma;
+                Ok(c)
+            }
+            other => Err(ConfigError::UnknownPreset(other.to_string())),
+        }
+    }
+
+    /// The preset, then a TOML document over it, then `key.path=value`
+    /// overrides (each value in TOML syntax). Unknown keys are errors that
+    /// name the key and the line.
+    pub fn load(
+        preset: &str,
+        toml_text: Option<(&str, &str)>,
+        overrides: &[String],
+    ) -> Result<Self, ConfigError> {
+        let base = Self::preset(preset)?;
+        let mut value = toml::Value::try_from(&base).map_err(|e| ConfigError::Toml {
+            origin: "preset".into(),
+            message: e.to_string(),
+        })?;
+        if let Some((origin, text)) = toml_text {
+            // Checked on its own first, so that errors name the file's own lines.
+            toml::from_str::<EnvConfig>(text).map_err(|e| ConfigError::Toml {
+                origin: origin.into(),
+                message: e.to_string(),
+            })?;
+            let doc: toml::Value = toml::from_str(text).map_err(|e| ConfigError::Toml {
+                origin: origin.into(),
+                message: e.to_string(),
+            })?;
+            merge(&mut value, doc);
+            check(&value, origin)?;
+        }
+        for o in overrides {
+            let (key, raw) = o
+                .split_once('=')
+                .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
+            let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+                .map(|mut t| t.remove("v").unwrap_or(toml::Value::Boolean(false)))
+                .or_else(|_| Ok::<_, toml::de::Error>(toml::Value::String(raw.to_string())))
+                .map_err(|e| ConfigError::Toml {
+                    origin: o.clone(),
+                    message: e.to_string(),
+                })?;
+            let mut patch = parsed;
+            for part in key.trim().split('.').rev() {
+                let mut t = toml::Table::new();
+                t.insert(part.to_string(), patch);
+                patch = toml::Value::Table(t);
+            }
+            merge(&mut value, patch);
+            check(&value, o)?;
+        }
+        value
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Toml {
+                origin: "configuration".into(),
+                message: e.to_string(),
+            })
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+fn check(value: &toml::Value, origin: &str) -> Result<(), ConfigError> {
+    value
+        .clone()
+        .try_into::<EnvConfig>()
+        .map(|_| ())
+        .map_err(|e| ConfigError::Toml {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })
+}
+
+fn merge(base: &mut toml::Value, patch: toml::Value) {
+    match (base, patch) {
+        (toml::Value::Table(b), toml::Value::Table(p)) => {
+            for (k, v) in p {
+                match b.get_mut(&k) {
+                    Some(existing) => merge(existing, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, p) => *b = p,
+    }
+}

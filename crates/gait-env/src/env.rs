@@ -1,0 +1,749 @@
+//! N locomotion environments batched on one simulator.
+//!
+//! One [`LocomotionEnv::step`], along the data flow:
+//! 1. actions: clipped; the PD target of step t is `q_default + 0.25 a_{t−1}`
+//!    (one step of delay, zero after a reset), mapped from the policy's joint
+//!    order to the model's in one place ([`LocomotionEnv::policy_to_model`]);
+//! 2. physics: pushes, one policy step of the simulator;
+//! 3. task: rewards (every term, logged per episode), the jump state
+//!    machine, terminations (tilt, base or thigh contact, non-finite state)
+//!    and time-outs (reported apart), command resampling and jump triggers;
+//! 4. resets of the environments that ended, with randomisation;
+//! 5. observations.
+
+use gait_model::Model;
+use gait_sim::constraint::Cone;
+use gait_sim::sim::WorldParams;
+use gait_sim::{F32x8, Sim, SimConfig, SimError};
+use rayon::prelude::*;
+
+use crate::config::EnvConfig;
+use crate::jump::{self, JumpInputs, JumpPhase, JumpState};
+use crate::rewards;
+use crate::rng::Rng;
+
+/// Observation length (SPEC §4).
+pub const OBS_DIM: usize = 48;
+/// Privileged observation length: base linear velocity, foot contacts, friction.
+pub const PRIVILEGED_DIM: usize = 8;
+/// The reward terms, in the order of [`EpisodeInfo::terms`].
+pub const TERMS: [&str; 10] = [
+    "lin_vel",
+    "yaw_rate",
+    "height",
+    "action_rate",
+    "pose",
+    "vertical_velocity",
+    "torque",
+    "orientation",
+    "jump_takeoff",
+    "jump_landing",
+];
+const N_TERMS: usize = TERMS.len();
+
+/// What an episode summed up to, reported when it ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeInfo {
+    pub env: usize,
+    pub episode_return: f64,
+    pub length: usize,
+    /// The episode's sum of each reward term (see [`TERMS`]).
+    pub terms: [f64; N_TERMS],
+    /// Ended by a termination (not a time-out).
+    pub terminated: bool,
+    /// Ended because the state stopped being finite.
+    pub nonfinite: bool,
+}
+
+#[derive(Clone, Debug)]
+struct EnvState {
+    rng: Rng,
+    /// vx, vy, ωz, height.
+    command: [f64; 4],
+    jump: JumpState,
+    command_timer: f64,
+    push_timer: f64,
+    steps: usize,
+    episode_return: f64,
+    terms: [f64; N_TERMS],
+    /// a_t, the policy's latest output (policy order), and a_{t−1}, applied now.
+    action: Vec<f32>,
+    previous_action: Vec<f32>,
+    friction: f64,
+    done: bool,
+    terminated: bool,
+    nonfinite: bool,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error("control.policy_joint_order names '{0}', which the robot does not have")]
+    UnknownJoint(String),
+    #[error("control.default_joint_angles has no angle for '{0}'")]
+    NoDefaultAngle(String),
+    #[error("control.policy_joint_order has {got} joints, the robot {want}")]
+    JointCount { got: usize, want: usize },
+    #[error("sim.cone must be 'pyramidal' or 'elliptic', got '{0}'")]
+    Cone(String),
+    #[error("actions: expected {want} numbers ({envs} environments × {joints} joints), got {got}")]
+    ActionLength {
+        want: usize,
+        envs: usize,
+        joints: usize,
+        got: usize,
+    },
+    #[error("cannot start a pool of {0} threads")]
+    Pool(usize),
+}
+
+/// N environments of the quadruped task.
+pub struct LocomotionEnv {
+    cfg: EnvConfig,
+    sim: Sim<F32x8>,
+    n: usize,
+    nq: usize,
+    nv: usize,
+    nj: usize,
+    nb: usize,
+    /// Policy joint p is model joint `policy_to_model[p]`.
+    policy_to_model: Vec<usize>,
+    /// The default pose in policy order.
+    default_pose: Vec<f64>,
+    /// The initial configuration of a reset (model order).
+    init_q: Vec<f32>,
+    feet: [usize; 4],
+    thighs: Vec<usize>,
+    max_steps: usize,
+    q: Vec<f32>,
+    v: Vec<f32>,
+    tau: Vec<f32>,
+    contacts: Vec<bool>,
+    targets: Vec<f32>,
+    envs: Vec<EnvState>,
+    obs: Vec<f32>,
+    privileged: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    infos: Vec<EpisodeInfo>,
+    resets: Vec<usize>,
+    reset_q: Vec<f32>,
+    reset_v: Vec<f32>,
+    nonfinite_resets: usize,
+    pool: rayon::ThreadPool,
+}
+
+/// Roll and pitch of a base rotation (row-major R), as the ZYX Euler angles.
+fn roll_pitch(r: &[[f64; 3]; 3]) -> (f64, f64) {
+    (r[2][1].atan2(r[2][2]), (-r[2][0]).clamp(-1.0, 1.0).asin())
+}
+
+fn rotation(q: &[f32]) -> [[f64; 3]; 3] {
+    let (x, y, z, w) = (q[3] as f64, q[4] as f64, q[5] as f64, q[6] as f64);
+    [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ]
+}
+
+impl LocomotionEnv {
+    pub fn new(model: &Model, cfg: EnvConfig) -> Result<Self, EnvError> {
+        let n = cfg.num_envs;
+        let nj = model.joint_count();
+        let order = &cfg.control.policy_joint_order;
+        if order.len() != nj {
+            return Err(EnvError::JointCount {
+                got: order.len(),
+                want: nj,
+            });
+        }
+        let policy_to_model = order
+            .iter()
+            .map(|name| {
+                model
+                    .joint_index(name)
+                    .ok_or_else(|| EnvError::UnknownJoint(name.clone()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let default_pose = order
+            .iter()
+            .map(|name| {
+                cfg.control
+                    .default_joint_angles
+                    .get(name)
+                    .copied()
+                    .ok_or_else(|| EnvError::NoDefaultAngle(name.clone()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let cone = match cfg.sim.cone.as_str() {
+            "pyramidal" => Cone::Pyramidal,
+            "elliptic" => Cone::Elliptic,
+            other => return Err(EnvError::Cone(other.to_string())),
+        };
+        let effort: Vec<f64> = model
+            .joints()
+            .map(|j| {
+                if j.name.contains("calf") {
+                    cfg.sim.calf_effort
+                } else {
+                    j.limits.effort
+                }
+            })
+            .collect();
+        let sim_cfg = SimConfig {
+            dt: cfg.sim.dt,
+            substeps: cfg.sim.substeps,
+            kp: cfg.sim.kp,
+            kd: cfg.sim.kd,
+            effort: Some(effort),
+            friction: cfg.sim.friction,
+            cone,
+            armature: Some(cfg.sim.armature),
+            damping: Some(cfg.sim.damping),
+            frictionloss: Some(cfg.sim.frictionloss),
+            solver_sweeps: cfg.sim.solver_sweeps,
+            ..SimConfig::default()
+        };
+        let sim = Sim::<F32x8>::new(model, sim_cfg, n, cfg.threads)?;
+        let (nq, nv, nb) = (sim.nq(), sim.nv(), sim.body_count());
+        let mut init_q = vec![0.0f32; nq];
+        init_q[2] = cfg.episode.init_height as f32;
+        init_q[6] = 1.0;
+        for (p, &m) in policy_to_model.iter().enumerate() {
+            init_q[7 + m] = default_pose[p] as f32;
+        }
+        let body_of_frame = |name: &str| model.frame_index(name).map(|f| model.frames[f].body);
+        let feet =
+            ["FL_foot", "FR_foot", "RL_foot", "RR_foot"].map(|f| body_of_frame(f).unwrap_or(0));
+        let thighs = model
+            .bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.name.contains("thigh"))
+            .map(|(i, _)| i)
+            .collect();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(cfg.threads)
+            .build()
+            .map_err(|_| EnvError::Pool(cfg.threads))?;
+        let envs = (0..n)
+            .map(|i| EnvState {
+                rng: Rng::new(cfg.seed, i as u64),
+                command: [0.0, 0.0, 0.0, cfg.commands.nominal_height],
+                jump: JumpState::default(),
+                command_timer: 0.0,
+                push_timer: 0.0,
+                steps: 0,
+                episode_return: 0.0,
+                terms: [0.0; N_TERMS],
+                action: vec![0.0; nj],
+                previous_action: vec![0.0; nj],
+                friction: cfg.sim.friction,
+                done: false,
+                terminated: false,
+                nonfinite: false,
+            })
+            .collect();
+        let max_steps = (cfg.episode.length_s / cfg.sim.dt).round() as usize;
+        let mut env = Self {
+            sim,
+            n,
+            nq,
+            nv,
+            nj,
+            nb,
+            policy_to_model,
+            default_pose,
+            init_q,
+            feet,
+            thighs,
+            max_steps,
+            q: vec![0.0; n * nq],
+            v: vec![0.0; n * nv],
+            tau: vec![0.0; n * nj],
+            contacts: vec![false; n * nb],
+            targets: vec![0.0; n * nj],
+            envs,
+            obs: vec![0.0; n * OBS_DIM],
+            privileged: vec![0.0; n * PRIVILEGED_DIM],
+            rewards: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            infos: Vec::with_capacity(n),
+            resets: Vec::with_capacity(n),
+            reset_q: vec![0.0; nq],
+            reset_v: vec![0.0; nv],
+            nonfinite_resets: 0,
+            pool,
+            cfg,
+        };
+        env.reset_all();
+        Ok(env)
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.n
+    }
+    pub fn num_actions(&self) -> usize {
+        self.nj
+    }
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+    pub fn sim(&self) -> &Sim<F32x8> {
+        &self.sim
+    }
+    /// Policy joint p is model joint `policy_to_model()[p]`.
+    pub fn policy_to_model(&self) -> &[usize] {
+        &self.policy_to_model
+    }
+    /// Observations, `num_envs × 48`.
+    pub fn observations(&self) -> &[f32] {
+        &self.obs
+    }
+    /// Privileged observations for the critic, `num_envs × 8` (zeros unless enabled).
+    pub fn privileged(&self) -> &[f32] {
+        &self.privileged
+    }
+    pub fn rewards(&self) -> &[f32] {
+        &self.rewards
+    }
+    /// Ended by a termination in the last step.
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+    /// Ended by the time limit in the last step (bootstrap these).
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+    /// Episodes that ended in the last step.
+    pub fn episode_infos(&self) -> &[EpisodeInfo] {
+        &self.infos
+    }
+    /// Environments reset because their state stopped being finite, in all.
+    pub fn nonfinite_resets(&self) -> usize {
+        self.nonfinite_resets
+    }
+    /// The current command of an environment: vx, vy, ωz, height.
+    pub fn command(&self, env: usize) -> [f64; 4] {
+        self.envs[env].command
+    }
+    pub fn set_command(&mut self, env: usize, command: [f64; 4]) {
+        self.envs[env].command = command;
+    }
+    pub fn jump_state(&self, env: usize) -> JumpState {
+        self.envs[env].jump
+    }
+    /// Starts a jump to `apex` in an environment (teleoperation's J key).
+    pub fn trigger_jump(&mut self, env: usize, apex: f64) {
+        self.envs[env].jump.trigger(apex);
+    }
+
+    /// Puts an environment's robot in a state (gait's coordinates) and
+    /// recomputes the observations: for tests, evaluation and teleoperation.
+    pub fn set_state(&mut self, env: usize, q: &[f32], v: &[f32]) {
+        self.sim.set_state(env, q, v);
+        self.sim
+            .export_state(&mut self.q, &mut self.v, &mut self.tau);
+        self.write_observations();
+    }
+
+    /// Sets the policy's latest action of an environment (policy order), as
+    /// if it had just been output; the observation shows it after the next
+    /// [`LocomotionEnv::refresh_observations`].
+    pub fn set_last_action(&mut self, env: usize, action: &[f32]) {
+        self.envs[env].action.copy_from_slice(action);
+    }
+
+    pub fn refresh_observations(&mut self) {
+        self.write_observations();
+    }
+
+    /// The PD targets applied in the last step (model order).
+    pub fn pd_targets(&self, env: usize) -> &[f32] {
+        &self.targets[env * self.nj..(env + 1) * self.nj]
+    }
+
+    /// Resets every environment; observations are ready afterwards.
+    pub fn reset_all(&mut self) {
+        self.resets.clear();
+        self.resets.extend(0..self.n);
+        self.apply_resets();
+        self.sim
+            .export_state(&mut self.q, &mut self.v, &mut self.tau);
+        self.write_observations();
+    }
+
+    /// One policy step. `actions`: `num_envs × num_actions`, policy order.
+    pub fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
+        let (n, nj) = (self.n, self.nj);
+        if actions.len() != n * nj {
+            return Err(EnvError::ActionLength {
+                want: n * nj,
+                envs: n,
+                joints: nj,
+                got: actions.len(),
+            });
+        }
+        // 1. Actions: clip, keep a_t, target from a_{t−1}.
+        let clip = self.cfg.control.clip_actions as f32;
+        let scale = self.cfg.control.action_scale;
+        let (p2m, default) = (&self.policy_to_model, &self.default_pose);
+        self.pool.install(|| {
+            self.envs
+                .par_iter_mut()
+                .zip(self.targets.par_chunks_mut(nj))
+                .zip(actions.par_chunks(nj))
+                .with_min_len(64)
+                .for_each(|((e, target), a)| {
+                    std::mem::swap(&mut e.previous_action, &mut e.action);
+                    for (p, &x) in a.iter().enumerate() {
+                        e.action[p] = x.clamp(-clip, clip);
+                        target[p2m[p]] = (default[p] + scale * e.previous_action[p] as f64) as f32;
+                    }
+                });
+        });
+        // 2. Physics, with pushes.
+        let dt = self.cfg.sim.dt;
+        if self.cfg.randomization.pushes {
+            for w in 0..n {
+                let e = &mut self.envs[w];
+                e.push_timer += dt;
+                if e.push_timer >= self.cfg.randomization.push_interval_s {
+                    e.push_timer = 0.0;
+                    let pv = self.cfg.randomization.push_velocity;
+                    let (dx, dy) = (e.rng.uniform([-pv, pv]), e.rng.uniform([-pv, pv]));
+                    // World-frame push turned into the base frame.
+                    let r = rotation(&self.q[w * self.nq..]);
+                    let local = [
+                        r[0][0] * dx + r[1][0] * dy,
+                        r[0][1] * dx + r[1][1] * dy,
+                        r[0][2] * dx + r[1][2] * dy,
+                    ];
+                    self.sim
+                        .add_velocity(w, &[local[0], local[1], local[2], 0.0, 0.0, 0.0]);
+                }
+            }
+        }
+        self.sim.set_all_targets(&self.targets);
+        self.sim.step();
+        self.sim
+            .export_state(&mut self.q, &mut self.v, &mut self.tau);
+        self.sim.export_body_contacts(&mut self.contacts);
+        // 3. Rewards, jumps, terminations, commands.
+        self.evaluate();
+        // 4. Resets.
+        self.infos.clear();
+        self.resets.clear();
+        for w in 0..n {
+            let e = &self.envs[w];
+            if e.done {
+                self.infos.push(EpisodeInfo {
+                    env: w,
+                    episode_return: e.episode_return,
+                    length: e.steps,
+                    terms: e.terms,
+                    terminated: e.terminated,
+                    nonfinite: e.nonfinite,
+                });
+                self.nonfinite_resets += usize::from(e.nonfinite);
+                self.resets.push(w);
+            }
+        }
+        if !self.resets.is_empty() {
+            self.apply_resets();
+            self.sim
+                .export_state(&mut self.q, &mut self.v, &mut self.tau);
+        }
+        // 5. Observations.
+        self.write_observations();
+        Ok(())
+    }
+
+    fn evaluate(&mut self) {
+        let cfg = &self.cfg;
+        let (nq, nv, nj, nb) = (self.nq, self.nv, self.nj, self.nb);
+        let dt = cfg.sim.dt;
+        let (q, v, tau, contacts) = (&self.q, &self.v, &self.tau, &self.contacts);
+        let (p2m, default, feet, thighs) = (
+            &self.policy_to_model,
+            &self.default_pose,
+            &self.feet,
+            &self.thighs,
+        );
+        let max_steps = self.max_steps;
+        let max_tilt = cfg.episode.max_tilt_deg.to_radians();
+        self.pool.install(|| {
+            self.envs
+                .par_iter_mut()
+                .zip(self.rewards.par_iter_mut())
+                .zip(
+                    self.terminated
+                        .par_iter_mut()
+                        .zip(self.truncated.par_iter_mut()),
+                )
+                .enumerate()
+                .with_min_len(64)
+                .for_each(|(w, ((e, reward), (terminated, truncated)))| {
+                    let (qw, vw) = (&q[w * nq..(w + 1) * nq], &v[w * nv..(w + 1) * nv]);
+                    let r = rotation(qw);
+                    let (roll, pitch) = roll_pitch(&r);
+                    let vb = [vw[0] as f64, vw[1] as f64, vw[2] as f64];
+                    let world_v =
+                        [0, 1, 2].map(|i| r[i][0] * vb[0] + r[i][1] * vb[1] + r[i][2] * vb[2]);
+                    let wz = vw[5] as f64;
+                    let height = qw[2] as f64;
+                    let mut joint_q = [0.0f64; 32];
+                    let mut joint_tau = [0.0f64; 32];
+                    for p in 0..nj {
+                        joint_q[p] = qw[7 + p2m[p]] as f64;
+                        joint_tau[p] = tau[w * nj + p2m[p]] as f64;
+                    }
+                    let touching = |b: usize| contacts[w * nb + b];
+                    let feet_down = feet.iter().filter(|&&b| touching(b)).count();
+
+                    // The jump machine advances first: its phase decides the terms.
+                    let speed =
+                        (world_v[0].powi(2) + world_v[1].powi(2) + world_v[2].powi(2)).sqrt();
+                    e.jump = jump::step(
+                        e.jump,
+                        &JumpInputs {
+                            vz: world_v[2],
+                            speed,
+                            feet_on_ground: feet_down,
+                        },
+                        &cfg.jump,
+                        dt,
+                    );
+                    let phase = e.jump.phase;
+                    let jumping = e.jump.active();
+                    let h_cmd = if jumping { e.jump.apex } else { e.command[3] };
+
+                    let rc = &cfg.rewards;
+                    let jc = &cfg.jump;
+                    let form = rc.kernel;
+                    let mut a_now = [0.0f64; 32];
+                    let mut a_prev = [0.0f64; 32];
+                    for p in 0..nj {
+                        a_now[p] = e.action[p] as f64;
+                        a_prev[p] = e.previous_action[p] as f64;
+                    }
+                    let (pose_scale, orient_scale) = match phase {
+                        JumpPhase::Prepare => (jc.prepare_penalty_scale, jc.prepare_penalty_scale),
+                        JumpPhase::Landing => (1.0, jc.landing_orientation_scale),
+                        _ => (1.0, 1.0),
+                    };
+                    let terms = [
+                        rc.lin_vel
+                            * rewards::lin_vel_tracking(
+                                [e.command[0], e.command[1]],
+                                [vb[0], vb[1]],
+                                rc.lin_vel_sigma,
+                                form,
+                            ),
+                        rc.yaw_rate
+                            * rewards::yaw_rate_tracking(e.command[2], wz, rc.yaw_rate_sigma, form),
+                        rc.height * rewards::height_tracking(h_cmd, height, rc.height_sigma, form),
+                        rc.action_rate * rewards::action_rate(&a_now[..nj], &a_prev[..nj]),
+                        pose_scale * rc.pose * rewards::pose_deviation(&joint_q[..nj], default),
+                        if jumping {
+                            0.0
+                        } else {
+                            rc.vertical_velocity * rewards::vertical_velocity(world_v[2])
+                        },
+                        rc.torque * rewards::torque(&joint_tau[..nj]),
+                        orient_scale * rc.orientation * rewards::orientation(roll, pitch),
+                        if phase == JumpPhase::TakeOff {
+                            rewards::takeoff(
+                                e.jump.apex,
+                                height,
+                                world_v[2],
+                                jc.height_sigma,
+                                jc.height_weight,
+                                jc.velocity_weight,
+                            )
+                        } else {
+                            0.0
+                        },
+                        if phase == JumpPhase::Landing {
+                            rewards::landing(speed * speed, jc.landing_sigma, jc.landing_weight)
+                        } else {
+                            0.0
+                        },
+                    ];
+                    let mut total = 0.0;
+                    for (k, t) in terms.iter().enumerate() {
+                        let step_value = t * dt;
+                        e.terms[k] += step_value;
+                        total += step_value;
+                    }
+                    e.episode_return += total;
+                    e.steps += 1;
+
+                    let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
+                    let tilted = roll.abs() > max_tilt || pitch.abs() > max_tilt;
+                    let base_down = cfg.episode.terminate_on_base_contact && touching(0);
+                    let thigh_down = cfg.episode.terminate_on_thigh_contact
+                        && thighs.iter().any(|&b| touching(b));
+                    e.nonfinite = nonfinite;
+                    e.terminated = nonfinite || tilted || base_down || thigh_down;
+                    *terminated = e.terminated;
+                    *truncated = !e.terminated && e.steps >= max_steps;
+                    e.done = *terminated || *truncated;
+                    *reward = if total.is_finite() { total as f32 } else { 0.0 };
+
+                    // Commands: resample every resample_s; jumps at random.
+                    e.command_timer += dt;
+                    if e.command_timer >= cfg.commands.resample_s {
+                        sample_command(e, cfg);
+                    }
+                    if !jumping && e.rng.unit() < cfg.commands.jump_rate * dt {
+                        let apex = e.rng.uniform(cfg.commands.jump_apex);
+                        e.jump.trigger(apex);
+                    }
+                });
+        });
+    }
+
+    fn apply_resets(&mut self) {
+        let cfg = &self.cfg;
+        let nominal = self.sim.nominal_params();
+        let (q0, v0) = (&mut self.reset_q, &mut self.reset_v);
+        for &w in &self.resets {
+            let e = &mut self.envs[w];
+            q0.copy_from_slice(&self.init_q);
+            for p in 0..self.nj {
+                let m = self.policy_to_model[p];
+                q0[7 + m] += (cfg.episode.init_joint_noise * (2.0 * e.rng.unit() - 1.0)) as f32;
+            }
+            for x in v0.iter_mut().take(6) {
+                *x = (cfg.episode.init_velocity_noise * (2.0 * e.rng.unit() - 1.0)) as f32;
+            }
+            self.sim.reset(&[w], q0, v0);
+            let rz = &cfg.randomization;
+            let mut draw = |r: &crate::config::Randomized, nominal: f64| {
+                if r.enabled {
+                    e.rng.uniform(r.range)
+                } else {
+                    nominal
+                }
+            };
+            let params = WorldParams {
+                friction: draw(&rz.friction, nominal.friction),
+                kp: nominal.kp * draw(&rz.kp_scale, 1.0),
+                kd: nominal.kd * draw(&rz.kd_scale, 1.0),
+                motor_strength: draw(&rz.motor_strength, 1.0),
+                added_base_mass: draw(&rz.added_base_mass, 0.0),
+                base_com_offset: [
+                    draw(&rz.base_com_offset, 0.0),
+                    draw(&rz.base_com_offset, 0.0),
+                    draw(&rz.base_com_offset, 0.0),
+                ],
+            };
+            self.sim.set_world_params(w, &params);
+            e.friction = params.friction;
+            e.jump = JumpState::default();
+            e.steps = 0;
+            e.episode_return = 0.0;
+            e.terms = [0.0; N_TERMS];
+            e.action.iter_mut().for_each(|x| *x = 0.0);
+            e.previous_action.iter_mut().for_each(|x| *x = 0.0);
+            e.push_timer = 0.0;
+            e.done = false;
+            sample_command(e, cfg);
+        }
+    }
+
+    fn write_observations(&mut self) {
+        let cfg = &self.cfg.observation;
+        let (nq, nv, nj, nb) = (self.nq, self.nv, self.nj, self.nb);
+        let (q, v, contacts) = (&self.q, &self.v, &self.contacts);
+        let (p2m, default, feet) = (&self.policy_to_model, &self.default_pose, &self.feet);
+        let jc = &self.cfg.jump;
+        let privileged = cfg.privileged;
+        self.pool.install(|| {
+            self.envs
+                .par_iter_mut()
+                .zip(self.obs.par_chunks_mut(OBS_DIM))
+                .zip(self.privileged.par_chunks_mut(PRIVILEGED_DIM))
+                .enumerate()
+                .with_min_len(64)
+                .for_each(|(w, ((e, o), pr))| {
+                    let (qw, vw) = (&q[w * nq..(w + 1) * nq], &v[w * nv..(w + 1) * nv]);
+                    let r = rotation(qw);
+                    let mut noise = |level: f64| {
+                        if cfg.noise {
+                            level * (2.0 * e.rng.unit() - 1.0)
+                        } else {
+                            0.0
+                        }
+                    };
+                    for k in 0..3 {
+                        o[k] = ((vw[3 + k] as f64 + noise(cfg.noise_ang_vel)) * cfg.ang_vel_scale)
+                            as f32;
+                        // Gravity (0, 0, −1) in the base frame: −(third row of R).
+                        o[3 + k] =
+                            ((-r[2][k] + noise(cfg.noise_gravity)) * cfg.gravity_scale) as f32;
+                    }
+                    let (active, phase) = (
+                        f64::from(u8::from(e.jump.active())),
+                        e.jump.phase_fraction(jc),
+                    );
+                    let h = if e.jump.active() {
+                        e.jump.apex
+                    } else {
+                        e.command[3]
+                    };
+                    let commands = [e.command[0], e.command[1], e.command[2], h, active, phase];
+                    for k in 0..6 {
+                        o[6 + k] = (commands[k] * cfg.command_scales[k]) as f32;
+                    }
+                    for p in 0..nj {
+                        let m = p2m[p];
+                        o[12 + p] = ((qw[7 + m] as f64 - default[p] + noise(cfg.noise_dof_pos))
+                            * cfg.dof_pos_scale) as f32;
+                        o[24 + p] = ((vw[6 + m] as f64 + noise(cfg.noise_dof_vel))
+                            * cfg.dof_vel_scale) as f32;
+                        o[36 + p] = (e.action[p] as f64 * cfg.action_scale) as f32;
+                    }
+                    if privileged {
+                        pr[..3].copy_from_slice(&vw[..3]);
+                        for (k, &b) in feet.iter().enumerate() {
+                            pr[3 + k] = f32::from(u8::from(contacts[w * nb + b]));
+                        }
+                        pr[7] = e.friction as f32;
+                    }
+                });
+        });
+    }
+}
+
+fn sample_command(e: &mut EnvState, cfg: &EnvConfig) {
+    let c = &cfg.commands;
+    e.command_timer = 0.0;
+    e.command = if e.rng.unit() < c.standing_share {
+        [0.0, 0.0, 0.0, c.nominal_height]
+    } else {
+        [
+            e.rng.uniform(c.vx),
+            e.rng.uniform(c.vy),
+            e.rng.uniform(c.wz),
+            e.rng.uniform(c.height),
+        ]
+    };
+}

@@ -1,0 +1,292 @@
+//! The jump state machine (SPEC §5), a pure function that tests can drive.
+//!
+//! ```text
+//!   Idle ──trigger──▶ Prepare ──prepare_s elapsed──▶ TakeOff
+//!   TakeOff ──apex: rose (v_z > rise_speed) and now v_z ≤ 0, or takeoff_s elapsed──▶ Landing
+//!   Landing ──≥ min_feet on the ground and speed < settle_speed for settle_s,
+//!             or landing_s elapsed──▶ Idle
+//! ```
+//!
+//! While the state is not `Idle` a jump is active: the observation's jump
+//! flag is 1, the height command is the commanded apex, the vertical
+//! velocity penalty is off, and the phase's reward terms apply:
+//! Prepare relaxes the pose and orientation penalties to 10 %; TakeOff adds
+//! `500 exp(−(h_jump − h)²/σ²) + 100 1[v_z > 0] v_z`; Landing adds
+//! `10 exp(−‖v‖²/0.5²)` and doubles the orientation penalty.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum JumpPhase {
+    #[default]
+    Idle,
+    /// Crouch before the take-off.
+    Prepare,
+    /// Push off and rise to the apex.
+    TakeOff,
+    /// Fall, touch down and settle.
+    Landing,
+}
+
+/// Timings and thresholds of the state machine, and the jump reward terms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JumpConfig {
+    /// Time spent crouching after the trigger (s).
+    pub prepare_s: f64,
+    /// Longest take-off before the machine gives up waiting for an apex (s).
+    pub takeoff_s: f64,
+    /// Upward speed that counts as having left the ground (m/s).
+    pub rise_speed: f64,
+    /// Longest landing phase (s).
+    pub landing_s: f64,
+    /// Time the robot must stand settled to end the landing (s).
+    pub settle_s: f64,
+    /// Base speed below which the robot counts as settled (m/s).
+    pub settle_speed: f64,
+    /// Feet on the ground needed to count as landed.
+    pub min_feet: usize,
+    /// Nominal duration of a jump, over which the phase observation runs 0 → 1 (s).
+    pub nominal_s: f64,
+    /// Take-off: height kernel weight and σ, upward-velocity weight (per second).
+    pub height_weight: f64,
+    pub height_sigma: f64,
+    pub velocity_weight: f64,
+    /// Landing: soft-landing weight (per second) and speed σ.
+    pub landing_weight: f64,
+    pub landing_sigma: f64,
+    /// Penalty scales: pose and orientation while preparing, orientation while landing.
+    pub prepare_penalty_scale: f64,
+    pub landing_orientation_scale: f64,
+}
+
+impl Default for JumpConfig {
+    fn default() -> Self {
+        Self {
+            prepare_s: 0.3,
+            takeoff_s: 0.5,
+            rise_speed: 0.3,
+            landing_s: 1.0,
+            settle_s: 0.2,
+            settle_speed: 0.5,
+            min_feet: 3,
+            nominal_s: 1.2,
+            height_weight: 500.0,
+            height_sigma: 0.1,
+            velocity_weight: 100.0,
+            landing_weight: 10.0,
+            landing_sigma: 0.5,
+            prepare_penalty_scale: 0.1,
+            landing_orientation_scale: 2.0,
+        }
+    }
+}
+
+/// The state of one environment's jump.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct JumpState {
+    pub phase: JumpPhase,
+    /// Time in the current phase (s).
+    pub in_phase: f64,
+    /// Time since the trigger (s).
+    pub since_trigger: f64,
+    /// Whether the base has risen faster than `rise_speed` in this take-off.
+    pub rose: bool,
+    /// Time the robot has been settled during landing (s).
+    pub settled: f64,
+    /// The commanded apex height (m).
+    pub apex: f64,
+}
+
+/// What the machine reads of the robot each step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JumpInputs {
+    pub vz: f64,
+    pub speed: f64,
+    pub feet_on_ground: usize,
+}
+
+impl JumpState {
+    pub fn active(&self) -> bool {
+        self.phase != JumpPhase::Idle
+    }
+
+    /// Starts a jump to `apex` if none is running.
+    pub fn trigger(&mut self, apex: f64) {
+        if !self.active() {
+            *self = JumpState {
+                phase: JumpPhase::Prepare,
+                apex,
+                ..JumpState::default()
+            };
+        }
+    }
+
+    /// The phase observation: 0 → 1 over the nominal duration, 0 when idle.
+    pub fn phase_fraction(&self, cfg: &JumpConfig) -> f64 {
+        if self.active() {
+            (self.since_trigger / cfg.nominal_s).min(1.0)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Advances the machine by `dt` (pure).
+pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) -> JumpState {
+    let mut s = state;
+    if !s.active() {
+        return s;
+    }
+    s.in_phase += dt;
+    s.since_trigger += dt;
+    let enter = |s: &mut JumpState, phase| {
+        s.phase = phase;
+        s.in_phase = 0.0;
+    };
+    match s.phase {
+        JumpPhase::Idle => {}
+        JumpPhase::Prepare => {
+            if s.in_phase >= cfg.prepare_s {
+                enter(&mut s, JumpPhase::TakeOff);
+            }
+        }
+        JumpPhase::TakeOff => {
+            s.rose |= inputs.vz > cfg.rise_speed;
+            if (s.rose && inputs.vz <= 0.0) || s.in_phase >= cfg.takeoff_s {
+                enter(&mut s, JumpPhase::Landing);
+            }
+        }
+        JumpPhase::Landing => {
+            let settled = inputs.feet_on_ground >= cfg.min_feet && inputs.speed < cfg.settle_speed;
+            s.settled = if settled { s.settled + dt } else { 0.0 };
+            if s.settled >= cfg.settle_s || s.in_phase >= cfg.landing_s {
+                s = JumpState::default();
+            }
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scripted jump: crouch, push off, rise, fall, touch down, settle.
+    #[test]
+    fn a_scripted_jump_passes_through_every_state_in_order() {
+        let cfg = JumpConfig::default();
+        let dt = 0.02;
+        let mut s = JumpState::default();
+        assert_eq!(s.phase, JumpPhase::Idle);
+        s.trigger(0.6);
+        let mut visited = vec![s.phase];
+        let mut t = 0.0;
+        while t < 3.0 {
+            // Standing for 0.3 s, rising at 2 m/s decelerating under gravity,
+            // then on the ground again and slowing down.
+            let (vz, feet): (f64, usize) = if t < 0.32 {
+                (0.0, 4)
+            } else if t < 0.32 + 0.4 {
+                (2.0 - 9.81 * (t - 0.32), 0)
+            } else if t < 0.32 + 0.45 {
+                (-1.9, 0)
+            } else {
+                (0.0, 4)
+            };
+            let speed = if t < 0.9 { vz.abs() } else { 0.1 };
+            s = step(
+                s,
+                &JumpInputs {
+                    vz,
+                    speed,
+                    feet_on_ground: feet,
+                },
+                &cfg,
+                dt,
+            );
+            if visited.last() != Some(&s.phase) {
+                visited.push(s.phase);
+            }
+            t += dt;
+        }
+        assert_eq!(
+            visited,
+            [
+                JumpPhase::Prepare,
+                JumpPhase::TakeOff,
+                JumpPhase::Landing,
+                JumpPhase::Idle
+            ]
+        );
+    }
+
+    #[test]
+    fn the_apex_is_the_first_non_positive_vertical_speed_after_rising() {
+        let cfg = JumpConfig::default();
+        let mut s = JumpState {
+            phase: JumpPhase::TakeOff,
+            apex: 0.6,
+            ..Default::default()
+        };
+        let rising = JumpInputs {
+            vz: 1.0,
+            speed: 1.0,
+            feet_on_ground: 0,
+        };
+        s = step(s, &rising, &cfg, 0.02);
+        assert_eq!(s.phase, JumpPhase::TakeOff);
+        s = step(
+            s,
+            &JumpInputs {
+                vz: -0.01,
+                ..rising
+            },
+            &cfg,
+            0.02,
+        );
+        assert_eq!(s.phase, JumpPhase::Landing);
+        // Never rising: the take-off times out.
+        let mut s = JumpState {
+            phase: JumpPhase::TakeOff,
+            apex: 0.6,
+            ..Default::default()
+        };
+        for _ in 0..25 {
+            s = step(
+                s,
+                &JumpInputs {
+                    vz: 0.0,
+                    speed: 0.0,
+                    feet_on_ground: 4,
+                },
+                &cfg,
+                0.02,
+            );
+        }
+        assert_eq!(s.phase, JumpPhase::Landing);
+    }
+
+    #[test]
+    fn a_trigger_during_a_jump_is_ignored_and_the_phase_runs_to_one() {
+        let cfg = JumpConfig::default();
+        let mut s = JumpState::default();
+        s.trigger(0.5);
+        s = step(
+            s,
+            &JumpInputs {
+                vz: 0.0,
+                speed: 0.0,
+                feet_on_ground: 4,
+            },
+            &cfg,
+            0.12,
+        );
+        s.trigger(0.9);
+        assert_eq!(s.apex, 0.5);
+        assert!((s.phase_fraction(&cfg) - 0.1).abs() < 1e-12);
+        s.since_trigger = 5.0;
+        assert_eq!(s.phase_fraction(&cfg), 1.0);
+    }
+}

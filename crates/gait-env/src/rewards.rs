@@ -1,0 +1,126 @@
+//! The reward terms of SPEC §5, each a pure function of the quantities it
+//! reads. Weights are per-second rates; the environment multiplies them by
+//! dt. Penalties return positive magnitudes; the weight's sign (negative in
+//! the presets) makes them penalties.
+
+use serde::{Deserialize, Serialize};
+
+/// How a tracking kernel divides the squared error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelForm {
+    /// `exp(−e² / σ²)`, as the seed report writes it.
+    #[default]
+    SigmaSquared,
+    /// `exp(−e² / σ)`, as Genesis' go2 example computes it.
+    Sigma,
+}
+
+/// The tracking kernel `exp(−e²/σ²)` (or `exp(−e²/σ)`).
+pub fn tracking(error_squared: f64, sigma: f64, form: KernelForm) -> f64 {
+    match form {
+        KernelForm::SigmaSquared => (-error_squared / (sigma * sigma)).exp(),
+        KernelForm::Sigma => (-error_squared / sigma).exp(),
+    }
+}
+
+/// Linear-velocity tracking: ‖v_cmd,xy − v_xy‖² through the kernel.
+pub fn lin_vel_tracking(cmd: [f64; 2], vel: [f64; 2], sigma: f64, form: KernelForm) -> f64 {
+    let e = (cmd[0] - vel[0]).powi(2) + (cmd[1] - vel[1]).powi(2);
+    tracking(e, sigma, form)
+}
+
+/// Yaw-rate tracking.
+pub fn yaw_rate_tracking(cmd: f64, wz: f64, sigma: f64, form: KernelForm) -> f64 {
+    tracking((cmd - wz).powi(2), sigma, form)
+}
+
+/// Base-height tracking.
+pub fn height_tracking(cmd: f64, height: f64, sigma: f64, form: KernelForm) -> f64 {
+    tracking((cmd - height).powi(2), sigma, form)
+}
+
+/// ‖a_t − a_{t−1}‖²
+pub fn action_rate(action: &[f64], previous: &[f64]) -> f64 {
+    action
+        .iter()
+        .zip(previous)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum()
+}
+
+/// Σ (q − q_default)²
+pub fn pose_deviation(q: &[f64], default: &[f64]) -> f64 {
+    q.iter().zip(default).map(|(a, b)| (a - b).powi(2)).sum()
+}
+
+/// v_z²
+pub fn vertical_velocity(vz: f64) -> f64 {
+    vz * vz
+}
+
+/// Σ τ²
+pub fn torque(tau: &[f64]) -> f64 {
+    tau.iter().map(|t| t * t).sum()
+}
+
+/// roll² + pitch²
+pub fn orientation(roll: f64, pitch: f64) -> f64 {
+    roll * roll + pitch * pitch
+}
+
+/// Take-off reward: `w_h exp(−(h_jump − h)²/σ²) + w_v 1[v_z > 0] v_z`.
+pub fn takeoff(apex: f64, height: f64, vz: f64, sigma: f64, w_height: f64, w_vel: f64) -> f64 {
+    w_height * (-(apex - height).powi(2) / (sigma * sigma)).exp() + w_vel * vz.max(0.0)
+}
+
+/// Landing reward: `w exp(−‖v_base‖²/σ²)`.
+pub fn landing(speed_squared: f64, sigma: f64, weight: f64) -> f64 {
+    weight * (-speed_squared / (sigma * sigma)).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernels_match_hand_computed_values() {
+        // e² = 0.0625 = σ²: exp(−1).
+        let v = lin_vel_tracking([1.0, 0.0], [0.75, 0.0], 0.25, KernelForm::SigmaSquared);
+        assert!((v - (-1.0_f64).exp()).abs() < 1e-15);
+        // Genesis' form: exp(−0.0625/0.25) = exp(−0.25).
+        let g = lin_vel_tracking([1.0, 0.0], [0.75, 0.0], 0.25, KernelForm::Sigma);
+        assert!((g - (-0.25_f64).exp()).abs() < 1e-15);
+        assert!(
+            (yaw_rate_tracking(0.5, 0.0, 0.25, KernelForm::SigmaSquared) - (-4.0_f64).exp()).abs()
+                < 1e-15
+        );
+        assert!(
+            (height_tracking(0.3, 0.2, 0.1, KernelForm::SigmaSquared) - (-1.0_f64).exp()).abs()
+                < 1e-12
+        );
+        assert_eq!(
+            lin_vel_tracking([0.3, -0.2], [0.3, -0.2], 0.25, KernelForm::SigmaSquared),
+            1.0
+        );
+    }
+
+    #[test]
+    fn penalties_match_hand_computed_values() {
+        assert_eq!(action_rate(&[1.0, 2.0], &[0.5, 2.5]), 0.5);
+        assert!((pose_deviation(&[0.1, 0.8, -1.5], &[0.0, 0.8, -1.3]) - 0.05).abs() < 1e-15);
+        assert_eq!(vertical_velocity(-0.5), 0.25);
+        assert_eq!(torque(&[3.0, -4.0]), 25.0);
+        assert!((orientation(0.1, -0.2) - 0.05).abs() < 1e-15);
+    }
+
+    #[test]
+    fn jump_terms_match_hand_computed_values() {
+        // At the apex: 500 + 100·0 (falling has no velocity reward).
+        assert_eq!(takeoff(0.6, 0.6, -0.1, 0.1, 500.0, 100.0), 500.0);
+        // σ below the apex while rising at 2 m/s: 500 e⁻¹ + 200.
+        let t = takeoff(0.6, 0.5, 2.0, 0.1, 500.0, 100.0);
+        assert!((t - (500.0 * (-1.0_f64).exp() + 200.0)).abs() < 1e-9);
+        assert!((landing(0.25, 0.5, 10.0) - 10.0 * (-1.0_f64).exp()).abs() < 1e-12);
+    }
+}

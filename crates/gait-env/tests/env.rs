@@ -1,0 +1,268 @@
+//! The environment against hand-computed values: the 48 observations of a
+//! known state, the one-step action delay, episodes and resets, the
+//! configuration's presets and errors.
+
+use gait_env::jump::JumpPhase;
+use gait_env::{EnvConfig, LocomotionEnv, OBS_DIM};
+
+fn env(n: usize) -> LocomotionEnv {
+    let cfg = EnvConfig {
+        num_envs: n,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap()
+}
+
+#[test]
+fn the_48_observations_of_a_known_state() {
+    let mut e = env(1);
+    let go2 = gait_model::builtin::go2();
+    let cfg = EnvConfig::preset("seed").unwrap();
+    // Base rolled by 0.3 rad about x, spinning, joints displaced and moving.
+    let roll: f32 = 0.3;
+    let mut q = vec![
+        0.5,
+        -0.2,
+        0.35,
+        (roll / 2.0).sin(),
+        0.0,
+        0.0,
+        (roll / 2.0).cos(),
+    ];
+    let mut v = vec![0.1, 0.2, 0.3, 0.4, -0.8, 1.2];
+    let order = &cfg.control.policy_joint_order;
+    let mut model_q = vec![0.0f32; 12];
+    let mut model_v = vec![0.0f32; 12];
+    for (p, name) in order.iter().enumerate() {
+        let m = go2.joint_index(name).unwrap();
+        model_q[m] = cfg.control.default_joint_angles[name] as f32 + 0.01 * (p as f32 + 1.0);
+        model_v[m] = -0.5 * p as f32;
+    }
+    q.extend(&model_q);
+    v.extend(&model_v);
+    e.set_command(0, [0.7, -0.3, 0.5, 0.28]);
+    let action: Vec<f32> = (0..12).map(|p| 0.1 * p as f32 - 0.4).collect();
+    e.set_last_action(0, &action);
+    e.set_state(0, &q, &v);
+    let o = &e.observations()[..OBS_DIM];
+    let mut want = [0.0f32; OBS_DIM];
+    // Angular velocity (base frame) × 0.25.
+    want[0..3].copy_from_slice(&[0.4 * 0.25, -0.8 * 0.25, 1.2 * 0.25]);
+    // Gravity in the base frame after a roll r about x: (0, −sin r, −cos r).
+    want[3..6].copy_from_slice(&[0.0, -roll.sin(), -roll.cos()]);
+    // Commands × (2, 2, 0.25, 1), no jump.
+    want[6..12].copy_from_slice(&[1.4, -0.6, 0.125, 0.28, 0.0, 0.0]);
+    for p in 0..12 {
+        want[12 + p] = 0.01 * (p as f32 + 1.0);
+        want[24 + p] = -0.5 * p as f32 * 0.05;
+        want[36 + p] = action[p];
+    }
+    for k in 0..OBS_DIM {
+        assert!(
+            (o[k] - want[k]).abs() < 1e-5,
+            "observation {k}: {} vs {}",
+            o[k],
+            want[k]
+        );
+    }
+    // A jump shows in the command slots: the apex as height, the flag, the phase.
+    e.trigger_jump(0, 0.55);
+    e.refresh_observations();
+    let o = &e.observations()[..OBS_DIM];
+    assert_eq!(&o[9..12], &[0.55, 1.0, 0.0]);
+}
+
+#[test]
+fn an_action_is_applied_one_step_late_and_zero_after_a_reset() {
+    let mut e = env(2);
+    let cfg = EnvConfig::preset("seed").unwrap();
+    let go2 = gait_model::builtin::go2();
+    let default: Vec<f32> = {
+        let mut d = vec![0.0f32; 12];
+        for name in &cfg.control.policy_joint_order {
+            d[go2.joint_index(name).unwrap()] = cfg.control.default_joint_angles[name] as f32;
+        }
+        d
+    };
+    let a1: Vec<f32> = (0..24)
+        .map(|k| if k % 12 == 0 { 1.0 } else { 0.0 })
+        .collect();
+    let a2: Vec<f32> = vec![0.0; 24];
+    e.step(&a1).unwrap();
+    // Step 1 holds the default pose (the delayed action after a reset is zero).
+    assert_eq!(e.pd_targets(0), &default[..]);
+    e.step(&a2).unwrap();
+    // Step 2 applies a1: policy joint 0 (FR_hip) moves by 0.25 · 1.
+    let fr_hip = go2.joint_index("FR_hip_joint").unwrap();
+    let mut want = default.clone();
+    want[fr_hip] += 0.25;
+    assert_eq!(e.pd_targets(0), &want[..]);
+    // The observation's last-action slot holds what the policy just output (a2 = 0).
+    assert_eq!(&e.observations()[36..48], &[0.0; 12]);
+    // Actions are clipped.
+    let huge = vec![1e6f32; 24];
+    e.step(&huge).unwrap();
+    assert_eq!(e.observations()[36], 100.0);
+    assert!(e.step(&[0.0; 5]).is_err());
+}
+
+#[test]
+fn standing_still_scores_and_a_fallen_robot_terminates() {
+    let mut e = env(1);
+    e.set_command(0, [0.0, 0.0, 0.0, 0.3]);
+    let zeros = vec![0.0f32; 12];
+    let mut total = 0.0;
+    for _ in 0..50 {
+        e.step(&zeros).unwrap();
+        total += e.rewards()[0] as f64;
+        assert!(!e.terminated()[0]);
+    }
+    assert!(total > 0.0, "standing earns tracking reward: {total}");
+    // Upside down: the tilt terminates the episode, which is reported and reset.
+    let go2 = gait_model::builtin::go2();
+    let mut q = vec![0.0, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0];
+    q.extend(
+        gait_model::builtin::go2_default_pose(&go2)
+            .iter()
+            .map(|&x| x as f32),
+    );
+    e.set_state(0, &q, &[0.0; 18]);
+    e.step(&zeros).unwrap();
+    assert!(e.terminated()[0] && !e.truncated()[0]);
+    let info = e.episode_infos()[0];
+    assert!(info.terminated && info.length == 51);
+    assert!((info.terms.iter().sum::<f64>() - info.episode_return).abs() < 1e-9);
+    // After the reset the robot is back at the start.
+    assert!((e.observations()[5] + 1.0).abs() < 1e-4, "level again");
+}
+
+#[test]
+fn episodes_time_out_apart_from_terminations() {
+    let cfg = EnvConfig {
+        num_envs: 1,
+        threads: 1,
+        episode: gait_env::config::EpisodeConfig {
+            length_s: 0.2,
+            ..Default::default()
+        },
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    let mut e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
+    for step in 1..=10 {
+        e.step(&[0.0; 12]).unwrap();
+        assert_eq!(e.truncated()[0], step == 10, "step {step}");
+        assert!(!e.terminated()[0]);
+    }
+    assert_eq!(e.episode_infos()[0].length, 10);
+}
+
+#[test]
+fn a_jump_command_runs_the_state_machine() {
+    let mut e = env(1);
+    e.step(&[0.0; 12]).unwrap();
+    e.trigger_jump(0, 0.5);
+    assert_eq!(e.jump_state(0).phase, JumpPhase::Prepare);
+    let mut seen = vec![];
+    for _ in 0..100 {
+        e.step(&[0.0; 12]).unwrap();
+        let phase = e.jump_state(0).phase;
+        if seen.last() != Some(&phase) {
+            seen.push(phase);
+        }
+    }
+    // Without a trained policy the robot does not leave the ground: the
+    // take-off times out into landing, which settles back to idle.
+    assert_eq!(
+        &seen[..3],
+        &[JumpPhase::Prepare, JumpPhase::TakeOff, JumpPhase::Landing]
+    );
+    assert!(seen.contains(&JumpPhase::Idle));
+}
+
+#[test]
+fn the_seed_preset_is_the_spec() {
+    let c = EnvConfig::preset("seed").unwrap();
+    assert_eq!(
+        (c.num_envs, c.sim.dt, c.sim.kp, c.sim.kd),
+        (4096, 0.02, 20.0, 0.5)
+    );
+    assert_eq!(
+        (c.control.action_scale, c.control.clip_actions),
+        (0.25, 100.0)
+    );
+    assert_eq!(
+        c.observation.command_scales,
+        [2.0, 2.0, 0.25, 1.0, 1.0, 1.0]
+    );
+    assert_eq!(
+        (c.observation.ang_vel_scale, c.observation.dof_vel_scale),
+        (0.25, 0.05)
+    );
+    let r = &c.rewards;
+    assert_eq!((r.lin_vel, r.yaw_rate, r.height), (1.0, 0.5, 0.3));
+    assert_eq!(
+        (
+            r.action_rate,
+            r.pose,
+            r.vertical_velocity,
+            r.torque,
+            r.orientation
+        ),
+        (-0.01, -0.1, -0.5, -1e-4, -0.2)
+    );
+    assert_eq!(
+        (r.lin_vel_sigma, r.yaw_rate_sigma, r.height_sigma),
+        (0.25, 0.25, 0.1)
+    );
+    assert_eq!(
+        (
+            c.jump.height_weight,
+            c.jump.velocity_weight,
+            c.jump.landing_weight,
+            c.jump.landing_sigma
+        ),
+        (500.0, 100.0, 10.0, 0.5)
+    );
+    assert_eq!((c.episode.length_s, c.commands.resample_s), (20.0, 4.0));
+    assert_eq!(c.control.default_joint_angles["RL_thigh_joint"], 1.0);
+    assert_eq!(c.control.default_joint_angles["FR_calf_joint"], -1.5);
+}
+
+#[test]
+fn configuration_files_and_overrides() {
+    let text = "num_envs = 64\n[rewards]\nlin_vel = 2.0\n";
+    let c = EnvConfig::load(
+        "seed",
+        Some(("my.toml", text)),
+        &["commands.vx=[-0.5, 1.5]".into(), "seed=7".into()],
+    )
+    .unwrap();
+    assert_eq!(
+        (c.num_envs, c.rewards.lin_vel, c.commands.vx, c.seed),
+        (64, 2.0, [-0.5, 1.5], 7)
+    );
+    // An unknown key names the file, the key and the line.
+    let err = EnvConfig::load(
+        "seed",
+        Some(("my.toml", "[rewards]\nlin_vell = 2.0\n")),
+        &[],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("my.toml") && err.contains("lin_vell") && err.contains("line 2"),
+        "{err}"
+    );
+    let err = EnvConfig::load("seed", None, &["rewards.nope=1".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("nope"), "{err}");
+    assert!(EnvConfig::preset("fast").is_err());
+    // A preset survives a round trip through TOML.
+    let seed = EnvConfig::preset("seed").unwrap();
+    assert_eq!(
+        EnvConfig::load("seed", Some(("round.toml", &seed.to_toml())), &[]).unwrap(),
+        seed
+    );
+}
