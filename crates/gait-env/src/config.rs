@@ -186,6 +186,14 @@ pub struct CommandConfig {
     /// Jump triggers per second (Poisson) while no jump runs, and the apex range (m).
     pub jump_rate: f64,
     pub jump_apex: [f64; 2],
+    /// Curriculum: start the velocity ranges at `curriculum_start` of their
+    /// size and widen them by `curriculum_step` whenever the episodes' mean
+    /// linear-velocity tracking (the kernel's mean, 0..1) exceeds
+    /// `curriculum_threshold`.
+    pub curriculum: bool,
+    pub curriculum_start: f64,
+    pub curriculum_step: f64,
+    pub curriculum_threshold: f64,
 }
 
 impl Default for CommandConfig {
@@ -200,6 +208,10 @@ impl Default for CommandConfig {
             nominal_height: 0.3,
             jump_rate: 0.05,
             jump_apex: [0.45, 0.6],
+            curriculum: false,
+            curriculum_start: 0.3,
+            curriculum_step: 0.1,
+            curriculum_threshold: 0.7,
         }
     }
 }

@@ -132,6 +132,8 @@ pub struct LocomotionEnv {
     reset_q: Vec<f32>,
     reset_v: Vec<f32>,
     nonfinite_resets: usize,
+    /// Fraction of the velocity command ranges in use (the curriculum's knob).
+    command_scale: f64,
     pool: rayon::ThreadPool,
 }
 
@@ -260,6 +262,11 @@ impl LocomotionEnv {
             })
             .collect();
         let max_steps = (cfg.episode.length_s / cfg.sim.dt).round() as usize;
+        let command_scale = if cfg.commands.curriculum {
+            cfg.commands.curriculum_start
+        } else {
+            1.0
+        };
         let mut env = Self {
             sim,
             n,
@@ -289,6 +296,7 @@ impl LocomotionEnv {
             reset_q: vec![0.0; nq],
             reset_v: vec![0.0; nv],
             nonfinite_resets: 0,
+            command_scale,
             pool,
             cfg,
         };
@@ -379,6 +387,16 @@ impl LocomotionEnv {
         &self.targets[env * self.nj..(env + 1) * self.nj]
     }
 
+    /// The fraction of the velocity command ranges in use (1: all of them).
+    pub fn command_scale(&self) -> f64 {
+        self.command_scale
+    }
+    /// The curriculum hook: sets the fraction of the velocity command ranges
+    /// sampled from now on.
+    pub fn set_command_scale(&mut self, scale: f64) {
+        self.command_scale = scale.clamp(0.0, 1.0);
+    }
+
     /// Resets every environment; observations are ready afterwards.
     pub fn reset_all(&mut self) {
         self.resets.clear();
@@ -465,6 +483,19 @@ impl LocomotionEnv {
                 self.resets.push(w);
             }
         }
+        if self.cfg.commands.curriculum && !self.infos.is_empty() {
+            // Mean tracking kernel of the episodes that ended: widen the ranges when good.
+            let per_step = self.cfg.rewards.lin_vel * dt;
+            let mean: f64 = self
+                .infos
+                .iter()
+                .map(|i| i.terms[0] / (per_step * i.length.max(1) as f64))
+                .sum::<f64>()
+                / self.infos.len() as f64;
+            if mean > self.cfg.commands.curriculum_threshold {
+                self.set_command_scale(self.command_scale + self.cfg.commands.curriculum_step);
+            }
+        }
         if !self.resets.is_empty() {
             self.apply_resets();
             self.sim
@@ -488,6 +519,7 @@ impl LocomotionEnv {
         );
         let max_steps = self.max_steps;
         let max_tilt = cfg.episode.max_tilt_deg.to_radians();
+        let command_scale = self.command_scale;
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
@@ -610,7 +642,7 @@ impl LocomotionEnv {
                     // Commands: resample every resample_s; jumps at random.
                     e.command_timer += dt;
                     if e.command_timer >= cfg.commands.resample_s {
-                        sample_command(e, cfg);
+                        sample_command(e, cfg, command_scale);
                     }
                     if !jumping && e.rng.unit() < cfg.commands.jump_rate * dt {
                         let apex = e.rng.uniform(cfg.commands.jump_apex);
@@ -665,7 +697,7 @@ impl LocomotionEnv {
             e.previous_action.iter_mut().for_each(|x| *x = 0.0);
             e.push_timer = 0.0;
             e.done = false;
-            sample_command(e, cfg);
+            sample_command(e, cfg, self.command_scale);
         }
     }
 
@@ -733,16 +765,18 @@ impl LocomotionEnv {
     }
 }
 
-fn sample_command(e: &mut EnvState, cfg: &EnvConfig) {
+/// New commands for an environment; the velocity ranges shrunk by `scale` (the curriculum).
+fn sample_command(e: &mut EnvState, cfg: &EnvConfig, scale: f64) {
     let c = &cfg.commands;
+    let shrink = |r: [f64; 2]| [r[0] * scale, r[1] * scale];
     e.command_timer = 0.0;
     e.command = if e.rng.unit() < c.standing_share {
         [0.0, 0.0, 0.0, c.nominal_height]
     } else {
         [
-            e.rng.uniform(c.vx),
-            e.rng.uniform(c.vy),
-            e.rng.uniform(c.wz),
+            e.rng.uniform(shrink(c.vx)),
+            e.rng.uniform(shrink(c.vy)),
+            e.rng.uniform(shrink(c.wz)),
             e.rng.uniform(c.height),
         ]
     };

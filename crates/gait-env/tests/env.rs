@@ -266,3 +266,32 @@ fn configuration_files_and_overrides() {
         seed
     );
 }
+
+#[test]
+fn the_curriculum_shrinks_and_widens_the_command_ranges() {
+    let mut cfg = EnvConfig {
+        num_envs: 256,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    cfg.commands.curriculum = true;
+    cfg.commands.curriculum_start = 0.3;
+    cfg.commands.standing_share = 0.0;
+    let e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg.clone()).unwrap();
+    assert_eq!(e.command_scale(), 0.3);
+    let widest = (0..256)
+        .map(|w| e.command(w)[0])
+        .fold(0.0f64, |m, x| m.max(x));
+    assert!(
+        widest <= 0.3 * cfg.commands.vx[1] + 1e-12 && widest > 0.2 * cfg.commands.vx[1],
+        "{widest}"
+    );
+    // The hook: full ranges for the next resets.
+    let mut e = e;
+    e.set_command_scale(1.0);
+    e.reset_all();
+    let widest = (0..256)
+        .map(|w| e.command(w)[0])
+        .fold(0.0f64, |m, x| m.max(x));
+    assert!(widest > 0.3 * cfg.commands.vx[1], "{widest}");
+}

@@ -6,6 +6,7 @@
 mod bench;
 mod describe;
 mod dynamics_cmd;
+mod env_cmd;
 
 use std::path::PathBuf;
 
@@ -31,9 +32,59 @@ enum Command {
     /// Mass matrix, bias forces and free accelerations of given states, in
     /// Pinocchio's conventions (JSON in, JSON out).
     Dynamics(DynamicsArgs),
+    /// The locomotion task: its observation layout, reward terms and command ranges.
+    Env(EnvArgs),
     /// Measure speed against a reference timed in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// Which task configuration to use.
+#[derive(Args, Clone)]
+struct TaskArgs {
+    /// A built-in preset: `seed` (SPEC exactly) or `genesis`.
+    #[arg(long, default_value = "seed")]
+    preset: String,
+    /// A TOML file over the preset.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// `key.path=value` overrides (TOML values), e.g. `--set rewards.lin_vel=2.0`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+impl TaskArgs {
+    fn load(&self) -> Result<gait_env::EnvConfig> {
+        let text = match &self.config {
+            Some(path) => Some(
+                std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?,
+            ),
+            None => None,
+        };
+        let name = self
+            .config
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
+        Ok(gait_env::EnvConfig::load(
+            &self.preset,
+            text.as_deref().map(|t| (name.as_str(), t)),
+            &self.overrides,
+        )?)
+    }
+}
+
+#[derive(Args)]
+struct EnvArgs {
+    #[command(flatten)]
+    task: TaskArgs,
+    /// Print the observation layout, the reward terms with their weights and the command ranges.
+    #[arg(long)]
+    describe: bool,
+    /// Print the whole configuration as TOML (a starting point for --config).
+    #[arg(long)]
+    print_config: bool,
 }
 
 #[derive(Args)]
@@ -66,6 +117,14 @@ enum BenchCommand {
     Sim {
         #[command(flatten)]
         robot: RobotArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// The environment's own cost (observations, rewards, resets) over the
+    /// physics time per step, at 4096 environments.
+    Env {
+        #[command(flatten)]
+        task: TaskArgs,
         #[arg(long)]
         json: bool,
     },
@@ -155,6 +214,21 @@ fn main() -> Result<()> {
         Command::Bench(BenchCommand::Dynamics { robot, json }) => {
             let model = robot.load()?;
             print!("{}", bench::dynamics(&model, json)?);
+            if json {
+                println!();
+            }
+        }
+        Command::Env(args) => {
+            let cfg = args.task.load()?;
+            if args.print_config {
+                print!("{}", cfg.to_toml());
+            } else {
+                print!("{}", env_cmd::describe(&cfg));
+            }
+        }
+        Command::Bench(BenchCommand::Env { task, json }) => {
+            let cfg = task.load()?;
+            print!("{}", env_cmd::bench(cfg, json)?);
             if json {
                 println!();
             }

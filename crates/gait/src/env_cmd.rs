@@ -1,0 +1,210 @@
+//! `gait env --describe` and `gait bench env`.
+
+use std::fmt::Write;
+use std::time::Instant;
+
+use anyhow::Result;
+use gait_env::{EnvConfig, LocomotionEnv, OBS_DIM};
+use serde::Serialize;
+
+pub fn describe(cfg: &EnvConfig) -> String {
+    let mut s = String::new();
+    let o = &cfg.observation;
+    let _ = writeln!(
+        s,
+        "observation ({OBS_DIM} numbers, joints in policy order):"
+    );
+    let joints = cfg.control.policy_joint_order.join(", ");
+    let rows = [
+        (
+            "0..3",
+            "base angular velocity (base frame)".to_string(),
+            format!("{}", o.ang_vel_scale),
+        ),
+        (
+            "3..6",
+            "projected gravity (base frame)".to_string(),
+            format!("{}", o.gravity_scale),
+        ),
+        (
+            "6..12",
+            "commands: vx, vy, ωz, height, jump active, jump phase".to_string(),
+            format!("{:?}", o.command_scales),
+        ),
+        (
+            "12..24",
+            "joint positions − default pose".to_string(),
+            format!("{}", o.dof_pos_scale),
+        ),
+        (
+            "24..36",
+            "joint velocities".to_string(),
+            format!("{}", o.dof_vel_scale),
+        ),
+        (
+            "36..48",
+            "previous action".to_string(),
+            format!("{}", o.action_scale),
+        ),
+    ];
+    for (slice, what, scale) in rows {
+        let _ = writeln!(s, "  {slice:<7} {what:<52} × {scale}");
+    }
+    let _ = writeln!(s, "  joints: {joints}");
+    let _ = writeln!(
+        s,
+        "  noise: {}; privileged critic observations: {}",
+        o.noise, o.privileged
+    );
+    let r = &cfg.rewards;
+    let _ = writeln!(
+        s,
+        "\nreward terms (weight per second, × dt = {} per step; kernel {:?}):",
+        cfg.sim.dt, r.kernel
+    );
+    let terms = [
+        (
+            "lin_vel",
+            r.lin_vel,
+            format!("exp(−‖v_cmd,xy − v_xy‖²/σ²), σ {}", r.lin_vel_sigma),
+        ),
+        (
+            "yaw_rate",
+            r.yaw_rate,
+            format!("exp(−(ω_cmd − ω_z)²/σ²), σ {}", r.yaw_rate_sigma),
+        ),
+        (
+            "height",
+            r.height,
+            format!("exp(−(h_cmd − h)²/σ²), σ {}", r.height_sigma),
+        ),
+        ("action_rate", r.action_rate, "‖a_t − a_t−1‖²".into()),
+        ("pose", r.pose, "Σ (q − q_default)²".into()),
+        (
+            "vertical_velocity",
+            r.vertical_velocity,
+            "v_z² (not while jumping)".into(),
+        ),
+        ("torque", r.torque, "Σ τ²".into()),
+        ("orientation", r.orientation, "roll² + pitch²".into()),
+    ];
+    for (name, w, what) in terms {
+        let _ = writeln!(s, "  {name:<18} {w:>9} {what}");
+    }
+    let j = &cfg.jump;
+    let _ = writeln!(
+        s,
+        "  jump_takeoff       {:>9} exp(−(h_jump − h)²/σ²), σ {}, + {} · 1[v_z > 0] v_z",
+        j.height_weight, j.height_sigma, j.velocity_weight
+    );
+    let _ = writeln!(
+        s,
+        "  jump_landing       {:>9} exp(−‖v‖²/σ²), σ {}",
+        j.landing_weight, j.landing_sigma
+    );
+    let _ = writeln!(
+        s,
+        "  jump states: prepare {} s (pose, orientation × {}), take-off ≤ {} s, landing ≤ {} s (orientation × {})",
+        j.prepare_s, j.prepare_penalty_scale, j.takeoff_s, j.landing_s, j.landing_orientation_scale
+    );
+    let c = &cfg.commands;
+    let _ = writeln!(
+        s,
+        "\ncommands (resampled every {} s and at reset):",
+        c.resample_s
+    );
+    let _ = writeln!(
+        s,
+        "  vx {:?} m/s, vy {:?} m/s, ωz {:?} rad/s, height {:?} m",
+        c.vx, c.vy, c.wz, c.height
+    );
+    let _ = writeln!(
+        s,
+        "  standing still: {} of resamples; jumps: {} per second, apex {:?} m",
+        c.standing_share, c.jump_rate, c.jump_apex
+    );
+    let e = &cfg.episode;
+    let _ = writeln!(
+        s,
+        "\nepisodes: {} s; terminate beyond {}° roll or pitch, base contact {}, thigh contact {}, non-finite state",
+        e.length_s, e.max_tilt_deg, e.terminate_on_base_contact, e.terminate_on_thigh_contact
+    );
+    s
+}
+
+#[derive(Serialize)]
+struct EnvBench {
+    envs: usize,
+    threads: usize,
+    physics_ms_per_step: f64,
+    env_ms_per_step: f64,
+    /// The environment's own work over the physics time.
+    overhead_fraction: f64,
+    env_steps_per_s: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+/// Times env.step (physics and task) against the physics alone, on the same
+/// environments, interleaved so that both see the same machine.
+pub fn bench(mut cfg: EnvConfig, json: bool) -> Result<String> {
+    cfg.num_envs = 4096;
+    let go2 = gait_model::builtin::go2();
+    let mut env = LocomotionEnv::new(&go2, cfg.clone())?;
+    let (n, na) = (env.num_envs(), env.num_actions());
+    let actions = vec![0.0f32; n * na];
+    // A bare simulator with the same settings: the physics reference.
+    let mut sim =
+        gait_sim::Sim::<gait_sim::F32x8>::new(&go2, env.sim().config().clone(), n, cfg.threads)?;
+    let stand = gait_model::builtin::go2_default_pose(&go2);
+    let mut q: Vec<f32> = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
+    q.extend(stand.iter().map(|&x| x as f32));
+    let targets: Vec<f32> = (0..n)
+        .flat_map(|_| stand.iter().map(|&x| x as f32))
+        .collect();
+    for w in 0..n {
+        sim.set_state(w, &q, &[0.0; 18]);
+    }
+    let (mut physics, mut whole) = (Vec::new(), Vec::new());
+    for round in 0..40 {
+        let t = Instant::now();
+        sim.set_all_targets(&targets);
+        sim.step();
+        let p = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        env.step(&actions)?;
+        let e = t.elapsed().as_secs_f64();
+        if round >= 5 {
+            physics.push(p);
+            whole.push(e);
+        }
+    }
+    let (p, e) = (median(physics), median(whole));
+    let report = EnvBench {
+        envs: n,
+        threads: if cfg.threads == 0 {
+            rayon::current_num_threads()
+        } else {
+            cfg.threads
+        },
+        physics_ms_per_step: p * 1e3,
+        env_ms_per_step: e * 1e3,
+        overhead_fraction: (e - p) / p,
+        env_steps_per_s: n as f64 / e,
+    };
+    if json {
+        return Ok(serde_json::to_string_pretty(&report)?);
+    }
+    Ok(format!(
+        "{} environments, {} threads: physics {:.2} ms per step, environment step {:.2} ms ({:+.1} % for observations, rewards and resets), {:.0} env steps/s\n",
+        report.envs,
+        report.threads,
+        report.physics_ms_per_step,
+        report.env_ms_per_step,
+        report.overhead_fraction * 100.0,
+        report.env_steps_per_s
+    ))
+}
