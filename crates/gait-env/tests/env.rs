@@ -295,3 +295,66 @@ fn the_curriculum_shrinks_and_widens_the_command_ranges() {
         .fold(0.0f64, |m, x| m.max(x));
     assert!(widest > 0.3 * cfg.commands.vx[1], "{widest}");
 }
+
+fn random_rollout(threads: usize, steps: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut cfg = EnvConfig {
+        num_envs: 40,
+        threads,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    cfg.randomization.pushes = true;
+    cfg.randomization.push_interval_s = 0.1;
+    cfg.observation.noise = true;
+    let mut e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
+    let mut seed = 99u64;
+    let mut rewards = Vec::new();
+    for _ in 0..steps {
+        let actions: Vec<f32> = (0..40 * 12)
+            .map(|_| {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+            })
+            .collect();
+        e.step(&actions).unwrap();
+        rewards.extend_from_slice(e.rewards());
+    }
+    (e.observations().to_vec(), rewards)
+}
+
+#[test]
+fn the_same_seed_gives_the_same_numbers_for_any_thread_count() {
+    let a = random_rollout(1, 60);
+    let b = random_rollout(2, 60);
+    let c = random_rollout(1, 60);
+    assert_eq!(a, c, "same seed, same threads");
+    assert_eq!(a, b, "1 and 2 threads");
+}
+
+#[test]
+fn randomisation_and_privileged_observations() {
+    let mut cfg = EnvConfig {
+        num_envs: 64,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    cfg.observation.privileged = true;
+    cfg.randomization.friction.enabled = true;
+    cfg.randomization.friction.range = [0.4, 1.2];
+    let e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
+    let frictions: Vec<f32> = e
+        .privileged()
+        .chunks(gait_env::PRIVILEGED_DIM)
+        .map(|p| p[7])
+        .collect();
+    assert!(frictions.iter().all(|&f| (0.4..=1.2).contains(&f)));
+    let spread = frictions.iter().fold(0.0f32, |m, &f| m.max(f))
+        - frictions.iter().fold(9.0f32, |m, &f| m.min(f));
+    assert!(
+        spread > 0.5,
+        "friction is drawn per environment: {frictions:?}"
+    );
+    // The robot starts in the air: no foot contacts yet, zero base velocity.
+    assert!(e.privileged()[..7].iter().all(|&x| x == 0.0));
+}
