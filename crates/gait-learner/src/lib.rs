@@ -1,0 +1,4 @@
+//! PPO in the manner of rsl_rl, for gait. Knows nothing of robots: it sees
+//! observations, actions, rewards and episode ends.
+
+pub mod nn;

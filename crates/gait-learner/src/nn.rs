@@ -1,0 +1,376 @@
+//! Multi-layer perceptrons on batches, forward and backward, on the `gemm`
+//! crate. Parameters and gradients are flat `f32` buffers (per layer: the
+//! weight matrix `out × in`, row-major, then the bias), so that the optimiser,
+//! checkpoints and gradient clipping see one vector. This is the one
+//! interface the learner uses for network math (a GPU implementation would
+//! replace this module, not PPO).
+
+use serde::{Deserialize, Serialize};
+
+/// Hidden-layer nonlinearity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    #[default]
+    Elu,
+    Relu,
+    Tanh,
+}
+
+impl Activation {
+    #[inline(always)]
+    fn apply(self, z: f32) -> f32 {
+        match self {
+            Activation::Elu => {
+                if z > 0.0 {
+                    z
+                } else {
+                    z.exp_m1()
+                }
+            }
+            Activation::Relu => z.max(0.0),
+            Activation::Tanh => z.tanh(),
+        }
+    }
+
+    /// The derivative, from the activation's output `a` (and input `z`).
+    #[inline(always)]
+    fn derivative(self, z: f32, a: f32) -> f32 {
+        match self {
+            Activation::Elu => {
+                if z > 0.0 {
+                    1.0
+                } else {
+                    a + 1.0
+                }
+            }
+            Activation::Relu => {
+                if z > 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Activation::Tanh => 1.0 - a * a,
+        }
+    }
+}
+
+/// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)`, each with its own row and
+/// column strides.
+#[allow(clippy::too_many_arguments)]
+fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    (dst_rs, dst_cs): (usize, usize),
+    accumulate: bool,
+    lhs: &[f32],
+    (lhs_rs, lhs_cs): (usize, usize),
+    rhs: &[f32],
+    (rhs_rs, rhs_cs): (usize, usize),
+    threads: usize,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    debug_assert!(dst.len() > (m - 1) * dst_rs + (n - 1) * dst_cs);
+    debug_assert!(k == 0 || lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs);
+    debug_assert!(k == 0 || rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs);
+    let parallelism = if threads > 1 {
+        gemm::Parallelism::Rayon(threads)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: the asserts above bound every index gemm reads and writes.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            dst_cs as isize,
+            dst_rs as isize,
+            accumulate,
+            lhs.as_ptr(),
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs.as_ptr(),
+            rhs_cs as isize,
+            rhs_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// The shape of an MLP: `sizes[0]` inputs, hidden layers, `sizes.last()` outputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Mlp {
+    pub sizes: Vec<usize>,
+    pub activation: Activation,
+}
+
+/// Activations kept by a forward pass for the backward pass.
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    batch: usize,
+    /// Per layer: the pre-activations z and the outputs a (batch × out).
+    z: Vec<Vec<f32>>,
+    a: Vec<Vec<f32>>,
+    /// dL/da of each layer's output, and dL/dz.
+    grad_a: Vec<Vec<f32>>,
+    dz: Vec<Vec<f32>>,
+}
+
+impl Mlp {
+    pub fn new(sizes: Vec<usize>, activation: Activation) -> Self {
+        assert!(sizes.len() >= 2, "an MLP needs inputs and outputs");
+        Self { sizes, activation }
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.sizes[0]
+    }
+    pub fn outputs(&self) -> usize {
+        *self.sizes.last().unwrap()
+    }
+    pub fn layers(&self) -> usize {
+        self.sizes.len() - 1
+    }
+
+    /// Offsets of layer `l`'s weights and bias in the parameter vector.
+    pub fn layout(&self, l: usize) -> (usize, usize) {
+        let mut offset = 0;
+        for i in 0..l {
+            offset += self.sizes[i + 1] * (self.sizes[i] + 1);
+        }
+        (offset, offset + self.sizes[l + 1] * self.sizes[l])
+    }
+
+    pub fn parameter_count(&self) -> usize {
+        (0..self.layers())
+            .map(|l| self.sizes[l + 1] * (self.sizes[l] + 1))
+            .sum()
+    }
+
+    /// Orthogonal-like initialisation as rsl_rl's default (PyTorch's
+    /// `nn.Linear`: uniform ±1/√fan_in for weights and biases).
+    pub fn init(&self, params: &mut [f32], mut uniform: impl FnMut() -> f32) {
+        for l in 0..self.layers() {
+            let (w, b) = self.layout(l);
+            let bound = 1.0 / (self.sizes[l] as f32).sqrt();
+            let end = b + self.sizes[l + 1];
+            for p in &mut params[w..end] {
+                *p = (2.0 * uniform() - 1.0) * bound;
+            }
+        }
+    }
+
+    /// Forward pass of `batch` rows of `input`; the output is
+    /// `tape.output()` (batch × outputs). The last layer is linear.
+    pub fn forward(
+        &self,
+        params: &[f32],
+        input: &[f32],
+        batch: usize,
+        tape: &mut Tape,
+        threads: usize,
+    ) {
+        let layers = self.layers();
+        tape.batch = batch;
+        tape.z.resize_with(layers, Vec::new);
+        tape.a.resize_with(layers, Vec::new);
+        tape.grad_a.resize_with(layers, Vec::new);
+        for l in 0..layers {
+            let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, b) = self.layout(l);
+            let (z, rest) = (&mut tape.z, &mut tape.a);
+            z[l].resize(batch * n_out, 0.0);
+            rest[l].resize(batch * n_out, 0.0);
+            // z = bias, then z += x Wᵀ
+            for row in z[l].chunks_mut(n_out) {
+                row.copy_from_slice(&params[b..b + n_out]);
+            }
+            let x: &[f32] = if l == 0 { input } else { &rest[l - 1] };
+            matmul(
+                batch,
+                n_out,
+                n_in,
+                &mut z[l],
+                (n_out, 1),
+                true,
+                x,
+                (n_in, 1),
+                &params[w..b],
+                (1, n_in),
+                threads,
+            );
+            let hidden = l + 1 < layers;
+            let act = self.activation;
+            let (zs, a_l) = (&z[l], &mut rest[l]);
+            for (a, &zv) in a_l.iter_mut().zip(zs) {
+                *a = if hidden { act.apply(zv) } else { zv };
+            }
+        }
+    }
+
+    /// Backward pass: given dL/d(output) (batch × outputs), adds dL/dθ to
+    /// `grads` (same layout as the parameters).
+    pub fn backward(
+        &self,
+        params: &[f32],
+        input: &[f32],
+        tape: &mut Tape,
+        grad_output: &[f32],
+        grads: &mut [f32],
+        threads: usize,
+    ) {
+        let layers = self.layers();
+        let batch = tape.batch;
+        tape.dz.resize_with(layers, Vec::new);
+        for l in (0..layers).rev() {
+            let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, b) = self.layout(l);
+            let Tape {
+                z, a, grad_a, dz, ..
+            } = tape;
+            // dL/dz = dL/da ⊙ act'(z); dL/da comes from the layer above.
+            let upstream: &[f32] = if l + 1 == layers {
+                grad_output
+            } else {
+                &grad_a[l]
+            };
+            let dz_l = &mut dz[l];
+            dz_l.resize(batch * n_out, 0.0);
+            let hidden = l + 1 < layers;
+            for i in 0..batch * n_out {
+                dz_l[i] = if hidden {
+                    upstream[i] * self.activation.derivative(z[l][i], a[l][i])
+                } else {
+                    upstream[i]
+                };
+            }
+            // db += Σ_rows dZ
+            for row in dz_l.chunks(n_out) {
+                for (g, d) in grads[b..b + n_out].iter_mut().zip(row) {
+                    *g += d;
+                }
+            }
+            // dW (out × in) += dZᵀ X
+            let x: &[f32] = if l == 0 { input } else { &a[l - 1] };
+            matmul(
+                n_out,
+                n_in,
+                batch,
+                &mut grads[w..b],
+                (n_in, 1),
+                true,
+                dz_l,
+                (1, n_out),
+                x,
+                (n_in, 1),
+                threads,
+            );
+            // dL/da of the layer below = dZ W
+            if l > 0 {
+                let below = &mut grad_a[l - 1];
+                below.resize(batch * n_in, 0.0);
+                matmul(
+                    batch,
+                    n_in,
+                    n_out,
+                    below,
+                    (n_in, 1),
+                    false,
+                    dz_l,
+                    (n_out, 1),
+                    &params[w..b],
+                    (n_in, 1),
+                    threads,
+                );
+            }
+        }
+    }
+}
+
+impl Tape {
+    pub fn output(&self) -> &[f32] {
+        self.a.last().map_or(&[], |a| a.as_slice())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rng(seed: &mut u64) -> f32 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    #[test]
+    fn forward_matches_a_hand_computed_network() {
+        // 2 → 2 (ELU) → 1: W1 = [[1, −1], [0.5, 2]], b1 = [0, −1]; W2 = [[1, 3]], b2 = [0.5].
+        let mlp = Mlp::new(vec![2, 2, 1], Activation::Elu);
+        let params = [1.0, -1.0, 0.5, 2.0, 0.0, -1.0, 1.0, 3.0, 0.5];
+        let mut tape = Tape::default();
+        mlp.forward(&params, &[0.3, 0.2], 1, &mut tape, 1);
+        // z1 = [0.1, 0.15 + 0.4 − 1 = −0.45]; a1 = [0.1, e^−0.45 − 1]
+        let want = 0.1 + 3.0 * ((-0.45f32).exp() - 1.0) + 0.5;
+        assert!(
+            (tape.output()[0] - want).abs() < 1e-6,
+            "{} vs {want}",
+            tape.output()[0]
+        );
+    }
+
+    #[test]
+    fn every_gradient_matches_finite_differences() {
+        for act in [Activation::Elu, Activation::Tanh] {
+            let mlp = Mlp::new(vec![5, 7, 6, 3], act);
+            let mut seed = 7u64;
+            let mut params = vec![0.0; mlp.parameter_count()];
+            mlp.init(&mut params, || rng(&mut seed));
+            let batch = 4;
+            let input: Vec<f32> = (0..batch * 5).map(|_| rng(&mut seed) * 2.0 - 1.0).collect();
+            let weights: Vec<f32> = (0..batch * 3).map(|_| rng(&mut seed) - 0.5).collect();
+            // L = Σ weights ⊙ output
+            let loss = |p: &[f32]| -> f64 {
+                let mut t = Tape::default();
+                mlp.forward(p, &input, batch, &mut t, 1);
+                t.output()
+                    .iter()
+                    .zip(&weights)
+                    .map(|(o, w)| (*o as f64) * (*w as f64))
+                    .sum()
+            };
+            let mut tape = Tape::default();
+            mlp.forward(&params, &input, batch, &mut tape, 1);
+            let mut grads = vec![0.0; params.len()];
+            mlp.backward(&params, &input, &mut tape, &weights, &mut grads, 1);
+            let mut worst: f64 = 0.0;
+            for i in 0..params.len() {
+                let h = 1e-2;
+                let mut p = params.clone();
+                p[i] += h;
+                let up = loss(&p);
+                p[i] -= 2.0 * h;
+                let down = loss(&p);
+                let numeric = (up - down) / (2.0 * h as f64);
+                worst = worst.max((numeric - grads[i] as f64).abs() / (1e-3 + numeric.abs()));
+            }
+            assert!(
+                worst < 2e-2,
+                "{act:?}: worst relative gradient error {worst:e}"
+            );
+        }
+    }
+}
