@@ -1,6 +1,9 @@
 //! PPO in the manner of rsl_rl, for gait. Knows nothing of robots: it sees
 //! observations, actions, rewards and episode ends.
 
+// Numeric kernels index several arrays with one index.
+#![allow(clippy::needless_range_loop)]
+
 pub mod adam;
 pub mod gae;
 pub mod gaussian;
