@@ -9,3 +9,6 @@ pub mod gae;
 pub mod gaussian;
 pub mod nn;
 pub mod normalizer;
+pub mod ppo;
+
+pub use ppo::{ActorCritic, Ppo, PpoConfig, UpdateStats};

@@ -1,0 +1,830 @@
+//! PPO as rsl_rl does it: rollout storage, GAE with time-out bootstrapping,
+//! the clipped surrogate and clipped value losses, an entropy bonus,
+//! advantages normalised over the batch (or per mini-batch), Adam with
+//! global gradient-norm clipping, a fixed or KL-adaptive learning rate
+//! checked every mini-batch, mini-batches reshuffled every epoch.
+//!
+//! One difference from rsl_rl: gradients are computed by hand (no autograd),
+//! and checked against finite differences in the tests.
+
+use serde::{Deserialize, Serialize};
+
+use crate::adam::Adam;
+use crate::gae;
+use crate::gaussian::{self, HALF_LOG_2PI};
+use crate::nn::{Activation, Mlp, Tape};
+use crate::normalizer::Normalizer;
+
+/// How the policy's standard deviation is parameterised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StdType {
+    /// σ = p (rsl_rl's default), kept above `MIN_STD`.
+    #[default]
+    Scalar,
+    /// σ = exp(p).
+    Log,
+}
+
+/// The smallest standard deviation the scalar parameterisation allows.
+pub const MIN_STD: f32 = 1e-3;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    #[default]
+    Fixed,
+    /// ÷1.5 when KL > 2 × desired, ×1.5 when KL < desired / 2, in [1e-5, 1e-2].
+    Adaptive,
+}
+
+/// SPEC §7's settings (the `seed` preset) with rsl_rl's semantics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    pub actor_hidden: Vec<usize>,
+    pub critic_hidden: Vec<usize>,
+    pub activation: Activation,
+    pub init_noise_std: f64,
+    pub std_type: StdType,
+    pub learning_rate: f64,
+    pub schedule: Schedule,
+    pub desired_kl: f64,
+    pub num_learning_epochs: usize,
+    pub num_mini_batches: usize,
+    pub clip_param: f64,
+    pub gamma: f64,
+    pub lam: f64,
+    pub value_loss_coef: f64,
+    pub entropy_coef: f64,
+    pub max_grad_norm: f64,
+    pub use_clipped_value_loss: bool,
+    pub normalize_advantage_per_mini_batch: bool,
+    pub empirical_normalization: bool,
+    pub steps_per_env: usize,
+    pub seed: u64,
+    /// Threads for the network math (0: every core).
+    pub threads: usize,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            actor_hidden: vec![512, 256, 128],
+            critic_hidden: vec![512, 256, 128],
+            activation: Activation::Elu,
+            init_noise_std: 1.0,
+            std_type: StdType::Scalar,
+            learning_rate: 3e-4,
+            schedule: Schedule::Fixed,
+            desired_kl: 0.01,
+            num_learning_epochs: 5,
+            num_mini_batches: 1,
+            clip_param: 0.2,
+            gamma: 0.99,
+            lam: 0.95,
+            value_loss_coef: 0.5,
+            entropy_coef: 0.01,
+            max_grad_norm: 1.0,
+            use_clipped_value_loss: true,
+            normalize_advantage_per_mini_batch: false,
+            empirical_normalization: false,
+            steps_per_env: 50,
+            seed: 1,
+            threads: 0,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// `seed`: SPEC §7 exactly; `rsl`: rsl_rl's and Genesis' defaults.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "seed" => Some(Self::default()),
+            "rsl" => Some(Self {
+                learning_rate: 1e-3,
+                schedule: Schedule::Adaptive,
+                steps_per_env: 24,
+                num_mini_batches: 4,
+                value_loss_coef: 1.0,
+                ..Self::default()
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// rsl_rl's clipped surrogate for one sample, `max(−A r, −A clip(r, 1±ε))`,
+/// and its derivative with respect to log π (through r = exp(log π − log π_old)).
+pub fn surrogate(ratio: f64, advantage: f64, eps: f64) -> (f64, f64) {
+    let clipped = ratio.clamp(1.0 - eps, 1.0 + eps);
+    let (s1, s2) = (-advantage * ratio, -advantage * clipped);
+    // Through s1 when it is the larger; through the clip, which is flat where it binds.
+    let inside = ratio > 1.0 - eps && ratio < 1.0 + eps;
+    let d = if s1 >= s2 || inside {
+        -advantage * ratio
+    } else {
+        0.0
+    };
+    (s1.max(s2), d)
+}
+
+/// rsl_rl's clipped value loss for one sample,
+/// `max((v − R)², (v_old + clip(v − v_old, ±ε) − R)²)`, and its derivative in v.
+pub fn clipped_value_loss(v: f64, v_old: f64, ret: f64, eps: f64) -> (f64, f64) {
+    let vc = v_old + (v - v_old).clamp(-eps, eps);
+    let (l1, l2) = ((v - ret).powi(2), (vc - ret).powi(2));
+    let d = if l1 >= l2 {
+        2.0 * (v - ret)
+    } else if (v - v_old).abs() < eps {
+        2.0 * (vc - ret)
+    } else {
+        0.0
+    };
+    (l1.max(l2), d)
+}
+
+/// rsl_rl's adaptive learning rate: ÷1.5 when KL > 2 × desired, ×1.5 when
+/// 0 < KL < desired / 2, kept in [1e-5, 1e-2].
+pub fn adapt_learning_rate(lr: f64, kl: f64, desired: f64) -> f64 {
+    if kl > 2.0 * desired {
+        (lr / 1.5).max(1e-5)
+    } else if kl < desired / 2.0 && kl > 0.0 {
+        (lr * 1.5).min(1e-2)
+    } else {
+        lr
+    }
+}
+
+/// A small random stream (SplitMix64) with Gaussian draws (Box–Muller).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rng {
+    pub state: u64,
+    spare: Option<f64>,
+}
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self {
+            state: seed ^ 0x6a09_e667_f3bc_c908,
+            spare: None,
+        }
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn normal(&mut self) -> f64 {
+        if let Some(s) = self.spare.take() {
+            return s;
+        }
+        let u1 = self.unit().max(1e-300);
+        let u2 = self.unit();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (2.0 * std::f64::consts::PI * u2).sin_cos();
+        self.spare = Some(r * s);
+        r * c
+    }
+}
+
+/// The actor (policy mean), the critic (value) and the standard deviation,
+/// with one flat parameter vector: actor | critic | std.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActorCritic {
+    pub actor: Mlp,
+    pub critic: Mlp,
+    pub std_type: StdType,
+    pub params: Vec<f32>,
+    pub normalizer: Option<Normalizer>,
+}
+
+impl ActorCritic {
+    pub fn new(obs: usize, actions: usize, cfg: &PpoConfig, rng: &mut Rng) -> Self {
+        let sizes = |hidden: &[usize], out: usize| {
+            std::iter::once(obs)
+                .chain(hidden.iter().copied())
+                .chain([out])
+                .collect()
+        };
+        let actor = Mlp::new(sizes(&cfg.actor_hidden, actions), cfg.activation);
+        let critic = Mlp::new(sizes(&cfg.critic_hidden, 1), cfg.activation);
+        let (na, nc) = (actor.parameter_count(), critic.parameter_count());
+        let mut params = vec![0.0; na + nc + actions];
+        actor.init(&mut params[..na], || rng.unit() as f32);
+        critic.init(&mut params[na..na + nc], || rng.unit() as f32);
+        let std0 = cfg.init_noise_std as f32;
+        for p in &mut params[na + nc..] {
+            *p = match cfg.std_type {
+                StdType::Scalar => std0,
+                StdType::Log => std0.ln(),
+            };
+        }
+        let normalizer = cfg.empirical_normalization.then(|| Normalizer::new(obs));
+        Self {
+            actor,
+            critic,
+            std_type: cfg.std_type,
+            params,
+            normalizer,
+        }
+    }
+
+    pub fn num_obs(&self) -> usize {
+        self.actor.inputs()
+    }
+    pub fn num_actions(&self) -> usize {
+        self.actor.outputs()
+    }
+    fn split(&self) -> (usize, usize) {
+        let na = self.actor.parameter_count();
+        (na, na + self.critic.parameter_count())
+    }
+    pub fn actor_params(&self) -> &[f32] {
+        &self.params[..self.split().0]
+    }
+    pub fn critic_params(&self) -> &[f32] {
+        let (a, c) = self.split();
+        &self.params[a..c]
+    }
+
+    /// The standard deviation of each action.
+    pub fn sigma(&self) -> Vec<f32> {
+        let (_, c) = self.split();
+        self.params[c..]
+            .iter()
+            .map(|&p| match self.std_type {
+                StdType::Scalar => p.max(MIN_STD),
+                StdType::Log => p.exp(),
+            })
+            .collect()
+    }
+
+    /// The deterministic action (the mean) of `batch` raw observations: what
+    /// evaluation and export use (normalisation included).
+    pub fn act_inference(
+        &self,
+        obs: &[f32],
+        batch: usize,
+        tape: &mut Tape,
+        threads: usize,
+    ) -> Vec<f32> {
+        let mut x = obs.to_vec();
+        if let Some(n) = &self.normalizer {
+            n.apply(&mut x);
+        }
+        self.actor
+            .forward(self.actor_params(), &x, batch, tape, threads);
+        tape.output().to_vec()
+    }
+}
+
+/// What one update reports (means over all mini-batches).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    pub value_loss: f64,
+    pub surrogate_loss: f64,
+    pub entropy: f64,
+    pub kl: f64,
+    pub learning_rate: f64,
+    pub mean_std: f64,
+}
+
+/// The PPO learner: acts, stores transitions, updates.
+pub struct Ppo {
+    pub cfg: PpoConfig,
+    pub ac: ActorCritic,
+    pub adam: Adam,
+    pub learning_rate: f64,
+    pub rng: Rng,
+    envs: usize,
+    step: usize,
+    threads: usize,
+    // Rollout storage, step-major (step × env × dim).
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    dones: Vec<bool>,
+    timeouts: Vec<bool>,
+    values: Vec<f32>,
+    log_probs: Vec<f32>,
+    mus: Vec<f32>,
+    sigmas: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+    // Scratch.
+    actor_tape: Tape,
+    critic_tape: Tape,
+    grads: Vec<f32>,
+    action_out: Vec<f32>,
+}
+
+impl Ppo {
+    pub fn new(obs: usize, actions: usize, envs: usize, cfg: PpoConfig) -> Self {
+        let mut rng = Rng::new(cfg.seed);
+        let ac = ActorCritic::new(obs, actions, &cfg, &mut rng);
+        let n = cfg.steps_per_env * envs;
+        let threads = if cfg.threads == 0 {
+            rayon::current_num_threads()
+        } else {
+            cfg.threads
+        };
+        Self {
+            adam: Adam::new(ac.params.len()),
+            learning_rate: cfg.learning_rate,
+            rng,
+            envs,
+            step: 0,
+            threads,
+            obs: vec![0.0; n * obs],
+            actions: vec![0.0; n * actions],
+            rewards: vec![0.0; n],
+            dones: vec![false; n],
+            timeouts: vec![false; n],
+            values: vec![0.0; n],
+            log_probs: vec![0.0; n],
+            mus: vec![0.0; n * actions],
+            sigmas: vec![0.0; n * actions],
+            advantages: vec![0.0; n],
+            returns: vec![0.0; n],
+            actor_tape: Tape::default(),
+            critic_tape: Tape::default(),
+            grads: vec![0.0; ac.params.len()],
+            action_out: vec![0.0; envs * actions],
+            ac,
+            cfg,
+        }
+    }
+
+    pub fn envs(&self) -> usize {
+        self.envs
+    }
+
+    /// Samples actions for the `envs` observations of this step and stores
+    /// the transition's first half. Returns the actions (`envs × actions`).
+    pub fn act(&mut self, obs: &[f32]) -> &[f32] {
+        let (no, na, n) = (self.ac.num_obs(), self.ac.num_actions(), self.envs);
+        assert_eq!(obs.len(), n * no, "observations: envs × obs");
+        assert!(
+            self.step < self.cfg.steps_per_env,
+            "storage full: call update()"
+        );
+        let base = self.step * n;
+        let stored = &mut self.obs[base * no..(base + n) * no];
+        stored.copy_from_slice(obs);
+        if let Some(norm) = &mut self.ac.normalizer {
+            norm.update(obs, n);
+            norm.apply(stored);
+        }
+        let sigma = self.ac.sigma();
+        let (a_end, c_end) = self.ac.split();
+        self.ac.actor.forward(
+            &self.ac.params[..a_end],
+            stored,
+            n,
+            &mut self.actor_tape,
+            self.threads,
+        );
+        self.ac.critic.forward(
+            &self.ac.params[a_end..c_end],
+            stored,
+            n,
+            &mut self.critic_tape,
+            self.threads,
+        );
+        let mu = self.actor_tape.output();
+        for e in 0..n {
+            let i = base + e;
+            let mut lp = 0.0;
+            for j in 0..na {
+                let m = mu[e * na + j];
+                let a = m + sigma[j] * self.rng.normal() as f32;
+                self.action_out[e * na + j] = a;
+                self.actions[i * na + j] = a;
+                self.mus[i * na + j] = m;
+                self.sigmas[i * na + j] = sigma[j];
+                let (d, s) = ((a - m) as f64, sigma[j] as f64);
+                lp += -d * d / (2.0 * s * s) - s.ln() - HALF_LOG_2PI;
+            }
+            self.log_probs[i] = lp as f32;
+            self.values[i] = self.critic_tape.output()[e];
+        }
+        &self.action_out
+    }
+
+    /// The second half of the transition: rewards, episode ends, time-outs.
+    pub fn process_step(&mut self, rewards: &[f32], dones: &[bool], timeouts: &[bool]) {
+        let base = self.step * self.envs;
+        self.rewards[base..base + self.envs].copy_from_slice(rewards);
+        self.dones[base..base + self.envs].copy_from_slice(dones);
+        self.timeouts[base..base + self.envs].copy_from_slice(timeouts);
+        self.step += 1;
+    }
+
+    /// Returns and advantages from the stored rollout and the observations
+    /// after it, then `num_learning_epochs` × `num_mini_batches` gradient steps.
+    pub fn update(&mut self, last_obs: &[f32]) -> UpdateStats {
+        let (no, na, envs) = (self.ac.num_obs(), self.ac.num_actions(), self.envs);
+        let steps = self.step;
+        let total = steps * envs;
+        // Values after the rollout.
+        let mut last = last_obs.to_vec();
+        if let Some(norm) = &self.ac.normalizer {
+            norm.apply(&mut last);
+        }
+        let (a_end, c_end) = self.ac.split();
+        self.ac.critic.forward(
+            &self.ac.params[a_end..c_end],
+            &last,
+            envs,
+            &mut self.critic_tape,
+            self.threads,
+        );
+        let last_values = self.critic_tape.output().to_vec();
+        gae::compute(
+            steps,
+            envs,
+            &self.rewards[..total],
+            &self.values[..total],
+            &self.dones[..total],
+            &self.timeouts[..total],
+            &last_values,
+            self.cfg.gamma,
+            self.cfg.lam,
+            &mut self.advantages[..total],
+            &mut self.returns[..total],
+        );
+        if !self.cfg.normalize_advantage_per_mini_batch {
+            normalize(&mut self.advantages[..total]);
+        }
+
+        let mb_size = total / self.cfg.num_mini_batches.max(1);
+        let mut order: Vec<usize> = (0..total).collect();
+        let mut stats = UpdateStats::default();
+        let mut updates = 0usize;
+        let mut mb = MiniBatch::new(mb_size, no, na);
+        for _ in 0..self.cfg.num_learning_epochs {
+            // Fisher–Yates shuffle, every epoch.
+            for i in (1..total).rev() {
+                let j = (self.rng.next_u64() % (i as u64 + 1)) as usize;
+                order.swap(i, j);
+            }
+            for chunk in order.chunks(mb_size).take(self.cfg.num_mini_batches.max(1)) {
+                mb.gather(self, chunk);
+                if self.cfg.normalize_advantage_per_mini_batch {
+                    normalize(&mut mb.advantages);
+                }
+                let s = self.minibatch_step(&mut mb);
+                stats.value_loss += s.value_loss;
+                stats.surrogate_loss += s.surrogate_loss;
+                stats.entropy += s.entropy;
+                stats.kl += s.kl;
+                updates += 1;
+            }
+        }
+        let k = updates.max(1) as f64;
+        stats.value_loss /= k;
+        stats.surrogate_loss /= k;
+        stats.entropy /= k;
+        stats.kl /= k;
+        stats.learning_rate = self.learning_rate;
+        let sigma = self.ac.sigma();
+        stats.mean_std = sigma.iter().map(|&s| s as f64).sum::<f64>() / sigma.len() as f64;
+        self.step = 0;
+        stats
+    }
+
+    /// Losses and their gradients on one mini-batch, then an Adam step.
+    fn minibatch_step(&mut self, mb: &mut MiniBatch) -> UpdateStats {
+        let cfg = &self.cfg;
+        let (na, b) = (self.ac.num_actions(), mb.size);
+        let (a_end, c_end) = self.ac.split();
+        let sigma = self.ac.sigma();
+        self.ac.actor.forward(
+            &self.ac.params[..a_end],
+            &mb.obs,
+            b,
+            &mut self.actor_tape,
+            self.threads,
+        );
+        self.ac.critic.forward(
+            &self.ac.params[a_end..c_end],
+            &mb.obs,
+            b,
+            &mut self.critic_tape,
+            self.threads,
+        );
+        let mu = self.actor_tape.output().to_vec();
+        let values = self.critic_tape.output().to_vec();
+
+        // KL-adaptive learning rate, checked every mini-batch (before the step, as rsl_rl).
+        let mut kl_mean = 0.0;
+        for i in 0..b {
+            let r = i * na..(i + 1) * na;
+            kl_mean += gaussian::kl(&mb.mus[r.clone()], &mb.sigmas[r.clone()], &mu[r], &sigma);
+        }
+        kl_mean /= b as f64;
+        if cfg.schedule == Schedule::Adaptive {
+            self.learning_rate = adapt_learning_rate(self.learning_rate, kl_mean, cfg.desired_kl);
+        }
+
+        let eps = cfg.clip_param;
+        let inv_b = 1.0 / b as f64;
+        let mut grad_mu = vec![0.0f32; b * na];
+        let mut grad_sigma = vec![0.0f64; na];
+        let mut grad_v = vec![0.0f32; b];
+        let (mut surrogate_total, mut value_loss) = (0.0, 0.0);
+        for i in 0..b {
+            let r = i * na..(i + 1) * na;
+            let logp = gaussian::log_prob(&mb.actions[r.clone()], &mu[r.clone()], &sigma);
+            let ratio = (logp - mb.log_probs[i] as f64).exp();
+            let (loss, d) = surrogate(ratio, mb.advantages[i] as f64, eps);
+            surrogate_total += loss * inv_b;
+            let dlogp = d * inv_b;
+            for j in 0..na {
+                let (a, m, s) = (
+                    mb.actions[i * na + j] as f64,
+                    mu[i * na + j] as f64,
+                    sigma[j] as f64,
+                );
+                grad_mu[i * na + j] = (dlogp * (a - m) / (s * s)) as f32;
+                grad_sigma[j] += dlogp * ((a - m).powi(2) / (s * s * s) - 1.0 / s);
+            }
+            // Value loss, clipped as rsl_rl.
+            let (v, v_old, ret) = (values[i] as f64, mb.values[i] as f64, mb.returns[i] as f64);
+            let dv = if cfg.use_clipped_value_loss {
+                let (loss, d) = clipped_value_loss(v, v_old, ret, eps);
+                value_loss += loss * inv_b;
+                d
+            } else {
+                value_loss += (v - ret).powi(2) * inv_b;
+                2.0 * (v - ret)
+            };
+            grad_v[i] = (cfg.value_loss_coef * dv * inv_b) as f32;
+        }
+        // Entropy bonus: −c_e Σ_j ln σ_j (+ const), the same for every sample.
+        let entropy = gaussian::entropy(&sigma);
+        for j in 0..na {
+            grad_sigma[j] -= cfg.entropy_coef / sigma[j] as f64;
+        }
+
+        self.grads.iter_mut().for_each(|g| *g = 0.0);
+        let (ga, rest) = self.grads.split_at_mut(a_end);
+        let (gc, gs) = rest.split_at_mut(c_end - a_end);
+        self.ac.actor.backward(
+            &self.ac.params[..a_end],
+            &mb.obs,
+            &mut self.actor_tape,
+            &grad_mu,
+            ga,
+            self.threads,
+        );
+        self.ac.critic.backward(
+            &self.ac.params[a_end..c_end],
+            &mb.obs,
+            &mut self.critic_tape,
+            &grad_v,
+            gc,
+            self.threads,
+        );
+        for j in 0..na {
+            let p = self.ac.params[c_end + j];
+            gs[j] = match self.ac.std_type {
+                StdType::Scalar => {
+                    if p > MIN_STD {
+                        grad_sigma[j] as f32
+                    } else {
+                        0.0
+                    }
+                }
+                StdType::Log => (grad_sigma[j] * sigma[j] as f64) as f32,
+            };
+        }
+        Adam::clip_grad_norm(&mut self.grads, cfg.max_grad_norm);
+        self.adam
+            .update(&mut self.ac.params, &self.grads, self.learning_rate);
+        UpdateStats {
+            value_loss,
+            surrogate_loss: surrogate_total,
+            entropy,
+            kl: kl_mean,
+            learning_rate: self.learning_rate,
+            mean_std: 0.0,
+        }
+    }
+
+    /// The total PPO loss of a mini-batch at the current parameters, for the
+    /// gradient tests: surrogate + c_v · value − c_e · entropy.
+    #[doc(hidden)]
+    pub fn loss_of_stored(&mut self, indices: &[usize]) -> f64 {
+        let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
+        let mut mb = MiniBatch::new(indices.len(), no, na);
+        mb.gather(self, indices);
+        let sigma = self.ac.sigma();
+        let (a_end, c_end) = self.ac.split();
+        self.ac.actor.forward(
+            &self.ac.params[..a_end],
+            &mb.obs,
+            mb.size,
+            &mut self.actor_tape,
+            1,
+        );
+        self.ac.critic.forward(
+            &self.ac.params[a_end..c_end],
+            &mb.obs,
+            mb.size,
+            &mut self.critic_tape,
+            1,
+        );
+        let (mu, values) = (
+            self.actor_tape.output().to_vec(),
+            self.critic_tape.output().to_vec(),
+        );
+        let eps = self.cfg.clip_param;
+        let mut total = 0.0;
+        for i in 0..mb.size {
+            let r = i * na..(i + 1) * na;
+            let ratio = (gaussian::log_prob(&mb.actions[r.clone()], &mu[r], &sigma)
+                - mb.log_probs[i] as f64)
+                .exp();
+            total += surrogate(ratio, mb.advantages[i] as f64, eps).0;
+            let (v, v_old, ret) = (values[i] as f64, mb.values[i] as f64, mb.returns[i] as f64);
+            total += self.cfg.value_loss_coef * clipped_value_loss(v, v_old, ret, eps).0;
+        }
+        total / mb.size as f64 - self.cfg.entropy_coef * gaussian::entropy(&sigma)
+    }
+
+    /// The gradient `minibatch_step` would apply, without applying it.
+    #[doc(hidden)]
+    pub fn gradient_of_stored(&mut self, indices: &[usize]) -> Vec<f32> {
+        let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
+        let mut mb = MiniBatch::new(indices.len(), no, na);
+        mb.gather(self, indices);
+        let saved = (
+            self.ac.params.clone(),
+            self.adam.clone(),
+            self.learning_rate,
+            self.cfg.max_grad_norm,
+        );
+        self.cfg.max_grad_norm = f64::INFINITY;
+        self.minibatch_step(&mut mb);
+        let grads = self.grads.clone();
+        self.ac.params = saved.0;
+        self.adam = saved.1;
+        self.learning_rate = saved.2;
+        self.cfg.max_grad_norm = saved.3;
+        grads
+    }
+}
+
+fn normalize(x: &mut [f32]) {
+    let n = x.len() as f64;
+    let mean = x.iter().map(|&v| v as f64).sum::<f64>() / n;
+    // rsl_rl: (a − mean) / (std + 1e-8), std unbiased.
+    let var = x.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    let std = var.sqrt();
+    for v in x.iter_mut() {
+        *v = ((*v as f64 - mean) / (std + 1e-8)) as f32;
+    }
+}
+
+/// One mini-batch gathered from the storage.
+struct MiniBatch {
+    size: usize,
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    log_probs: Vec<f32>,
+    values: Vec<f32>,
+    mus: Vec<f32>,
+    sigmas: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+}
+
+impl MiniBatch {
+    fn new(size: usize, no: usize, na: usize) -> Self {
+        Self {
+            size,
+            obs: vec![0.0; size * no],
+            actions: vec![0.0; size * na],
+            log_probs: vec![0.0; size],
+            values: vec![0.0; size],
+            mus: vec![0.0; size * na],
+            sigmas: vec![0.0; size * na],
+            advantages: vec![0.0; size],
+            returns: vec![0.0; size],
+        }
+    }
+
+    fn gather(&mut self, p: &Ppo, indices: &[usize]) {
+        let (no, na) = (p.ac.num_obs(), p.ac.num_actions());
+        self.size = indices.len();
+        for (k, &i) in indices.iter().enumerate() {
+            self.obs[k * no..(k + 1) * no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
+            self.actions[k * na..(k + 1) * na].copy_from_slice(&p.actions[i * na..(i + 1) * na]);
+            self.mus[k * na..(k + 1) * na].copy_from_slice(&p.mus[i * na..(i + 1) * na]);
+            self.sigmas[k * na..(k + 1) * na].copy_from_slice(&p.sigmas[i * na..(i + 1) * na]);
+            self.log_probs[k] = p.log_probs[i];
+            self.values[k] = p.values[i];
+            self.advantages[k] = p.advantages[i];
+            self.returns[k] = p.returns[i];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_clipped_surrogate_on_hand_made_numbers() {
+        // Positive advantage, ratio above 1 + ε: clipped, flat.
+        assert_eq!(surrogate(1.5, 2.0, 0.2), (-2.4, 0.0));
+        // Positive advantage, ratio below 1 − ε: −A r is the larger (less negative? no: −1.0 vs −1.6).
+        let (l, d) = surrogate(0.5, 2.0, 0.2);
+        assert_eq!((l, d), (-1.0, -1.0));
+        // Negative advantage, ratio above 1 + ε: −A r = 1.5 beats −A 1.2 = 1.2.
+        assert_eq!(surrogate(1.5, -1.0, 0.2), (1.5, 1.5));
+        // Inside the trust region: plain −A r.
+        assert_eq!(
+            surrogate(1.1, 3.0, 0.2),
+            (-3.3000000000000003, -3.3000000000000003)
+        );
+    }
+
+    #[test]
+    fn the_clipped_value_loss_on_hand_made_numbers() {
+        // v moved 0.5 from v_old = 0 towards R = 1 with ε 0.2: max((0.5)², (0.8)²) through the clip, flat.
+        let (l, d) = clipped_value_loss(0.5, 0.0, 1.0, 0.2);
+        assert!((l - 0.64).abs() < 1e-12 && d == 0.0);
+        // v moved past R: the unclipped error is larger.
+        let (l, d) = clipped_value_loss(1.5, 0.0, 1.0, 0.2);
+        assert!((l - 0.64).abs() < 1e-12 && d == 0.0, "{l} {d}");
+        let (l, d) = clipped_value_loss(-0.5, 0.0, 1.0, 0.2);
+        assert!((l - 2.25).abs() < 1e-12 && (d + 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_learning_rate_rule() {
+        assert!((adapt_learning_rate(1e-3, 0.03, 0.01) - 1e-3 / 1.5).abs() < 1e-15);
+        assert!((adapt_learning_rate(1e-3, 0.004, 0.01) - 1.5e-3).abs() < 1e-15);
+        assert_eq!(adapt_learning_rate(1e-3, 0.01, 0.01), 1e-3);
+        assert_eq!(adapt_learning_rate(1e-3, 0.0, 0.01), 1e-3);
+        assert_eq!(adapt_learning_rate(1e-5, 1.0, 0.01), 1e-5);
+        assert_eq!(adapt_learning_rate(9e-3, 0.0001, 0.01), 1e-2);
+    }
+
+    /// The hand-written gradient of the whole PPO loss (actor, critic,
+    /// standard deviation) against central finite differences.
+    #[test]
+    fn the_ppo_gradient_matches_finite_differences() {
+        for std_type in [StdType::Scalar, StdType::Log] {
+            let cfg = PpoConfig {
+                actor_hidden: vec![8, 6],
+                critic_hidden: vec![7],
+                steps_per_env: 1,
+                std_type,
+                init_noise_std: 0.7,
+                threads: 1,
+                ..PpoConfig::default()
+            };
+            let (no, na, b) = (3, 2, 6);
+            let mut ppo = Ppo::new(no, na, b, cfg);
+            let mut rng = Rng::new(5);
+            let obs: Vec<f32> = (0..b * no).map(|_| rng.normal() as f32).collect();
+            ppo.act(&obs);
+            ppo.process_step(&vec![0.0; b], &vec![false; b], &vec![false; b]);
+            // Advantages and returns by hand; old values a little off the current
+            // ones (inside the value clip), old log-probs a little off (inside the ratio clip).
+            for i in 0..b {
+                ppo.advantages[i] = rng.normal() as f32;
+                ppo.returns[i] = rng.normal() as f32;
+                ppo.values[i] += 0.05 * rng.normal() as f32;
+                ppo.log_probs[i] += 0.05 * rng.normal() as f32;
+            }
+            let idx: Vec<usize> = (0..b).collect();
+            let analytic = ppo.gradient_of_stored(&idx);
+            let params = ppo.ac.params.clone();
+            let mut worst: f64 = 0.0;
+            for k in 0..params.len() {
+                let h = 1e-3;
+                ppo.ac.params[k] = params[k] + h;
+                let up = ppo.loss_of_stored(&idx);
+                ppo.ac.params[k] = params[k] - h;
+                let down = ppo.loss_of_stored(&idx);
+                ppo.ac.params[k] = params[k];
+                let numeric = (up - down) / (2.0 * h as f64);
+                worst = worst.max((numeric - analytic[k] as f64).abs() / (1e-2 + numeric.abs()));
+            }
+            assert!(
+                worst < 2e-2,
+                "{std_type:?}: worst relative gradient error {worst:e}"
+            );
+        }
+    }
+}
