@@ -13,6 +13,7 @@ use serde::Serialize;
 const PINOCCHIO_SCRIPT: &str = include_str!("../../../tools/bench_pinocchio.py");
 const MUJOCO_SCRIPT: &str = include_str!("../../../tools/bench_mujoco.py");
 const MUJOCO_MODEL_SCRIPT: &str = include_str!("../../../tools/mujoco_go2.py");
+const TORCH_SCRIPT: &str = include_str!("../../../tools/bench_torch.py");
 
 #[derive(Serialize)]
 struct DynamicsRow {
@@ -441,6 +442,199 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         }
         (None, Some(why)) => writeln!(s, "MuJoCo: not measured: {why}")?,
         (None, None) => {}
+    }
+    Ok(String::from_utf8(s)?)
+}
+
+#[derive(Serialize)]
+struct LearnRow {
+    network: String,
+    threads: usize,
+    samples: usize,
+    epochs: usize,
+    mini_batches: usize,
+    learn_iteration_s: f64,
+    inference_4096_ms: f64,
+    torch_learn_iteration_s: Option<f64>,
+    torch_inference_4096_ms: Option<f64>,
+    /// PyTorch's time over gait's for the learning iteration (> 1: gait is faster).
+    ratio_vs_pytorch: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct LearnReport {
+    what: &'static str,
+    rows: Vec<LearnRow>,
+    torch_not_measured: Option<String>,
+}
+
+fn run_torch(args: &[String]) -> std::result::Result<serde_json::Value, String> {
+    let dir = std::env::temp_dir().join(format!("gait-bench-torch-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let script = dir.join("bench_torch.py");
+    std::fs::write(&script, TORCH_SCRIPT).map_err(|e| e.to_string())?;
+    let out = Command::new("python3").arg(&script).args(args).output();
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = out.map_err(|e| format!("python3 did not run: {e}"))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        return Err(format!(
+            "PyTorch is not usable ({}); pip install torch",
+            err.lines().last().unwrap_or("")
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(text.lines().last().unwrap_or("")).map_err(|e| e.to_string())
+}
+
+/// One learning iteration of the seed's PPO settings (or one 51,200-sample
+/// mini-batch step with `quick`), on synthetic rollouts of 48 observations
+/// and 12 actions, against PyTorch doing the same work.
+pub fn learn(quick: bool, json: bool) -> Result<String> {
+    use gait_learner::{Ppo, PpoConfig};
+    let (obs, actions, envs) = (48, 12, 4096);
+    let networks: [(&str, Vec<usize>); 2] = [
+        ("512-256-128 (seed)", vec![512, 256, 128]),
+        ("256-128-64", vec![256, 128, 64]),
+    ];
+    let (steps, epochs, minibatches) = if quick { (50, 1, 4) } else { (50, 5, 1) };
+    let samples = envs * steps;
+    let progress = ProgressBar::new(4).with_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_prefix("bench learn");
+    let mut rows = Vec::new();
+    let mut torch_error = None;
+    for (name, hidden) in &networks {
+        for threads in [1, 2] {
+            progress.set_message(format!("{name}, {threads} threads"));
+            let cfg = PpoConfig {
+                actor_hidden: hidden.clone(),
+                critic_hidden: hidden.clone(),
+                num_learning_epochs: epochs,
+                num_mini_batches: minibatches,
+                steps_per_env: steps,
+                threads,
+                ..PpoConfig::preset("seed").expect("seed preset")
+            };
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let (learn_s, infer_s) = pool.install(|| {
+                let mut ppo = Ppo::new(obs, actions, envs, cfg);
+                let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+                let mut noise = move || {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+                };
+                let observations: Vec<f32> = (0..envs * obs).map(|_| noise()).collect();
+                let rewards: Vec<f32> = (0..envs).map(|_| noise()).collect();
+                let (dones, timeouts) = (vec![false; envs], vec![false; envs]);
+                let mut infer = Vec::new();
+                for _ in 0..steps {
+                    let t = Instant::now();
+                    ppo.act(&observations);
+                    infer.push(t.elapsed().as_secs_f64());
+                    ppo.process_step(&rewards, &dones, &timeouts);
+                }
+                // With `quick` one epoch of 4 mini-batches is timed and a
+                // single mini-batch's share reported.
+                let t = Instant::now();
+                ppo.update(&observations);
+                let per = if quick { minibatches as f64 } else { 1.0 };
+                infer.sort_by(|a, b| a.partial_cmp(b).unwrap());
+                (t.elapsed().as_secs_f64() / per, infer[infer.len() / 2])
+            });
+            let torch = run_torch(&[
+                obs.to_string(),
+                actions.to_string(),
+                hidden
+                    .iter()
+                    .map(|h| h.to_string())
+                    .collect::<Vec<_>>()
+                    .join(","),
+                samples.to_string(),
+                epochs.to_string(),
+                minibatches.to_string(),
+                envs.to_string(),
+                threads.to_string(),
+            ]);
+            let (torch_learn, torch_infer) = match &torch {
+                Ok(t) => {
+                    let per = if quick { minibatches as f64 } else { 1.0 };
+                    (
+                        t["learn_iteration_s"].as_f64().map(|x| x / per),
+                        t["inference_s"].as_f64(),
+                    )
+                }
+                Err(e) => {
+                    torch_error = Some(e.clone());
+                    (None, None)
+                }
+            };
+            rows.push(LearnRow {
+                network: name.to_string(),
+                threads,
+                samples: if quick {
+                    samples / minibatches
+                } else {
+                    samples
+                },
+                epochs,
+                mini_batches: if quick { 1 } else { minibatches },
+                learn_iteration_s: learn_s,
+                inference_4096_ms: infer_s * 1e3,
+                torch_learn_iteration_s: torch_learn,
+                torch_inference_4096_ms: torch_infer.map(|x| x * 1e3),
+                ratio_vs_pytorch: torch_learn.map(|t| t / learn_s),
+            });
+            progress.inc(1);
+        }
+    }
+    progress.finish_and_clear();
+    let report = LearnReport {
+        what: if quick {
+            "one 51,200-sample mini-batch step (actor + critic forward, backward, Adam)"
+        } else {
+            "one learning iteration: 5 epochs × 1 mini-batch of 204,800 samples"
+        },
+        rows,
+        torch_not_measured: torch_error,
+    };
+    if json {
+        return Ok(serde_json::to_string_pretty(&report)?);
+    }
+    let mut s = Vec::new();
+    writeln!(
+        s,
+        "PPO learning ({}); rollout inference over 4096 observations",
+        report.what
+    )?;
+    writeln!(
+        s,
+        "{:<20} {:>7} {:>12} {:>14} {:>12} {:>14} {:>10}",
+        "network", "threads", "learn s", "infer ms", "torch s", "torch infer", "ratio"
+    )?;
+    for r in &report.rows {
+        let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
+        writeln!(
+            s,
+            "{:<20} {:>7} {:>12.3} {:>14.2} {:>12} {:>14} {:>10}",
+            r.network,
+            r.threads,
+            r.learn_iteration_s,
+            r.inference_4096_ms,
+            opt(r.torch_learn_iteration_s, 3),
+            opt(r.torch_inference_4096_ms, 2),
+            opt(r.ratio_vs_pytorch, 2)
+        )?;
+    }
+    if let Some(why) = &report.torch_not_measured {
+        writeln!(s, "PyTorch: not measured: {why}")?;
     }
     Ok(String::from_utf8(s)?)
 }

@@ -120,6 +120,17 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// One PPO learning iteration and one rollout inference, for the seed's
+    /// network and a small one, at 1 and 2 threads; PyTorch in the same run
+    /// when Python `torch` is installed.
+    Learn {
+        /// Time one mini-batch step of 51,200 samples instead of a whole
+        /// iteration (5 epochs of 204,800).
+        #[arg(long)]
+        quick: bool,
+        #[arg(long)]
+        json: bool,
+    },
     /// The environment's own cost (observations, rewards, resets) over the
     /// physics time per step, at 4096 environments.
     Env {
@@ -224,6 +235,12 @@ fn main() -> Result<()> {
                 print!("{}", cfg.to_toml());
             } else {
                 print!("{}", env_cmd::describe(&cfg));
+            }
+        }
+        Command::Bench(BenchCommand::Learn { quick, json }) => {
+            print!("{}", bench::learn(quick, json)?);
+            if json {
+                println!();
             }
         }
         Command::Bench(BenchCommand::Env { task, json }) => {
