@@ -7,6 +7,27 @@
 
 use serde::{Deserialize, Serialize};
 
+/// `exp(x)` for x ≤ 0 without a library call, so that a loop over a layer
+/// vectorises: Cody–Waite reduction by ln 2 and a degree-6 polynomial
+/// (relative error ~2e-7, as single precision allows).
+#[inline(always)]
+fn exp_nonpositive(x: f32) -> f32 {
+    // Rounding by adding 1.5·2²³ leaves n in the low mantissa bits, so 2ⁿ
+    // is built with integer operations only (Rust's saturating float→int
+    // cast would not vectorise).
+    const SHIFTER: f32 = 12_582_912.0;
+    let x = x.max(-87.0);
+    let t = x * std::f32::consts::LOG2_E + SHIFTER;
+    let n = t - SHIFTER;
+    let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (0.166_666_67 + r * (0.041_666_42 + r * (0.008_333_03 + r * 0.001_389_5)))));
+    let two_n = f32::from_bits(t.to_bits().wrapping_sub(0x4b40_0000).wrapping_add(127) << 23);
+    p * two_n
+}
+
 /// Hidden-layer nonlinearity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -18,6 +39,52 @@ pub enum Activation {
 }
 
 impl Activation {
+    /// `a = act(z)` over a whole layer: one loop per activation, branch-free
+    /// inside, so that it vectorises.
+    fn apply_slice(self, z: &[f32], a: &mut [f32]) {
+        match self {
+            Activation::Elu => {
+                for (a, &z) in a.iter_mut().zip(z) {
+                    let e = exp_nonpositive(z.min(0.0)) - 1.0;
+                    *a = if z > 0.0 { z } else { e };
+                }
+            }
+            Activation::Relu => {
+                for (a, &z) in a.iter_mut().zip(z) {
+                    *a = z.max(0.0);
+                }
+            }
+            Activation::Tanh => {
+                for (a, &z) in a.iter_mut().zip(z) {
+                    *a = z.tanh();
+                }
+            }
+        }
+    }
+
+    /// `dz = da ⊙ act'(z)` over a whole layer.
+    fn backward_slice(self, z: &[f32], a: &[f32], da: &[f32], dz: &mut [f32]) {
+        match self {
+            Activation::Elu => {
+                for i in 0..dz.len() {
+                    dz[i] = da[i] * if z[i] > 0.0 { 1.0 } else { a[i] + 1.0 };
+                }
+            }
+            Activation::Relu => {
+                for i in 0..dz.len() {
+                    dz[i] = if z[i] > 0.0 { da[i] } else { 0.0 };
+                }
+            }
+            Activation::Tanh => {
+                for i in 0..dz.len() {
+                    dz[i] = da[i] * (1.0 - a[i] * a[i]);
+                }
+            }
+        }
+    }
+
+    #[cfg(test)]
+    #[allow(dead_code)]
     #[inline(always)]
     fn apply(self, z: f32) -> f32 {
         match self {
@@ -25,7 +92,7 @@ impl Activation {
                 if z > 0.0 {
                     z
                 } else {
-                    z.exp_m1()
+                    exp_nonpositive(z) - 1.0
                 }
             }
             Activation::Relu => z.max(0.0),
@@ -34,6 +101,8 @@ impl Activation {
     }
 
     /// The derivative, from the activation's output `a` (and input `z`).
+    #[cfg(test)]
+    #[allow(dead_code)]
     #[inline(always)]
     fn derivative(self, z: f32, a: f32) -> f32 {
         match self {
@@ -211,11 +280,11 @@ impl Mlp {
                 (1, n_in),
                 threads,
             );
-            let hidden = l + 1 < layers;
-            let act = self.activation;
             let (zs, a_l) = (&z[l], &mut rest[l]);
-            for (a, &zv) in a_l.iter_mut().zip(zs) {
-                *a = if hidden { act.apply(zv) } else { zv };
+            if l + 1 < layers {
+                self.activation.apply_slice(zs, a_l);
+            } else {
+                a_l.copy_from_slice(zs);
             }
         }
     }
@@ -248,13 +317,11 @@ impl Mlp {
             };
             let dz_l = &mut dz[l];
             dz_l.resize(batch * n_out, 0.0);
-            let hidden = l + 1 < layers;
-            for i in 0..batch * n_out {
-                dz_l[i] = if hidden {
-                    upstream[i] * self.activation.derivative(z[l][i], a[l][i])
-                } else {
-                    upstream[i]
-                };
+            if l + 1 < layers {
+                self.activation
+                    .backward_slice(&z[l], &a[l], &upstream[..batch * n_out], dz_l);
+            } else {
+                dz_l.copy_from_slice(&upstream[..batch * n_out]);
             }
             // db += Σ_rows dZ
             for row in dz_l.chunks(n_out) {
@@ -314,6 +381,21 @@ mod tests {
         *seed ^= *seed >> 7;
         *seed ^= *seed << 17;
         (*seed >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    #[test]
+    fn the_fast_exponential_is_accurate() {
+        let mut worst = 0.0f64;
+        let mut x = -30.0f64;
+        while x <= 0.0 {
+            let got = exp_nonpositive(x as f32) as f64;
+            let want = (x as f32 as f64).exp();
+            worst = worst.max((got - want).abs() / want);
+            x += 0.001;
+        }
+        assert!(worst < 5e-7, "worst relative error {worst:e}");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert!(exp_nonpositive(-200.0) >= 0.0 && exp_nonpositive(-200.0) < 1e-37);
     }
 
     #[test]

@@ -322,6 +322,12 @@ pub struct Ppo {
     critic_tape: Tape,
     grads: Vec<f32>,
     action_out: Vec<f32>,
+    /// Mini-batch scratch, kept between updates.
+    minibatch: Option<MiniBatch>,
+    grad_mu: Vec<f32>,
+    grad_v: Vec<f32>,
+    mu: Vec<f32>,
+    value_out: Vec<f32>,
 }
 
 impl Ppo {
@@ -356,6 +362,11 @@ impl Ppo {
             critic_tape: Tape::default(),
             grads: vec![0.0; ac.params.len()],
             action_out: vec![0.0; envs * actions],
+            minibatch: None,
+            grad_mu: Vec::new(),
+            grad_v: Vec::new(),
+            mu: Vec::new(),
+            value_out: Vec::new(),
             ac,
             cfg,
         }
@@ -467,7 +478,10 @@ impl Ppo {
         let mut order: Vec<usize> = (0..total).collect();
         let mut stats = UpdateStats::default();
         let mut updates = 0usize;
-        let mut mb = MiniBatch::new(mb_size, no, na);
+        let mut mb = match self.minibatch.take() {
+            Some(mb) if mb.capacity >= mb_size => mb,
+            _ => MiniBatch::new(mb_size, no, na),
+        };
         for _ in 0..self.cfg.num_learning_epochs {
             // Fisher–Yates shuffle, every epoch.
             for i in (1..total).rev() {
@@ -493,6 +507,7 @@ impl Ppo {
         stats.entropy /= k;
         stats.kl /= k;
         stats.learning_rate = self.learning_rate;
+        self.minibatch = Some(mb);
         let sigma = self.ac.sigma();
         stats.mean_std = sigma.iter().map(|&s| s as f64).sum::<f64>() / sigma.len() as f64;
         self.step = 0;
@@ -519,8 +534,12 @@ impl Ppo {
             &mut self.critic_tape,
             self.threads,
         );
-        let mu = self.actor_tape.output().to_vec();
-        let values = self.critic_tape.output().to_vec();
+        let mut mu = std::mem::take(&mut self.mu);
+        let mut values = std::mem::take(&mut self.value_out);
+        mu.clear();
+        mu.extend_from_slice(self.actor_tape.output());
+        values.clear();
+        values.extend_from_slice(self.critic_tape.output());
 
         // KL-adaptive learning rate, checked every mini-batch (before the step, as rsl_rl).
         let mut kl_mean = 0.0;
@@ -535,9 +554,11 @@ impl Ppo {
 
         let eps = cfg.clip_param;
         let inv_b = 1.0 / b as f64;
-        let mut grad_mu = vec![0.0f32; b * na];
+        let mut grad_mu = std::mem::take(&mut self.grad_mu);
+        grad_mu.resize(b * na, 0.0);
         let mut grad_sigma = vec![0.0f64; na];
-        let mut grad_v = vec![0.0f32; b];
+        let mut grad_v = std::mem::take(&mut self.grad_v);
+        grad_v.resize(b, 0.0);
         let (mut surrogate_total, mut value_loss) = (0.0, 0.0);
         for i in 0..b {
             let r = i * na..(i + 1) * na;
@@ -696,6 +717,7 @@ fn normalize(x: &mut [f32]) {
 /// One mini-batch gathered from the storage.
 struct MiniBatch {
     size: usize,
+    capacity: usize,
     obs: Vec<f32>,
     actions: Vec<f32>,
     log_probs: Vec<f32>,
@@ -710,6 +732,7 @@ impl MiniBatch {
     fn new(size: usize, no: usize, na: usize) -> Self {
         Self {
             size,
+            capacity: size,
             obs: vec![0.0; size * no],
             actions: vec![0.0; size * na],
             log_probs: vec![0.0; size],
