@@ -125,6 +125,20 @@ impl Activation {
     }
 }
 
+/// Runs `f` over matching chunks of `x` and `y`, on `threads` threads when
+/// there are several (element-wise passes are a real share of the work).
+fn par_zip(threads: usize, x: &[f32], y: &mut [f32], f: impl Fn(&[f32], &mut [f32]) + Sync) {
+    use rayon::prelude::*;
+    const CHUNK: usize = 1 << 14;
+    if threads > 1 && x.len() > CHUNK {
+        x.par_chunks(CHUNK)
+            .zip(y.par_chunks_mut(CHUNK))
+            .for_each(|(x, y)| f(x, y));
+    } else {
+        f(x, y);
+    }
+}
+
 /// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)`, each with its own row and
 /// column strides.
 #[allow(clippy::too_many_arguments)]
@@ -282,7 +296,8 @@ impl Mlp {
             );
             let (zs, a_l) = (&z[l], &mut rest[l]);
             if l + 1 < layers {
-                self.activation.apply_slice(zs, a_l);
+                let act = self.activation;
+                par_zip(threads, zs, a_l, |z, a| act.apply_slice(z, a));
             } else {
                 a_l.copy_from_slice(zs);
             }

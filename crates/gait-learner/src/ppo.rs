@@ -641,8 +641,8 @@ impl Ppo {
 
     /// The total PPO loss of a mini-batch at the current parameters, for the
     /// gradient tests: surrogate + c_v · value − c_e · entropy.
-    #[doc(hidden)]
-    pub fn loss_of_stored(&mut self, indices: &[usize]) -> f64 {
+    #[cfg(test)]
+    fn loss_of_stored(&mut self, indices: &[usize]) -> f64 {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
         let mut mb = MiniBatch::new(indices.len(), no, na);
         mb.gather(self, indices);
@@ -681,8 +681,8 @@ impl Ppo {
     }
 
     /// The gradient `minibatch_step` would apply, without applying it.
-    #[doc(hidden)]
-    pub fn gradient_of_stored(&mut self, indices: &[usize]) -> Vec<f32> {
+    #[cfg(test)]
+    fn gradient_of_stored(&mut self, indices: &[usize]) -> Vec<f32> {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
         let mut mb = MiniBatch::new(indices.len(), no, na);
         mb.gather(self, indices);
