@@ -106,18 +106,10 @@ impl Default for ControlConfig {
         let default_joint_angles = order
             .iter()
             .map(|n| {
-                let angle = if n.contains("hip") {
-                    0.0
-                } else if n.contains("thigh") {
-                    if n.starts_with('F') {
-                        0.8
-                    } else {
-                        1.0
-                    }
-                } else {
-                    -1.5
-                };
-                (n.clone(), angle)
+                (
+                    n.clone(),
+                    gait_model::builtin::go2_default_angle(n).unwrap_or(0.0),
+                )
             })
             .collect();
         Self {

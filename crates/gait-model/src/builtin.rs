@@ -33,20 +33,29 @@ pub const GO2_POLICY_JOINT_ORDER: [&str; 12] = [
 /// Names of the Go2's foot frames (merged into the calves).
 pub const GO2_FEET: [&str; 4] = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"];
 
-/// The Go2's standing pose (SPEC §2) in the model's joint order: hips 0,
-/// thighs 0.8 front and 1.0 rear, calves −1.5. For another robot, zeros.
+/// The Go2's standing angle of a joint (SPEC §2): hips 0, thighs 0.8 front
+/// and 1.0 rear, calves −1.5; `None` for a joint the Go2 does not have.
+pub fn go2_default_angle(joint: &str) -> Option<f64> {
+    if !GO2_POLICY_JOINT_ORDER.contains(&joint) {
+        return None;
+    }
+    Some(if joint.contains("hip") {
+        0.0
+    } else if joint.contains("thigh") {
+        if joint.starts_with('F') {
+            0.8
+        } else {
+            1.0
+        }
+    } else {
+        -1.5
+    })
+}
+
+/// The Go2's standing pose in the model's joint order. For another robot, zeros.
 pub fn go2_default_pose(model: &Model) -> Vec<f64> {
     model
         .joints()
-        .map(|j| {
-            let n = j.name.as_str();
-            match () {
-                _ if !GO2_POLICY_JOINT_ORDER.contains(&n) => 0.0,
-                _ if n.contains("thigh") && n.starts_with('F') => 0.8,
-                _ if n.contains("thigh") => 1.0,
-                _ if n.contains("calf") => -1.5,
-                _ => 0.0,
-            }
-        })
+        .map(|j| go2_default_angle(&j.name).unwrap_or(0.0))
         .collect()
 }

@@ -29,20 +29,7 @@ fn config(r: &serde_json::Value) -> SimConfig {
 }
 
 fn stand(model: &Model) -> Vec<f64> {
-    model
-        .joints()
-        .map(|j| match () {
-            _ if j.name.contains("hip") => 0.0,
-            _ if j.name.contains("thigh") => {
-                if j.name.starts_with('F') {
-                    0.8
-                } else {
-                    1.0
-                }
-            }
-            _ => -1.5,
-        })
-        .collect()
+    gait_model::builtin::go2_default_pose(model)
 }
 
 /// gait's q from MuJoCo's qpos (w-first quaternion) and v from qvel.

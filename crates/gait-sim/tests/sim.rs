@@ -9,22 +9,7 @@ use gait_model::Model;
 use gait_sim::{F32x8, F64x4, Real, Scalar, Sim, SimConfig};
 
 fn stand(model: &Model) -> Vec<f64> {
-    model
-        .joints()
-        .map(|j| {
-            if j.name.contains("hip") {
-                0.0
-            } else if j.name.contains("thigh") {
-                if j.name.starts_with('F') {
-                    0.8
-                } else {
-                    1.0
-                }
-            } else {
-                -1.5
-            }
-        })
-        .collect()
+    gait_model::builtin::go2_default_pose(model)
 }
 
 fn of<T: Real>(x: &[f64]) -> Vec<T::Scalar> {
