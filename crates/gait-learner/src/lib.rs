@@ -5,10 +5,12 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adam;
+pub mod checkpoint;
 pub mod gae;
 pub mod gaussian;
 pub mod nn;
 pub mod normalizer;
 pub mod ppo;
 
+pub use checkpoint::{CheckpointError, CheckpointInfo};
 pub use ppo::{ActorCritic, Ppo, PpoConfig, UpdateStats};

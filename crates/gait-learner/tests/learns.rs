@@ -6,71 +6,10 @@
 //! policy scores about −27 per episode; driving to the origin and holding
 //! there scores about −7.
 
+mod common;
+
+use common::PointMasses;
 use gait_learner::{Ppo, PpoConfig};
-
-struct PointMasses {
-    state: Vec<f32>,
-    steps: Vec<usize>,
-    returns: Vec<f64>,
-    seed: u64,
-}
-
-impl PointMasses {
-    fn new(n: usize) -> Self {
-        let mut p = Self {
-            state: vec![0.0; n * 4],
-            steps: vec![0; n],
-            returns: vec![0.0; n],
-            seed: 42,
-        };
-        for e in 0..n {
-            p.reset(e);
-        }
-        p
-    }
-    fn unit(&mut self) -> f32 {
-        self.seed ^= self.seed << 13;
-        self.seed ^= self.seed >> 7;
-        self.seed ^= self.seed << 17;
-        (self.seed >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn reset(&mut self, e: usize) {
-        let (x, y) = (2.0 * self.unit() - 1.0, 2.0 * self.unit() - 1.0);
-        self.state[e * 4..e * 4 + 4].copy_from_slice(&[x, y, 0.0, 0.0]);
-        self.steps[e] = 0;
-        self.returns[e] = 0.0;
-    }
-    /// Steps every mass; returns the finished episodes' returns.
-    fn step(
-        &mut self,
-        actions: &[f32],
-        rewards: &mut [f32],
-        dones: &mut [bool],
-        finished: &mut Vec<f64>,
-    ) {
-        let dt = 0.05;
-        for e in 0..self.steps.len() {
-            let a = [
-                actions[e * 2].clamp(-1.0, 1.0),
-                actions[e * 2 + 1].clamp(-1.0, 1.0),
-            ];
-            let s = &mut self.state[e * 4..e * 4 + 4];
-            s[2] += a[0] * dt;
-            s[3] += a[1] * dt;
-            s[0] += s[2] * dt;
-            s[1] += s[3] * dt;
-            let r = -(s[0] * s[0] + s[1] * s[1]) - 0.01 * (a[0] * a[0] + a[1] * a[1]);
-            rewards[e] = r;
-            self.returns[e] += r as f64;
-            self.steps[e] += 1;
-            dones[e] = self.steps[e] >= 40;
-            if dones[e] {
-                finished.push(self.returns[e]);
-                self.reset(e);
-            }
-        }
-    }
-}
 
 #[test]
 fn ppo_drives_point_masses_to_the_goal() {
