@@ -8,9 +8,12 @@ pub mod adam;
 pub mod checkpoint;
 pub mod gae;
 pub mod gaussian;
+pub mod logging;
 pub mod nn;
 pub mod normalizer;
 pub mod ppo;
+pub mod tensorboard;
 
 pub use checkpoint::{CheckpointError, CheckpointInfo};
+pub use logging::{IterationRecord, TrainingLog};
 pub use ppo::{ActorCritic, Ppo, PpoConfig, UpdateStats};

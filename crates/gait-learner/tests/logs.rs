@@ -1,0 +1,141 @@
+//! Training logs: TensorBoard itself reads the event file (when Python's
+//! `tensorboard` is installed; CI installs it and sets
+//! `GAIT_REQUIRE_PYTHON_READERS`), and `metrics.csv` has one row per
+//! iteration, appended to on resumption.
+
+use gait_learner::{IterationRecord, TrainingLog, UpdateStats};
+
+fn record(iteration: u64) -> IterationRecord {
+    IterationRecord {
+        iteration,
+        last_iteration: 10,
+        steps: 1000,
+        total_steps: 1000 * iteration,
+        collection_s: 0.5,
+        learning_s: 0.25,
+        elapsed_s: 0.75 * iteration as f64,
+        update: UpdateStats {
+            value_loss: 0.125 * iteration as f64,
+            surrogate_loss: -0.01,
+            entropy: 17.0,
+            kl: 0.01,
+            learning_rate: 1e-3,
+            mean_std: 0.875,
+        },
+        mean_reward: Some(iteration as f64 * 2.0),
+        mean_episode_length: Some(100.0),
+        episode_terms: vec![("tracking_lin_vel".into(), 0.5 + iteration as f64)],
+    }
+}
+
+fn python_reader(script: &str, arg: &std::path::Path) -> Option<String> {
+    let required = std::env::var_os("GAIT_REQUIRE_PYTHON_READERS").is_some();
+    let out = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(arg)
+        .output();
+    match out {
+        Ok(o) if o.status.success() => Some(String::from_utf8(o.stdout).unwrap()),
+        Ok(o) => {
+            let err = String::from_utf8_lossy(&o.stderr);
+            if err.contains("ModuleNotFoundError") && !required {
+                eprintln!("skipped: {err}");
+                None
+            } else {
+                panic!("the Python reader failed: {err}")
+            }
+        }
+        Err(e) if !required => {
+            eprintln!("skipped: no python3 ({e})");
+            None
+        }
+        Err(e) => panic!("GAIT_REQUIRE_PYTHON_READERS is set but python3 cannot run: {e}"),
+    }
+}
+
+const READ_EVENTS: &str = r#"
+import sys, json
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+acc = EventAccumulator(sys.argv[1])
+acc.Reload()
+out = {tag: [[e.step, e.value] for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]}
+print(json.dumps(out))
+"#;
+
+#[test]
+fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iteration() {
+    let dir = std::env::temp_dir().join(format!("gait-logs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    {
+        let mut log = TrainingLog::open(&dir).unwrap();
+        for it in 1..=3 {
+            log.record(&record(it)).unwrap();
+        }
+    }
+    // A resumed run: a second event file, the CSV appended to.
+    {
+        let mut log = TrainingLog::open(&dir).unwrap();
+        log.record(&record(4)).unwrap();
+    }
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 5, "{csv}");
+    assert!(lines[0].starts_with("iteration,total_steps,"));
+    assert!(lines[0].ends_with(",episode_tracking_lin_vel"));
+    assert!(lines[4].starts_with("4,4000,3.000,1333.3,"), "{}", lines[4]);
+    assert!(lines[4].ends_with(",8,100,4.5"), "{}", lines[4]);
+
+    let block = record(2).console_block(2);
+    for text in [
+        "Learning iteration 2/10",
+        "Computation: 1333 steps/s (collection: 0.500s, learning 0.250s)",
+        "Value function loss: 0.2500",
+        "Mean episode tracking_lin_vel: 2.5000",
+        "ETA: 6.0s",
+    ] {
+        assert!(block.contains(text), "{text:?} missing from\n{block}");
+    }
+
+    // Each event file read by TensorBoard: the first run's holds iterations 1–3.
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().contains("tfevents"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty());
+    let Some(json) = python_reader(READ_EVENTS, &dir) else {
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    };
+    let scalars: serde_json::Value = serde_json::from_str(&json).unwrap();
+    for tag in [
+        "Loss/value_function",
+        "Loss/surrogate",
+        "Loss/entropy",
+        "Loss/learning_rate",
+        "Policy/mean_noise_std",
+        "Perf/total_fps",
+        "Perf/collection time",
+        "Perf/learning_time",
+        "Train/mean_reward",
+        "Train/mean_episode_length",
+        "Episode/tracking_lin_vel",
+    ] {
+        assert!(
+            scalars.get(tag).is_some(),
+            "TensorBoard lacks {tag}: {json}"
+        );
+    }
+    let values: Vec<(i64, f64)> = scalars["Loss/value_function"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[0].as_i64().unwrap(), p[1].as_f64().unwrap()))
+        .collect();
+    assert_eq!(values, [(1, 0.125), (2, 0.25), (3, 0.375), (4, 0.5)]);
+    let fps = scalars["Perf/total_fps"][0][1].as_f64().unwrap();
+    assert!((fps - 1000.0 / 0.75).abs() < 1e-3, "{fps}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
