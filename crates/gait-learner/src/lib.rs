@@ -11,6 +11,7 @@ pub mod gaussian;
 pub mod logging;
 pub mod nn;
 pub mod normalizer;
+pub mod onnx;
 pub mod ppo;
 pub mod tensorboard;
 

@@ -3,6 +3,9 @@
 //! `GAIT_REQUIRE_PYTHON_READERS`), and `metrics.csv` has one row per
 //! iteration, appended to on resumption.
 
+mod common;
+
+use common::python_reader;
 use gait_learner::{IterationRecord, TrainingLog, UpdateStats};
 
 fn record(iteration: u64) -> IterationRecord {
@@ -25,32 +28,6 @@ fn record(iteration: u64) -> IterationRecord {
         mean_reward: Some(iteration as f64 * 2.0),
         mean_episode_length: Some(100.0),
         episode_terms: vec![("tracking_lin_vel".into(), 0.5 + iteration as f64)],
-    }
-}
-
-fn python_reader(script: &str, arg: &std::path::Path) -> Option<String> {
-    let required = std::env::var_os("GAIT_REQUIRE_PYTHON_READERS").is_some();
-    let out = std::process::Command::new("python3")
-        .arg("-c")
-        .arg(script)
-        .arg(arg)
-        .output();
-    match out {
-        Ok(o) if o.status.success() => Some(String::from_utf8(o.stdout).unwrap()),
-        Ok(o) => {
-            let err = String::from_utf8_lossy(&o.stderr);
-            if err.contains("ModuleNotFoundError") && !required {
-                eprintln!("skipped: {err}");
-                None
-            } else {
-                panic!("the Python reader failed: {err}")
-            }
-        }
-        Err(e) if !required => {
-            eprintln!("skipped: no python3 ({e})");
-            None
-        }
-        Err(e) => panic!("GAIT_REQUIRE_PYTHON_READERS is set but python3 cannot run: {e}"),
     }
 }
 

@@ -37,6 +37,20 @@ enum Command {
     /// Measure speed against a reference timed in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Write a checkpoint's deterministic policy (the mean action, the
+    /// observation normaliser built in) as ONNX: `obs` [batch, obs_dim] →
+    /// `actions` [batch, action_dim].
+    Export(ExportArgs),
+}
+
+#[derive(Args)]
+struct ExportArgs {
+    /// A checkpoint written by training (`model_*.safetensors`).
+    #[arg(long, value_name = "FILE")]
+    checkpoint: PathBuf,
+    /// Where to write the ONNX model.
+    #[arg(long, value_name = "OUT.onnx")]
+    onnx: PathBuf,
 }
 
 /// Which task configuration to use.
@@ -250,6 +264,7 @@ fn main() -> Result<()> {
                 println!();
             }
         }
+        Command::Export(args) => export(&args)?,
         Command::Bench(BenchCommand::Sim { robot, json }) => {
             let model = robot.load()?;
             print!("{}", bench::sim(&model, json)?);
@@ -258,5 +273,29 @@ fn main() -> Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+fn export(args: &ExportArgs) -> Result<()> {
+    let (policy, info) = gait_learner::ActorCritic::load(&args.checkpoint)?;
+    let mut metadata = vec![
+        ("checkpoint", args.checkpoint.display().to_string()),
+        ("iteration", info.iteration.to_string()),
+    ];
+    // The trainer records the task's layout; pass it on to deployment.
+    for (key, value) in &info.extra {
+        metadata.push((key.as_str(), value.clone()));
+    }
+    let model = gait_learner::onnx::export_policy(&policy, &metadata);
+    gait_learner::checkpoint::write_atomic(&args.onnx, &model)
+        .with_context(|| format!("cannot write {}", args.onnx.display()))?;
+    println!(
+        "wrote {} ({} bytes): obs [batch, {}] -> actions [batch, {}], iteration {}",
+        args.onnx.display(),
+        model.len(),
+        policy.num_obs(),
+        policy.num_actions(),
+        info.iteration
+    );
     Ok(())
 }

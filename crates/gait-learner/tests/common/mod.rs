@@ -6,6 +6,7 @@
 //! policy scores about −27 per episode; driving to the origin and holding
 //! there scores about −7.
 
+#[allow(dead_code)]
 pub struct PointMasses {
     pub state: Vec<f32>,
     pub steps: Vec<usize>,
@@ -13,6 +14,7 @@ pub struct PointMasses {
     pub seed: u64,
 }
 
+#[allow(dead_code)]
 impl PointMasses {
     pub fn new(n: usize) -> Self {
         let mut p = Self {
@@ -86,4 +88,34 @@ pub fn iterate(ppo: &mut gait_learner::Ppo, env: &mut PointMasses) -> f64 {
     }
     ppo.update(&env.state.clone());
     finished.iter().sum::<f64>() / finished.len().max(1) as f64
+}
+
+/// Runs a Python script with one argument and returns its standard output;
+/// None (skip) when Python or the script's modules are missing, unless
+/// `GAIT_REQUIRE_PYTHON_READERS` is set (CI sets it after installing them).
+#[allow(dead_code)]
+pub fn python_reader(script: &str, arg: &std::path::Path) -> Option<String> {
+    let required = std::env::var_os("GAIT_REQUIRE_PYTHON_READERS").is_some();
+    let out = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(arg)
+        .output();
+    match out {
+        Ok(o) if o.status.success() => Some(String::from_utf8(o.stdout).unwrap()),
+        Ok(o) => {
+            let err = String::from_utf8_lossy(&o.stderr);
+            if err.contains("ModuleNotFoundError") && !required {
+                eprintln!("skipped: {err}");
+                None
+            } else {
+                panic!("the Python reader failed: {err}")
+            }
+        }
+        Err(e) if !required => {
+            eprintln!("skipped: no python3 ({e})");
+            None
+        }
+        Err(e) => panic!("GAIT_REQUIRE_PYTHON_READERS is set but python3 cannot run: {e}"),
+    }
 }
