@@ -39,40 +39,42 @@ pub enum Activation {
 }
 
 impl Activation {
-    /// `a = act(z)` over a whole layer: one loop per activation, branch-free
-    /// inside, so that it vectorises.
-    fn apply_slice(self, z: &[f32], a: &mut [f32]) {
+    /// `x = act(x)` in place over a row: one loop per activation,
+    /// branch-free inside, so that it vectorises.
+    fn apply_in_place(self, x: &mut [f32]) {
         match self {
             Activation::Elu => {
-                for (a, &z) in a.iter_mut().zip(z) {
-                    let e = exp_nonpositive(z.min(0.0)) - 1.0;
-                    *a = if z > 0.0 { z } else { e };
+                for x in x.iter_mut() {
+                    let e = exp_nonpositive(x.min(0.0)) - 1.0;
+                    *x = if *x > 0.0 { *x } else { e };
                 }
             }
             Activation::Relu => {
-                for (a, &z) in a.iter_mut().zip(z) {
-                    *a = z.max(0.0);
+                for x in x.iter_mut() {
+                    *x = x.max(0.0);
                 }
             }
             Activation::Tanh => {
-                for (a, &z) in a.iter_mut().zip(z) {
-                    *a = z.tanh();
+                for x in x.iter_mut() {
+                    *x = x.tanh();
                 }
             }
         }
     }
 
-    /// `dz = da ⊙ act'(z)` over a whole layer.
-    fn backward_slice(self, z: &[f32], a: &[f32], da: &[f32], dz: &mut [f32]) {
+    /// `dz = da ⊙ act'(z)`, with act' written in terms of the output `a`
+    /// alone (ELU and ReLU: a > 0 exactly where z > 0), so that the tape
+    /// keeps outputs only.
+    fn backward_slice(self, a: &[f32], da: &[f32], dz: &mut [f32]) {
         match self {
             Activation::Elu => {
                 for i in 0..dz.len() {
-                    dz[i] = da[i] * if z[i] > 0.0 { 1.0 } else { a[i] + 1.0 };
+                    dz[i] = da[i] * if a[i] > 0.0 { 1.0 } else { a[i] + 1.0 };
                 }
             }
             Activation::Relu => {
                 for i in 0..dz.len() {
-                    dz[i] = if z[i] > 0.0 { da[i] } else { 0.0 };
+                    dz[i] = if a[i] > 0.0 { da[i] } else { 0.0 };
                 }
             }
             Activation::Tanh => {
@@ -125,17 +127,47 @@ impl Activation {
     }
 }
 
-/// Runs `f` over matching chunks of `x` and `y`, on `threads` threads when
-/// there are several (element-wise passes are a real share of the work).
-fn par_zip(threads: usize, x: &[f32], y: &mut [f32], f: impl Fn(&[f32], &mut [f32]) + Sync) {
+/// Splits `rows` rows into one block per thread (at least 256 rows each),
+/// as `(first row, row count)`, so that element-wise passes, a real share of
+/// the work, run on every thread; the split depends on the thread count
+/// only, which keeps reductions over blocks deterministic.
+fn row_blocks(threads: usize, rows: usize) -> (usize, usize) {
+    let blocks = threads.max(1).min(rows.div_ceil(256)).max(1);
+    (blocks, rows.div_ceil(blocks).max(1))
+}
+
+/// Runs `f(first_row, row_count, block_index)` for every row block, in parallel when `threads > 1`.
+fn for_row_blocks(threads: usize, rows: usize, f: impl Fn(usize, usize, usize) + Sync) {
     use rayon::prelude::*;
-    const CHUNK: usize = 1 << 14;
-    if threads > 1 && x.len() > CHUNK {
-        x.par_chunks(CHUNK)
-            .zip(y.par_chunks_mut(CHUNK))
-            .for_each(|(x, y)| f(x, y));
+    let (blocks, per) = row_blocks(threads, rows);
+    let block = |k: usize| {
+        let first = k * per;
+        let n = per.min(rows.saturating_sub(first));
+        if n > 0 {
+            f(first, n, k);
+        }
+    };
+    if blocks > 1 {
+        (0..blocks).into_par_iter().for_each(block);
     } else {
-        f(x, y);
+        block(0);
+    }
+}
+
+/// A raw view of a buffer that row blocks write to disjoint parts of.
+#[derive(Clone, Copy)]
+struct Shared(*mut f32, usize);
+unsafe impl Send for Shared {}
+unsafe impl Sync for Shared {}
+impl Shared {
+    fn new(x: &mut [f32]) -> Self {
+        Self(x.as_mut_ptr(), x.len())
+    }
+    /// SAFETY: callers take disjoint ranges at any one time.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn range(&self, start: usize, len: usize) -> &mut [f32] {
+        assert!(start + len <= self.1);
+        std::slice::from_raw_parts_mut(self.0.add(start), len)
     }
 }
 
@@ -203,12 +235,14 @@ pub struct Mlp {
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
     batch: usize,
-    /// Per layer: the pre-activations z and the outputs a (batch × out).
-    z: Vec<Vec<f32>>,
+    /// Per layer: the outputs a (batch × out); the backward pass needs
+    /// no pre-activations.
     a: Vec<Vec<f32>>,
     /// dL/da of each layer's output, and dL/dz.
     grad_a: Vec<Vec<f32>>,
     dz: Vec<Vec<f32>>,
+    /// Per row block, a layer's Σ_rows dZ (threads × out).
+    partial_bias: Vec<f32>,
 }
 
 impl Mlp {
@@ -267,40 +301,44 @@ impl Mlp {
     ) {
         let layers = self.layers();
         tape.batch = batch;
-        tape.z.resize_with(layers, Vec::new);
         tape.a.resize_with(layers, Vec::new);
         tape.grad_a.resize_with(layers, Vec::new);
         for l in 0..layers {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
             let (w, b) = self.layout(l);
-            let (z, rest) = (&mut tape.z, &mut tape.a);
-            z[l].resize(batch * n_out, 0.0);
-            rest[l].resize(batch * n_out, 0.0);
-            // z = bias, then z += x Wᵀ
-            for row in z[l].chunks_mut(n_out) {
-                row.copy_from_slice(&params[b..b + n_out]);
-            }
-            let x: &[f32] = if l == 0 { input } else { &rest[l - 1] };
+            let (below, rest) = tape.a.split_at_mut(l);
+            let out = &mut rest[0];
+            out.resize(batch * n_out, 0.0);
+            // a = x Wᵀ, then, row by row on every thread, a = act(a + bias).
+            let x: &[f32] = if l == 0 { input } else { &below[l - 1] };
             matmul(
                 batch,
                 n_out,
                 n_in,
-                &mut z[l],
+                out,
                 (n_out, 1),
-                true,
+                false,
                 x,
                 (n_in, 1),
                 &params[w..b],
                 (1, n_in),
                 threads,
             );
-            let (zs, a_l) = (&z[l], &mut rest[l]);
-            if l + 1 < layers {
-                let act = self.activation;
-                par_zip(threads, zs, a_l, |z, a| act.apply_slice(z, a));
-            } else {
-                a_l.copy_from_slice(zs);
-            }
+            let bias = &params[b..b + n_out];
+            let act = (l + 1 < layers).then_some(self.activation);
+            let view = Shared::new(out);
+            for_row_blocks(threads, batch, |first, rows, _| {
+                // SAFETY: row blocks are disjoint.
+                let block = unsafe { view.range(first * n_out, rows * n_out) };
+                for row in block.chunks_mut(n_out) {
+                    for (x, b) in row.iter_mut().zip(bias) {
+                        *x += b;
+                    }
+                    if let Some(act) = act {
+                        act.apply_in_place(row);
+                    }
+                }
+            });
         }
     }
 
@@ -322,7 +360,11 @@ impl Mlp {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
             let (w, b) = self.layout(l);
             let Tape {
-                z, a, grad_a, dz, ..
+                a,
+                grad_a,
+                dz,
+                partial_bias,
+                ..
             } = tape;
             // dL/dz = dL/da ⊙ act'(z); dL/da comes from the layer above.
             let upstream: &[f32] = if l + 1 == layers {
@@ -332,16 +374,36 @@ impl Mlp {
             };
             let dz_l = &mut dz[l];
             dz_l.resize(batch * n_out, 0.0);
-            if l + 1 < layers {
-                self.activation
-                    .backward_slice(&z[l], &a[l], &upstream[..batch * n_out], dz_l);
-            } else {
-                dz_l.copy_from_slice(&upstream[..batch * n_out]);
-            }
-            // db += Σ_rows dZ
-            for row in dz_l.chunks(n_out) {
-                for (g, d) in grads[b..b + n_out].iter_mut().zip(row) {
-                    *g += d;
+            // On every thread: dZ of a block of rows, and that block's Σ_rows dZ.
+            let act = (l + 1 < layers).then_some(self.activation);
+            partial_bias.clear();
+            partial_bias.resize(threads.max(1) * n_out, 0.0);
+            let (dz_view, partial) = (Shared::new(dz_l), Shared::new(partial_bias));
+            let a_l = &a[l];
+            for_row_blocks(threads, batch, |first, rows, k| {
+                let r = first * n_out..(first + rows) * n_out;
+                // SAFETY: row blocks, and block indices, are disjoint.
+                let (dz, sum) = unsafe {
+                    (
+                        dz_view.range(r.start, r.len()),
+                        partial.range(k * n_out, n_out),
+                    )
+                };
+                for (row, first) in dz.chunks_mut(n_out).zip(r.step_by(n_out)) {
+                    let span = first..first + n_out;
+                    match act {
+                        Some(act) => act.backward_slice(&a_l[span.clone()], &upstream[span], row),
+                        None => row.copy_from_slice(&upstream[span]),
+                    }
+                    for (s, d) in sum.iter_mut().zip(row.iter()) {
+                        *s += d;
+                    }
+                }
+            });
+            // db += Σ_rows dZ, the blocks summed in a fixed order.
+            for sum in partial_bias.chunks(n_out) {
+                for (g, s) in grads[b..b + n_out].iter_mut().zip(sum) {
+                    *g += s;
                 }
             }
             // dW (out × in) += dZᵀ X

@@ -535,19 +535,26 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
                 let rewards: Vec<f32> = (0..envs).map(|_| noise()).collect();
                 let (dones, timeouts) = (vec![false; envs], vec![false; envs]);
                 let mut infer = Vec::new();
-                for _ in 0..steps {
+                let mut learn = 0.0;
+                // Twice, timing the second: the first touches every buffer
+                // (the PyTorch script warms up the same way).
+                for _ in 0..2 {
+                    infer.clear();
+                    for _ in 0..steps {
+                        let t = Instant::now();
+                        ppo.act(&observations);
+                        infer.push(t.elapsed().as_secs_f64());
+                        ppo.process_step(&rewards, &dones, &timeouts);
+                    }
                     let t = Instant::now();
-                    ppo.act(&observations);
-                    infer.push(t.elapsed().as_secs_f64());
-                    ppo.process_step(&rewards, &dones, &timeouts);
+                    ppo.update(&observations);
+                    learn = t.elapsed().as_secs_f64();
                 }
                 // With `quick` one epoch of 4 mini-batches is timed and a
                 // single mini-batch's share reported.
-                let t = Instant::now();
-                ppo.update(&observations);
                 let per = if quick { minibatches as f64 } else { 1.0 };
                 infer.sort_by(|a, b| a.partial_cmp(b).unwrap());
-                (t.elapsed().as_secs_f64() / per, infer[infer.len() / 2])
+                (learn / per, infer[infer.len() / 2])
             });
             let torch = run_torch(&[
                 obs.to_string(),
