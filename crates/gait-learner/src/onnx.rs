@@ -277,3 +277,221 @@ pub fn export_policy(ac: &ActorCritic, metadata: &[(&str, String)]) -> Vec<u8> {
     };
     model.encode_to_vec()
 }
+
+#[derive(Debug, thiserror::Error)]
+pub enum OnnxError {
+    #[error("not an ONNX model: {0}")]
+    Decode(#[from] prost::DecodeError),
+    #[error("unsupported ONNX policy: {0}")]
+    Unsupported(String),
+}
+
+/// One operation of an imported feed-forward policy.
+#[derive(Clone, Debug, PartialEq)]
+enum Op {
+    Sub(Vec<f32>),
+    Div(Vec<f32>),
+    /// `y = x Wᵀ + b`, W `out × in`.
+    Gemm {
+        w: Vec<f32>,
+        b: Vec<f32>,
+        inputs: usize,
+    },
+    Act(Activation),
+}
+
+/// A feed-forward policy read from ONNX: a chain of `Sub`/`Div` by
+/// constant vectors, `Gemm` (transB = 1) and `Elu`/`Relu`/`Tanh`, as
+/// [`export_policy`] writes (and as `torch.onnx.export` writes an MLP).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OnnxPolicy {
+    ops: Vec<Op>,
+    pub num_obs: usize,
+    pub num_actions: usize,
+    /// The model's `metadata_props`.
+    pub metadata: Vec<(String, String)>,
+}
+
+impl OnnxPolicy {
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, OnnxError> {
+        let unsupported = |m: String| OnnxError::Unsupported(m);
+        let model = ModelProto::decode(bytes)?;
+        let graph = model
+            .graph
+            .ok_or_else(|| unsupported("the model has no graph".into()))?;
+        let init: std::collections::HashMap<&str, &TensorProto> = graph
+            .initializer
+            .iter()
+            .map(|t| (t.name.as_str(), t))
+            .collect();
+        let constant = |name: &str| -> Result<&TensorProto, OnnxError> {
+            let t = init
+                .get(name)
+                .ok_or_else(|| unsupported(format!("input `{name}` is not a constant")))?;
+            if t.data_type != FLOAT || t.float_data.is_empty() {
+                return Err(unsupported(format!(
+                    "constant `{name}` is not float_data float32"
+                )));
+            }
+            Ok(t)
+        };
+        let width = |v: &ValueInfoProto| -> Option<usize> {
+            let dims = &v.r#type.as_ref()?.tensor_type.as_ref()?.shape.as_ref()?.dim;
+            (dims.len() == 2).then(|| dims[1].dim_value.map(|d| d as usize))?
+        };
+        let (Some(input), Some(output)) = (graph.input.first(), graph.output.first()) else {
+            return Err(unsupported(
+                "the graph needs one input and one output".into(),
+            ));
+        };
+        let num_obs = width(input).ok_or_else(|| unsupported("input is not [batch, n]".into()))?;
+        let num_actions =
+            width(output).ok_or_else(|| unsupported("output is not [batch, n]".into()))?;
+        let mut current = input.name.clone();
+        let mut ops = Vec::new();
+        let mut features = num_obs;
+        for node in &graph.node {
+            if node.input.first() != Some(&current) || node.output.len() != 1 {
+                return Err(unsupported(format!(
+                    "node `{}` ({}) does not continue a chain from `{current}`",
+                    node.name, node.op_type
+                )));
+            }
+            let op = match node.op_type.as_str() {
+                "Sub" | "Div" => {
+                    let c = constant(node.input.get(1).map_or("", String::as_str))?;
+                    if c.float_data.len() != features {
+                        return Err(unsupported(format!(
+                            "`{}`: constant of the wrong size",
+                            node.name
+                        )));
+                    }
+                    if node.op_type == "Sub" {
+                        Op::Sub(c.float_data.clone())
+                    } else {
+                        Op::Div(c.float_data.clone())
+                    }
+                }
+                "Gemm" => {
+                    let attr = |name: &str| node.attribute.iter().find(|a| a.name == name);
+                    let trans_a = attr("transA").is_some_and(|a| a.i != 0);
+                    let trans_b = attr("transB").is_some_and(|a| a.i != 0);
+                    let scaled = ["alpha", "beta"]
+                        .iter()
+                        .any(|n| attr(n).is_some_and(|a| a.f != 1.0));
+                    if trans_a || !trans_b || scaled {
+                        return Err(unsupported(format!(
+                            "`{}`: Gemm must be x Wᵀ + b",
+                            node.name
+                        )));
+                    }
+                    let w = constant(node.input.get(1).map_or("", String::as_str))?;
+                    let b = constant(node.input.get(2).map_or("", String::as_str))?;
+                    let (out, inputs) = match w.dims[..] {
+                        [o, i] => (o as usize, i as usize),
+                        _ => {
+                            return Err(unsupported(format!("`{}`: weight is not 2-D", node.name)))
+                        }
+                    };
+                    if inputs != features || b.float_data.len() != out {
+                        return Err(unsupported(format!("`{}`: shapes do not chain", node.name)));
+                    }
+                    features = out;
+                    Op::Gemm {
+                        w: w.float_data.clone(),
+                        b: b.float_data.clone(),
+                        inputs,
+                    }
+                }
+                "Elu" => {
+                    let alpha = node
+                        .attribute
+                        .iter()
+                        .find(|a| a.name == "alpha")
+                        .map_or(1.0, |a| a.f);
+                    if alpha != 1.0 {
+                        return Err(unsupported(format!(
+                            "`{}`: Elu alpha {alpha} (only 1)",
+                            node.name
+                        )));
+                    }
+                    Op::Act(Activation::Elu)
+                }
+                "Relu" => Op::Act(Activation::Relu),
+                "Tanh" => Op::Act(Activation::Tanh),
+                other => {
+                    return Err(unsupported(format!(
+                        "operator {other} (node `{}`)",
+                        node.name
+                    )))
+                }
+            };
+            ops.push(op);
+            current = node.output[0].clone();
+        }
+        if current != output.name || features != num_actions {
+            return Err(unsupported(format!(
+                "the chain ends at `{current}` with {features} values, the output is `{}` with {num_actions}",
+                output.name
+            )));
+        }
+        let metadata = model
+            .metadata_props
+            .into_iter()
+            .map(|e| (e.key, e.value))
+            .collect();
+        Ok(Self {
+            ops,
+            num_obs,
+            num_actions,
+            metadata,
+        })
+    }
+
+    /// Actions for `batch` observations (row-major). For the small batches
+    /// of live play; training uses [`ActorCritic`].
+    pub fn act(&self, obs: &[f32], batch: usize) -> Vec<f32> {
+        let mut x = obs.to_vec();
+        let mut width = self.num_obs;
+        for op in &self.ops {
+            match op {
+                Op::Sub(c) => x
+                    .chunks_mut(width)
+                    .for_each(|r| r.iter_mut().zip(c).for_each(|(v, c)| *v -= c)),
+                Op::Div(c) => x
+                    .chunks_mut(width)
+                    .for_each(|r| r.iter_mut().zip(c).for_each(|(v, c)| *v /= c)),
+                Op::Gemm { w, b, inputs } => {
+                    let out = b.len();
+                    let mut y = vec![0.0f32; batch * out];
+                    for r in 0..batch {
+                        let xr = &x[r * inputs..(r + 1) * inputs];
+                        for o in 0..out {
+                            let wr = &w[o * inputs..(o + 1) * inputs];
+                            y[r * out + o] =
+                                b[o] + xr.iter().zip(wr).map(|(a, b)| a * b).sum::<f32>();
+                        }
+                    }
+                    x = y;
+                    width = out;
+                }
+                Op::Act(a) => {
+                    for v in x.iter_mut() {
+                        *v = match a {
+                            Activation::Elu => {
+                                if *v > 0.0 {
+                                    *v
+                                } else {
+                                    v.exp() - 1.0
+                                }
+                            }
+                            Activation::Relu => v.max(0.0),
+                            Activation::Tanh => v.tanh(),
+                        };
+                    }
+                }
+            }
+        }
+        x
+    }
+}

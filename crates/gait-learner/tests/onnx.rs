@@ -99,3 +99,27 @@ fn onnxruntime_runs_the_exported_policy_to_gaits_own_actions() {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+#[test]
+fn gait_reads_back_the_policies_it_exports() {
+    use gait_learner::onnx::OnnxPolicy;
+    for (activation, normalise) in [(Activation::Elu, true), (Activation::Tanh, false)] {
+        let ac = policy(activation, normalise, vec![64, 32]);
+        let bytes = export_policy(&ac, &[("task", "go2".into())]);
+        let imported = OnnxPolicy::from_bytes(&bytes).unwrap();
+        assert_eq!((imported.num_obs, imported.num_actions), (48, 12));
+        assert_eq!(imported.metadata, [("task".to_string(), "go2".to_string())]);
+        let obs: Vec<f32> = (0..5 * 48)
+            .map(|i| ((i * 37) % 19) as f32 * 0.3 - 2.0)
+            .collect();
+        let want = ac.act_inference(&obs, 5, &mut Default::default(), 1);
+        let got = imported.act(&obs, 5);
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "{activation:?}: {worst:e}");
+    }
+    assert!(OnnxPolicy::from_bytes(b"\x08\x01\x12").is_err());
+}
