@@ -313,6 +313,37 @@ impl LocomotionEnv {
     pub fn config(&self) -> &EnvConfig {
         &self.cfg
     }
+    /// Adds `dv` (world frame, m/s) to the base velocity of one
+    /// environment: a push.
+    pub fn push(&mut self, env: usize, dv: [f64; 3]) {
+        let r = rotation(&self.q[env * self.nq..]);
+        // World frame into the base frame (v is base-frame): Rᵀ dv.
+        let local: [f64; 3] =
+            std::array::from_fn(|k| r[0][k] * dv[0] + r[1][k] * dv[1] + r[2][k] * dv[2]);
+        self.sim
+            .add_velocity(env, &[local[0], local[1], local[2], 0.0, 0.0, 0.0]);
+    }
+
+    /// The generalised position and velocity of one environment after the
+    /// last step (gait's coordinates: base-frame velocity).
+    pub fn state(&self, env: usize) -> (&[f32], &[f32]) {
+        (
+            &self.q[env * self.nq..(env + 1) * self.nq],
+            &self.v[env * self.nv..(env + 1) * self.nv],
+        )
+    }
+
+    /// Which feet (FL, FR, RL, RR) touched the ground in the last step.
+    pub fn foot_contacts(&self, env: usize) -> [bool; 4] {
+        self.feet.map(|b| self.contacts[env * self.nb + b])
+    }
+
+    /// The simulator, for forces the task does not apply itself (a viewer's
+    /// mouse spring). Changes here bypass the task's bookkeeping.
+    pub fn sim_mut(&mut self) -> &mut Sim<F32x8> {
+        &mut self.sim
+    }
+
     pub fn sim(&self) -> &Sim<F32x8> {
         &self.sim
     }
@@ -446,15 +477,7 @@ impl LocomotionEnv {
                     e.push_timer = 0.0;
                     let pv = self.cfg.randomization.push_velocity;
                     let (dx, dy) = (e.rng.uniform([-pv, pv]), e.rng.uniform([-pv, pv]));
-                    // World-frame push turned into the base frame.
-                    let r = rotation(&self.q[w * self.nq..]);
-                    let local = [
-                        r[0][0] * dx + r[1][0] * dy,
-                        r[0][1] * dx + r[1][1] * dy,
-                        r[0][2] * dx + r[1][2] * dy,
-                    ];
-                    self.sim
-                        .add_velocity(w, &[local[0], local[1], local[2], 0.0, 0.0, 0.0]);
+                    self.push(w, [dx, dy, 0.0]);
                 }
             }
         }

@@ -14,4 +14,4 @@ pub mod rewards;
 mod rng;
 
 pub use config::{ConfigError, EnvConfig};
-pub use env::{EpisodeInfo, LocomotionEnv, OBS_DIM, PRIVILEGED_DIM, TERMS};
+pub use env::{EnvError, EpisodeInfo, LocomotionEnv, OBS_DIM, PRIVILEGED_DIM, TERMS};

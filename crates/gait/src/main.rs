@@ -41,6 +41,39 @@ enum Command {
     /// observation normaliser built in) as ONNX: `obs` [batch, obs_dim] →
     /// `actions` [batch, action_dim].
     Export(ExportArgs),
+    /// Run the robot live in real time and serve a page to drive it from a
+    /// browser (W/S, A/D, Q/E, J; pushes and mouse drags; live plots).
+    Play(PlayArgs),
+}
+
+#[derive(Args)]
+struct PlayArgs {
+    /// A checkpoint to drive the robot with (without one it stands under PD).
+    #[arg(long, value_name = "FILE", conflicts_with = "onnx")]
+    checkpoint: Option<PathBuf>,
+    /// An ONNX policy (as `gait export` writes) instead of a checkpoint.
+    #[arg(long, value_name = "FILE")]
+    onnx: Option<PathBuf>,
+    #[command(flatten)]
+    robot: RobotArgs,
+    #[command(flatten)]
+    task: TaskArgs,
+    /// Robots side by side.
+    #[arg(long, default_value_t = 1)]
+    envs: usize,
+    /// Port to serve on (0: any free port).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// Address to bind; the default serves this machine only (use an SSH
+    /// tunnel, or 0.0.0.0 on a trusted network).
+    #[arg(long, default_value = "127.0.0.1")]
+    bind: std::net::IpAddr,
+    /// Save the session (JSON lines) to FILE when it ends.
+    #[arg(long, value_name = "FILE", conflicts_with = "replay")]
+    record: Option<PathBuf>,
+    /// Show a recording instead of simulating.
+    #[arg(long, value_name = "FILE")]
+    replay: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -265,6 +298,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Export(args) => export(&args)?,
+        Command::Play(args) => play(&args)?,
         Command::Bench(BenchCommand::Sim { robot, json }) => {
             let model = robot.load()?;
             print!("{}", bench::sim(&model, json)?);
@@ -297,5 +331,55 @@ fn export(args: &ExportArgs) -> Result<()> {
         policy.num_actions(),
         info.iteration
     );
+    Ok(())
+}
+
+fn play(args: &PlayArgs) -> Result<()> {
+    use gait_viewer::{Policy, Server, Session, Source};
+    let source = match &args.replay {
+        Some(path) => Source::Replay(gait_viewer::Replay::open(path)?),
+        None => {
+            let model = args.robot.load()?;
+            let cfg = gait_viewer::play_config(args.task.load()?, args.envs.max(1));
+            let policy = match (&args.checkpoint, &args.onnx) {
+                (Some(c), _) => Some(Policy::from_checkpoint(c)?),
+                (_, Some(o)) => Some(Policy::from_onnx(o)?),
+                _ => None,
+            };
+            let session =
+                Session::new(model, cfg, policy).context("cannot start the simulation")?;
+            let record = args
+                .record
+                .as_deref()
+                .map(gait_viewer::Recorder::create)
+                .transpose()?;
+            Source::Live {
+                session: Box::new(session),
+                record,
+            }
+        }
+    };
+    let server = Server::start(source, std::net::SocketAddr::new(args.bind, args.port))
+        .with_context(|| format!("cannot serve on {}:{}", args.bind, args.port))?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed))
+            .context("cannot install the Ctrl-C handler")?;
+    }
+    let what = if args.replay.is_some() {
+        "replaying"
+    } else if args.checkpoint.is_some() || args.onnx.is_some() {
+        "policy loaded"
+    } else {
+        "no policy: the robot stands under PD"
+    };
+    println!(
+        "gait play: open http://{}/ ({what}; Ctrl-C to stop)",
+        server.addr()
+    );
+    use std::io::Write as _;
+    std::io::stdout().flush()?;
+    server.run_until(&stop);
     Ok(())
 }
