@@ -34,21 +34,34 @@ sun.shadow.mapSize.set(2048, 2048);
 Object.assign(sun.shadow.camera, { left: -3, right: 3, top: 3, bottom: -3, near: 0.5, far: 20 });
 scene.add(sun, sun.target);
 
+// The ground: a 0.5 m grid painted into a repeating texture (lines that stay
+// visible at any distance, unlike line primitives under software rendering).
+const tile = document.createElement("canvas");
+tile.width = tile.height = 128;
+{
+  const g = tile.getContext("2d");
+  g.fillStyle = "#3b424b";
+  g.fillRect(0, 0, 128, 128);
+  g.strokeStyle = "#6f7b88";
+  g.lineWidth = 3;
+  g.strokeRect(0, 0, 128, 128);
+}
+const groundTexture = new THREE.CanvasTexture(tile);
+groundTexture.wrapS = groundTexture.wrapT = THREE.RepeatWrapping;
+groundTexture.repeat.set(200, 200);
+groundTexture.anisotropy = 8;
+groundTexture.colorSpace = THREE.SRGBColorSpace;
 const ground = new THREE.Mesh(
-  new THREE.PlaneGeometry(200, 200),
-  new THREE.MeshStandardMaterial({ color: 0x3b424b, roughness: 0.95 }),
+  new THREE.PlaneGeometry(100, 100),
+  new THREE.MeshStandardMaterial({ map: groundTexture, roughness: 0.95 }),
 );
 ground.receiveShadow = true;
 scene.add(ground);
-const grid = new THREE.GridHelper(200, 400, 0x6b7785, 0x4a525c);
-grid.rotation.x = Math.PI / 2;
-grid.position.z = 0.001;
-scene.add(grid);
 
 const camera = new THREE.PerspectiveCamera(45, window.innerWidth / window.innerHeight, 0.02, 200);
-camera.position.set(1.2, -1.6, 0.9);
+camera.position.set(0.9, -1.3, 0.55);
 const controls = new OrbitControls(camera, renderer.domElement);
-controls.target.set(0, 0, 0.25);
+controls.target.set(0, 0, 0.15);
 controls.update();
 
 window.addEventListener("resize", () => {
