@@ -93,8 +93,8 @@ struct Drag {
 }
 
 /// Spring constant and damping of the mouse spring, per kg of robot.
-const DRAG_STIFFNESS: f64 = 20.0;
-const DRAG_DAMPING: f64 = 2.0;
+const DRAG_STIFFNESS: f64 = 60.0;
+const DRAG_DAMPING: f64 = 4.0;
 
 pub struct Session {
     env: LocomotionEnv,

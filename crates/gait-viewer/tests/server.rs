@@ -166,3 +166,58 @@ fn the_page_and_its_script_are_served_and_other_paths_are_not() {
         "the built-in Go2 has no meshes"
     );
 }
+
+#[test]
+fn dragging_the_body_up_lifts_it() {
+    let server = start();
+    let mut ws = connect(&server);
+    next(&mut ws);
+    let f = frame_until(&mut ws, 5.0, |f| f["t"].as_f64().unwrap() > 0.8);
+    let z0 = f["envs"][0]["bodies"][0][2].as_f64().unwrap();
+    // A spring from the base's origin to half a metre above it.
+    let target = format!(
+        r#"{{"type":"drag","body":0,"point":[0,0,0],"target":[0,0,{}]}}"#,
+        z0 + 0.5
+    );
+    send(&mut ws, &target);
+    let f = frame_until(&mut ws, 3.0, |f| {
+        f["envs"][0]["bodies"][0][2].as_f64().unwrap() > z0 + 0.1
+    });
+    assert_eq!(f["envs"][0]["dragged"], true);
+    send(&mut ws, r#"{"type":"release"}"#);
+    frame_until(&mut ws, 3.0, |f| f["envs"][0]["dragged"] == false);
+}
+
+#[test]
+fn a_recorded_session_replays() {
+    let path = std::env::temp_dir().join(format!("gait-record-{}.jsonl", std::process::id()));
+    let model = gait_model::builtin::go2();
+    let cfg = play_config(gait_env::EnvConfig::preset("seed").unwrap(), 1);
+    let session = Session::new(model, cfg, None).unwrap();
+    let source = Source::Live {
+        session: Box::new(session),
+        record: Some(gait_viewer::Recorder::create(&path).unwrap()),
+    };
+    let mut server = Server::start(source, "127.0.0.1:0".parse().unwrap()).unwrap();
+    std::thread::sleep(Duration::from_millis(600));
+    server.stop();
+    let replay = gait_viewer::Replay::open(&path).unwrap();
+    assert!(replay.frames.len() >= 10, "{} frames", replay.frames.len());
+    assert!(replay.model.contains("\"type\":\"model\""));
+
+    let server = Server::start(Source::Replay(replay), "127.0.0.1:0".parse().unwrap()).unwrap();
+    let mut ws = connect(&server);
+    assert_eq!(next(&mut ws)["type"], "model");
+    let f = frame_until(&mut ws, 3.0, |_| true);
+    assert_eq!(f["replay"], true);
+    assert_eq!(f["envs"][0]["bodies"].as_array().unwrap().len(), 13);
+
+    // Not a recording: refused with the file and line named.
+    std::fs::write(&path, "{\"type\":\"frame\"}\n").unwrap();
+    let err = gait_viewer::Replay::open(&path).err().unwrap().to_string();
+    assert!(
+        err.contains("line 1") && err.contains("gait-record"),
+        "{err}"
+    );
+    std::fs::remove_file(&path).unwrap();
+}
