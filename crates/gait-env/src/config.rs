@@ -380,50 +380,7 @@ impl EnvConfig {
         toml_text: Option<(&str, &str)>,
         overrides: &[String],
     ) -> Result<Self, ConfigError> {
-        let base = Self::preset(preset)?;
-        let mut value = toml::Value::try_from(&base).map_err(|e| ConfigError::Toml {
-            origin: "preset".into(),
-            message: e.to_string(),
-        })?;
-        if let Some((origin, text)) = toml_text {
-            // Checked on its own first, so that errors name the file's own lines.
-            toml::from_str::<EnvConfig>(text).map_err(|e| ConfigError::Toml {
-                origin: origin.into(),
-                message: e.to_string(),
-            })?;
-            let doc: toml::Value = toml::from_str(text).map_err(|e| ConfigError::Toml {
-                origin: origin.into(),
-                message: e.to_string(),
-            })?;
-            merge(&mut value, doc);
-            check(&value, origin)?;
-        }
-        for o in overrides {
-            let (key, raw) = o
-                .split_once('=')
-                .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
-            let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
-                .map(|mut t| t.remove("v").unwrap_or(toml::Value::Boolean(false)))
-                .or_else(|_| Ok::<_, toml::de::Error>(toml::Value::String(raw.to_string())))
-                .map_err(|e| ConfigError::Toml {
-                    origin: o.clone(),
-                    message: e.to_string(),
-                })?;
-            let mut patch = parsed;
-            for part in key.trim().split('.').rev() {
-                let mut t = toml::Table::new();
-                t.insert(part.to_string(), patch);
-                patch = toml::Value::Table(t);
-            }
-            merge(&mut value, patch);
-            check(&value, o)?;
-        }
-        value
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Toml {
-                origin: "configuration".into(),
-                message: e.to_string(),
-            })
+        layered(&Self::preset(preset)?, toml_text, overrides)
     }
 
     pub fn to_toml(&self) -> String {
@@ -431,10 +388,59 @@ impl EnvConfig {
     }
 }
 
-fn check(value: &toml::Value, origin: &str) -> Result<(), ConfigError> {
+/// Any serde configuration built in layers: `base`, then a TOML document
+/// (`(origin, text)`: origin names the file in errors) over it, then
+/// `key.path=value` overrides, each value in TOML syntax (a bare word is a
+/// string). Every layer is checked as it is applied, so an error names the
+/// layer (file and line, or the override) that caused it.
+pub fn layered<T: Serialize + serde::de::DeserializeOwned>(
+    base: &T,
+    toml_text: Option<(&str, &str)>,
+    overrides: &[String],
+) -> Result<T, ConfigError> {
+    let toml_error = |origin: &str, e: &dyn std::fmt::Display| ConfigError::Toml {
+        origin: origin.into(),
+        message: e.to_string(),
+    };
+    let mut value = toml::Value::try_from(base).map_err(|e| toml_error("preset", &e))?;
+    if let Some((origin, text)) = toml_text {
+        let doc: toml::Value = toml::from_str(text).map_err(|e| toml_error(origin, &e))?;
+        merge(&mut value, doc);
+        // Checked once merged, then on its own when that fails, so that errors
+        // name the file's own lines where it can.
+        if let Err(e) = check::<T>(&value, origin) {
+            toml::from_str::<T>(text).map_err(|e| toml_error(origin, &e))?;
+            return Err(e);
+        }
+    }
+    for o in overrides {
+        let (key, raw) = o
+            .split_once('=')
+            .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
+        let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+            .map(|mut t| t.remove("v").unwrap_or(toml::Value::Boolean(false)))
+            .unwrap_or_else(|_| toml::Value::String(raw.to_string()));
+        let mut patch = parsed;
+        for part in key.trim().split('.').rev() {
+            let mut t = toml::Table::new();
+            t.insert(part.to_string(), patch);
+            patch = toml::Value::Table(t);
+        }
+        merge(&mut value, patch);
+        check::<T>(&value, o)?;
+    }
+    value
+        .try_into()
+        .map_err(|e: toml::de::Error| toml_error("configuration", &e))
+}
+
+fn check<T: serde::de::DeserializeOwned>(
+    value: &toml::Value,
+    origin: &str,
+) -> Result<(), ConfigError> {
     value
         .clone()
-        .try_into::<EnvConfig>()
+        .try_into::<T>()
         .map(|_| ())
         .map_err(|e| ConfigError::Toml {
             origin: origin.to_string(),

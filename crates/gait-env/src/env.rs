@@ -333,6 +333,11 @@ impl LocomotionEnv {
         )
     }
 
+    /// The joint torques applied in the last step (model joint order).
+    pub fn torques(&self, env: usize) -> &[f32] {
+        &self.tau[env * self.nj..(env + 1) * self.nj]
+    }
+
     /// Which feet (FL, FR, RL, RR) touched the ground in the last step.
     pub fn foot_contacts(&self, env: usize) -> [bool; 4] {
         self.feet.map(|b| self.contacts[env * self.nb + b])

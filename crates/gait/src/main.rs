@@ -7,6 +7,8 @@ mod bench;
 mod describe;
 mod dynamics_cmd;
 mod env_cmd;
+mod eval;
+mod train;
 
 use std::path::PathBuf;
 
@@ -41,9 +43,65 @@ enum Command {
     /// observation normaliser built in) as ONNX: `obs` [batch, obs_dim] →
     /// `actions` [batch, action_dim].
     Export(ExportArgs),
+    /// Train a policy: the task and PPO in one loop, a run folder with the
+    /// config, checkpoints, TensorBoard events and metrics.csv.
+    Train(TrainArgs),
+    /// Test a checkpoint on a fixed, seeded set of commands, pushes and
+    /// jumps: a table, eval.json and eval_velocity.png.
+    Eval(EvalArgs),
     /// Run the robot live in real time and serve a page to drive it from a
     /// browser (W/S, A/D, Q/E, J; pushes and mouse drags; live plots).
     Play(PlayArgs),
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// `cpu` (the default: fastest to the targets on a 2-core CPU), `seed`
+    /// (SPEC exactly: 4096 environments, 1500 iterations) or `tiny` (a smoke test).
+    #[arg(long, default_value = "cpu")]
+    preset: String,
+    /// A TOML file over the preset: sections [run], [env] and [ppo]
+    /// (`gait train --print-config` prints them all).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// `key.path=value` overrides, e.g. `--set ppo.learning_rate=5e-4 --set env.rewards.lin_vel=2`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Parallel environments.
+    #[arg(long)]
+    envs: Option<usize>,
+    /// Learning iterations in all (with --resume: the new end).
+    #[arg(long)]
+    iterations: Option<u64>,
+    /// The run folder (default: runs/PRESET-DATE-TIME).
+    #[arg(long, value_name = "DIR")]
+    run_dir: Option<PathBuf>,
+    /// Go on with a run (its folder or a checkpoint in it; alone: the newest under runs/).
+    #[arg(long, value_name = "RUN", num_args = 0..=1, default_missing_value = "")]
+    resume: Option<PathBuf>,
+    /// Random seed of the environments and the learner.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print the resolved configuration as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    #[arg(long, value_name = "FILE")]
+    checkpoint: PathBuf,
+    /// Environments per scenario (14 scenarios).
+    #[arg(long, default_value_t = 32)]
+    envs: usize,
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Where eval.json and eval_velocity.png go (default: beside the checkpoint).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the JSON report instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -299,6 +357,8 @@ fn main() -> Result<()> {
         }
         Command::Export(args) => export(&args)?,
         Command::Play(args) => play(&args)?,
+        Command::Train(args) => train_cmd(&args)?,
+        Command::Eval(args) => eval_cmd(&args)?,
         Command::Bench(BenchCommand::Sim { robot, json }) => {
             let model = robot.load()?;
             print!("{}", bench::sim(&model, json)?);
@@ -381,5 +441,98 @@ fn play(args: &PlayArgs) -> Result<()> {
     use std::io::Write as _;
     std::io::stdout().flush()?;
     server.run_until(&stop);
+    Ok(())
+}
+
+fn train_cmd(args: &TrainArgs) -> Result<()> {
+    let model = gait_model::builtin::go2();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || {
+            if stop.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                eprintln!("second Ctrl-C: exiting without a checkpoint");
+                std::process::exit(130);
+            }
+            eprintln!("Ctrl-C: saving a checkpoint after this iteration (again to quit now)");
+        })
+        .context("cannot install the Ctrl-C handler")?;
+    }
+    let mut trainer = match &args.resume {
+        Some(run) => {
+            let run = if run.as_os_str().is_empty() {
+                train::latest_run()?
+            } else if run.is_file() {
+                run.parent().map(PathBuf::from).unwrap_or_default()
+            } else {
+                run.clone()
+            };
+            train::Trainer::resume(&model, run, args.iterations)?
+        }
+        None => {
+            let mut cfg =
+                train::TrainConfig::load(&args.preset, args.config.as_deref(), &args.overrides)?;
+            if let Some(n) = args.envs {
+                cfg.env.num_envs = n;
+            }
+            if let Some(k) = args.iterations {
+                cfg.run.iterations = k;
+            }
+            if let Some(seed) = args.seed {
+                cfg.env.seed = seed;
+                cfg.ppo.seed = seed;
+            }
+            if args.print_config {
+                print!("{}", cfg.to_toml());
+                return Ok(());
+            }
+            let dir = args
+                .run_dir
+                .clone()
+                .unwrap_or_else(|| train::default_run_dir(&args.preset));
+            train::Trainer::new(&model, cfg, dir)?
+        }
+    };
+    println!(
+        "gait train: {} environments × {} steps per iteration, iterations {}..{}, run folder {}",
+        trainer.env.num_envs(),
+        trainer.cfg.ppo.steps_per_env,
+        trainer.iteration,
+        trainer.cfg.run.iterations,
+        trainer.run_dir.display()
+    );
+    let last = train::run(&mut trainer, &stop)?;
+    println!("checkpoint: {}", last.display());
+    Ok(())
+}
+
+fn eval_cmd(args: &EvalArgs) -> Result<()> {
+    let model = gait_model::builtin::go2();
+    let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        args.checkpoint
+            .parent()
+            .map(PathBuf::from)
+            .unwrap_or_default()
+    });
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let json = serde_json::to_string_pretty(&report)?;
+    let stem = args
+        .checkpoint
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "policy".into());
+    let json_path = out.join(format!("eval_{stem}.json"));
+    let png_path = out.join(format!("eval_{stem}_velocity.png"));
+    gait_learner::checkpoint::write_atomic(&json_path, json.as_bytes())
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
+    gait_learner::checkpoint::write_atomic(&png_path, &eval::velocity_plot(&report))
+        .with_context(|| format!("cannot write {}", png_path.display()))?;
+    if args.json {
+        println!("{json}");
+    } else {
+        print!("{}", report.table());
+        println!("wrote {} and {}", json_path.display(), png_path.display());
+    }
     Ok(())
 }

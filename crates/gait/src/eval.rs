@@ -1,0 +1,611 @@
+//! `gait eval`: a fixed, seeded test of a policy on flat ground that no
+//! training run sees as such. Every scenario runs one 20 s episode on each of
+//! its environments, all scenarios side by side in one batch.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use gait_env::{EnvConfig, LocomotionEnv};
+use gait_learner::ActorCritic;
+use serde::Serialize;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    /// Hold the command; score tracking.
+    Track,
+    /// Hold the command, pushed with 1 m/s every 4 s.
+    Push,
+    /// Stand, jump every 4 s.
+    Jump,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Scenario {
+    name: &'static str,
+    /// vx, vy, ωz; the height is the task's nominal unless set.
+    command: [f64; 3],
+    height: Option<f64>,
+    kind: Kind,
+}
+
+const fn track(name: &'static str, vx: f64, vy: f64, wz: f64) -> Scenario {
+    Scenario {
+        name,
+        command: [vx, vy, wz],
+        height: None,
+        kind: Kind::Track,
+    }
+}
+
+/// The test. Heights are the ends of the task's range.
+fn scenarios(height_range: [f64; 2]) -> Vec<Scenario> {
+    vec![
+        track("forward 0.5", 0.5, 0.0, 0.0),
+        track("forward 1.0", 1.0, 0.0, 0.0),
+        track("forward 1.5", 1.5, 0.0, 0.0),
+        track("forward 2.0", 2.0, 0.0, 0.0),
+        track("backward 0.5", -0.5, 0.0, 0.0),
+        track("strafe left 0.5", 0.0, 0.5, 0.0),
+        track("strafe right 0.5", 0.0, -0.5, 0.0),
+        track("turn left 1.0", 0.0, 0.0, 1.0),
+        track("turn right 1.0", 0.0, 0.0, -1.0),
+        Scenario {
+            height: Some(height_range[0]),
+            ..track("low", 0.0, 0.0, 0.0)
+        },
+        Scenario {
+            height: Some(height_range[1]),
+            ..track("high", 0.0, 0.0, 0.0)
+        },
+        track("stand", 0.0, 0.0, 0.0),
+        Scenario {
+            kind: Kind::Push,
+            ..track("pushed at 0.5", 0.5, 0.0, 0.0)
+        },
+        Scenario {
+            kind: Kind::Jump,
+            ..track("jump", 0.0, 0.0, 0.0)
+        },
+    ]
+}
+
+const EPISODE_S: f64 = 20.0;
+/// Tracking is scored after this settling time (and after a reset).
+const SETTLE_S: f64 = 2.0;
+const EVENT_EVERY_S: f64 = 4.0;
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ScenarioResult {
+    pub name: String,
+    pub command: [f64; 4],
+    pub envs: usize,
+    /// Mean ‖v_xy − command_xy‖ (m/s), base frame.
+    pub lin_vel_error: f64,
+    /// Mean |ωz − command| (rad/s).
+    pub yaw_rate_error: f64,
+    /// Mean |base height − command| (m).
+    pub height_error: f64,
+    pub mean_vx: f64,
+    pub mean_vy: f64,
+    pub mean_wz: f64,
+    /// Share of episodes with a fall.
+    pub fall_rate: f64,
+    /// Mean Σ|τ q̇| (W).
+    pub mechanical_power_w: f64,
+    /// P / (m g v), forward scenarios.
+    pub cost_of_transport: Option<f64>,
+    pub push_survival: Option<f64>,
+    pub jump_apex_m: Option<f64>,
+    pub upright_landings: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Targets {
+    pub lin_vel_error_max: f64,
+    pub yaw_rate_error_max: f64,
+    pub fall_rate_max: f64,
+    pub push_survival_min: f64,
+    pub jump_apex_min_m: f64,
+    pub upright_landings_min: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalReport {
+    pub checkpoint: String,
+    pub iteration: u64,
+    pub envs_per_scenario: usize,
+    pub episode_s: f64,
+    pub seed: u64,
+    pub standing_height_m: f64,
+    /// Over the tracking scenarios (forward, backward, strafe, turn).
+    pub lin_vel_error: f64,
+    pub yaw_rate_error: f64,
+    /// Over the two height scenarios.
+    pub height_error: f64,
+    pub fall_rate: f64,
+    pub push_survival: f64,
+    pub jump_apex_m: f64,
+    pub upright_landings: f64,
+    pub mechanical_power_w: f64,
+    pub cost_of_transport: f64,
+    pub targets: Targets,
+    pub meets_targets: bool,
+    pub scenarios: Vec<ScenarioResult>,
+    /// Mean commanded and actual (vx, vy, ωz) over time, per scenario (for the plots).
+    #[serde(skip)]
+    pub traces: Vec<Vec<[f64; 6]>>,
+}
+
+/// The evaluation configuration: the checkpoint's task, with commands held,
+/// nothing random but the seeded start, no time-outs (we stop at 20 s).
+fn eval_config(mut cfg: EnvConfig, envs: usize, seed: u64) -> EnvConfig {
+    cfg.num_envs = envs;
+    cfg.seed = seed;
+    cfg.commands.resample_s = 1e9;
+    cfg.commands.jump_rate = 0.0;
+    cfg.commands.standing_share = 0.0;
+    cfg.commands.curriculum = false;
+    cfg.randomization.pushes = false;
+    cfg.episode.length_s = 1e7;
+    cfg
+}
+
+fn tilt_deg(q: &[f32]) -> f64 {
+    // The angle between the base's z axis and the world's: cos = R_zz.
+    let (x, y) = (q[3] as f64, q[4] as f64);
+    (1.0 - 2.0 * (x * x + y * y))
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+#[allow(clippy::needless_range_loop)]
+pub fn evaluate(
+    model: &gait_model::Model,
+    checkpoint: &Path,
+    envs_per_scenario: usize,
+    seed: u64,
+) -> Result<EvalReport> {
+    let (policy, info) = ActorCritic::load(checkpoint)?;
+    let env_cfg = match info.extra.get("env_config") {
+        Some(text) => toml::from_str::<EnvConfig>(text).with_context(|| {
+            format!(
+                "{}: its env_config is not a task config",
+                checkpoint.display()
+            )
+        })?,
+        None => EnvConfig::preset("seed")?,
+    };
+    let nominal = env_cfg.commands.nominal_height;
+    let list = scenarios(env_cfg.commands.height);
+    let k = envs_per_scenario.max(1);
+    let n = list.len() * k;
+    let cfg = eval_config(env_cfg, n, seed);
+    let dt = cfg.sim.dt;
+    let apex_command = 0.5 * (cfg.commands.jump_apex[0] + cfg.commands.jump_apex[1]);
+    let mut env = LocomotionEnv::new(model, cfg)?;
+    env.set_command_scale(1.0);
+    env.reset_all();
+    let scenario_of = |e: usize| e / k;
+    let command_of = |s: &Scenario| {
+        [
+            s.command[0],
+            s.command[1],
+            s.command[2],
+            s.height.unwrap_or(nominal),
+        ]
+    };
+    for e in 0..n {
+        env.set_command(e, command_of(&list[scenario_of(e)]));
+    }
+    let mass: f64 = model.bodies.iter().map(|b| b.inertia.mass).sum();
+    let steps = (EPISODE_S / dt).round() as usize;
+    let event_steps = (EVENT_EVERY_S / dt).round() as usize;
+    let settle_steps = (SETTLE_S / dt).round() as usize;
+
+    // Per environment.
+    let mut since_reset = vec![0usize; n];
+    let mut fell = vec![false; n];
+    let mut sums = vec![[0.0f64; 8]; n]; // vel err, yaw err, height err, power, vx, vy, wz, samples
+    let mut pushes = vec![(0u32, 0u32); n]; // (survived, given)
+    let mut pending_push: Vec<Option<usize>> = vec![None; n];
+    // Jumps: (trigger step, base height at trigger, apex so far).
+    let mut jump_window: Vec<Option<(usize, f64, f64)>> = vec![None; n];
+    let mut jumps: Vec<(f64, bool)> = Vec::new();
+    let mut traces = vec![vec![[0.0f64; 6]; steps]; list.len()];
+    let mut stand_heights = Vec::new();
+    let mut rng = seed ^ 0x5851_f42d_4c95_7f2d;
+    let mut unit = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut tape = Default::default();
+    let progress = indicatif::ProgressBar::new(steps as u64).with_style(
+        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_prefix("eval");
+    for step in 0..steps {
+        // Events at 4, 8, 12, 16 s.
+        if step > 0 && step % event_steps == 0 {
+            for e in 0..n {
+                match list[scenario_of(e)].kind {
+                    Kind::Push => {
+                        let angle = 2.0 * std::f64::consts::PI * unit();
+                        env.push(e, [angle.cos(), angle.sin(), 0.0]);
+                        pending_push[e] = Some(step);
+                        pushes[e].1 += 1;
+                    }
+                    Kind::Jump => {
+                        let z = env.state(e).0[2] as f64;
+                        env.trigger_jump(e, apex_command);
+                        jump_window[e] = Some((step, z, z));
+                    }
+                    Kind::Track => {}
+                }
+            }
+        }
+        let actions = policy.act_inference(
+            env.observations(),
+            n,
+            &mut tape,
+            rayon::current_num_threads(),
+        );
+        env.step(&actions)?;
+        for e in 0..n {
+            let s = scenario_of(e);
+            let c = env.command(e);
+            let (q, v) = env.state(e);
+            if env.terminated()[e] {
+                fell[e] = true;
+                since_reset[e] = 0;
+                // A push followed by a fall is not survived; a jump that ends in a fall
+                // is not an upright landing.
+                pending_push[e] = None;
+                if jump_window[e].take().is_some() {
+                    jumps.push((0.0, false));
+                }
+                env.set_command(e, command_of(&list[s]));
+                continue;
+            }
+            since_reset[e] += 1;
+            if let Some(at) = pending_push[e] {
+                if step - at >= event_steps - 1 {
+                    pushes[e].0 += 1;
+                    pending_push[e] = None;
+                }
+            }
+            let z = q[2] as f64;
+            if let Some((at, z0, apex)) = &mut jump_window[e] {
+                *apex = apex.max(z);
+                if step - *at >= (2.0 / dt) as usize {
+                    let upright = tilt_deg(q) < 30.0;
+                    jumps.push((*apex - *z0, upright));
+                    jump_window[e] = None;
+                }
+            }
+            let trace = &mut traces[s][step];
+            let inv = 1.0 / k as f64;
+            trace[0] += c[0] * inv;
+            trace[1] += c[1] * inv;
+            trace[2] += c[2] * inv;
+            trace[3] += v[0] as f64 * inv;
+            trace[4] += v[1] as f64 * inv;
+            trace[5] += v[5] as f64 * inv;
+            if since_reset[e] < settle_steps {
+                continue;
+            }
+            let nj = env.num_actions();
+            let power: f64 = env
+                .torques(e)
+                .iter()
+                .zip(&v[6..6 + nj])
+                .map(|(t, w)| (*t as f64 * *w as f64).abs())
+                .sum();
+            let (vx, vy, wz) = (v[0] as f64, v[1] as f64, v[5] as f64);
+            let acc = &mut sums[e];
+            acc[0] += ((vx - c[0]).powi(2) + (vy - c[1]).powi(2)).sqrt();
+            acc[1] += (wz - c[2]).abs();
+            acc[2] += (z - c[3]).abs();
+            acc[3] += power;
+            acc[4] += vx;
+            acc[5] += vy;
+            acc[6] += wz;
+            acc[7] += 1.0;
+            if list[s].name == "stand" {
+                stand_heights.push(z);
+            }
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+
+    let mut results = Vec::new();
+    for (s, sc) in list.iter().enumerate() {
+        let range = s * k..(s + 1) * k;
+        let total: [f64; 8] = range.clone().fold([0.0; 8], |mut a, e| {
+            for (x, y) in a.iter_mut().zip(sums[e]) {
+                *x += y;
+            }
+            a
+        });
+        let samples = total[7].max(1.0);
+        let mean = |i: usize| total[i] / samples;
+        let falls = range.clone().filter(|&e| fell[e]).count();
+        let (survived, given) = range
+            .clone()
+            .fold((0, 0), |a, e| (a.0 + pushes[e].0, a.1 + pushes[e].1));
+        let power = mean(3);
+        let speed = (mean(4).powi(2) + mean(5).powi(2)).sqrt();
+        results.push(ScenarioResult {
+            name: sc.name.into(),
+            command: command_of(sc),
+            envs: k,
+            lin_vel_error: mean(0),
+            yaw_rate_error: mean(1),
+            height_error: mean(2),
+            mean_vx: mean(4),
+            mean_vy: mean(5),
+            mean_wz: mean(6),
+            fall_rate: falls as f64 / k as f64,
+            mechanical_power_w: power,
+            cost_of_transport: (sc.kind == Kind::Track && sc.command[0] > 0.0 && speed > 0.05)
+                .then(|| power / (mass * 9.81 * speed)),
+            push_survival: (sc.kind == Kind::Push).then(|| survived as f64 / given.max(1) as f64),
+            jump_apex_m: None,
+            upright_landings: None,
+        });
+    }
+    let standing = if stand_heights.is_empty() {
+        nominal
+    } else {
+        stand_heights.iter().sum::<f64>() / stand_heights.len() as f64
+    };
+    let jump_apex = if jumps.is_empty() {
+        0.0
+    } else {
+        jumps.iter().map(|j| j.0).sum::<f64>() / jumps.len() as f64
+    };
+    let upright = if jumps.is_empty() {
+        0.0
+    } else {
+        jumps.iter().filter(|j| j.1).count() as f64 / jumps.len() as f64
+    };
+    if let Some(r) = results.iter_mut().find(|r| r.name == "jump") {
+        r.jump_apex_m = Some(jump_apex);
+        r.upright_landings = Some(upright);
+    }
+    let tracking: Vec<&ScenarioResult> = results
+        .iter()
+        .filter(|r| {
+            ["forward", "backward", "strafe", "turn"]
+                .iter()
+                .any(|p| r.name.starts_with(p))
+        })
+        .collect();
+    let avg = |f: &dyn Fn(&ScenarioResult) -> f64, rs: &[&ScenarioResult]| {
+        rs.iter().map(|r| f(r)).sum::<f64>() / rs.len().max(1) as f64
+    };
+    let lin = avg(&|r| r.lin_vel_error, &tracking);
+    let yaw = avg(&|r| r.yaw_rate_error, &tracking);
+    let heights: Vec<&ScenarioResult> = results
+        .iter()
+        .filter(|r| r.name == "low" || r.name == "high")
+        .collect();
+    let height_error = avg(&|r| r.height_error, &heights);
+    let all: Vec<&ScenarioResult> = results.iter().collect();
+    let fall_rate = avg(&|r| r.fall_rate, &all);
+    let push_survival = results.iter().find_map(|r| r.push_survival).unwrap_or(0.0);
+    let power = avg(&|r| r.mechanical_power_w, &tracking);
+    let cots: Vec<f64> = results.iter().filter_map(|r| r.cost_of_transport).collect();
+    let cot = cots.iter().sum::<f64>() / cots.len().max(1) as f64;
+    let targets = Targets {
+        lin_vel_error_max: 0.15,
+        yaw_rate_error_max: 0.2,
+        fall_rate_max: 0.01,
+        push_survival_min: 0.95,
+        jump_apex_min_m: 0.15,
+        upright_landings_min: 0.9,
+    };
+    let meets = lin <= targets.lin_vel_error_max
+        && yaw <= targets.yaw_rate_error_max
+        && fall_rate <= targets.fall_rate_max
+        && push_survival >= targets.push_survival_min
+        && jump_apex >= targets.jump_apex_min_m
+        && upright >= targets.upright_landings_min;
+    Ok(EvalReport {
+        checkpoint: checkpoint.display().to_string(),
+        iteration: info.iteration,
+        envs_per_scenario: k,
+        episode_s: EPISODE_S,
+        seed,
+        standing_height_m: standing,
+        lin_vel_error: lin,
+        yaw_rate_error: yaw,
+        height_error,
+        fall_rate,
+        push_survival,
+        jump_apex_m: jump_apex,
+        upright_landings: upright,
+        mechanical_power_w: power,
+        cost_of_transport: cot,
+        targets,
+        meets_targets: meets,
+        scenarios: results,
+        traces,
+    })
+}
+
+impl EvalReport {
+    pub fn table(&self) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "gait eval: {} (iteration {}), {} environments per scenario, {} s episodes, seed {}",
+            self.checkpoint, self.iteration, self.envs_per_scenario, self.episode_s, self.seed
+        );
+        let _ = writeln!(
+            s,
+            "{:<18} {:>6} {:>6} {:>6} {:>6} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6}",
+            "scenario", "vx", "vy", "wz", "h", "v err", "wz err", "h err", "falls", "power", "CoT"
+        );
+        for r in &self.scenarios {
+            let _ = writeln!(
+                s,
+                "{:<18} {:>6.2} {:>6.2} {:>6.2} {:>6.2} {:>8.3} {:>8.3} {:>8.3} {:>6.1}% {:>6.0}W {:>6}",
+                r.name,
+                r.mean_vx,
+                r.mean_vy,
+                r.mean_wz,
+                r.command[3],
+                r.lin_vel_error,
+                r.yaw_rate_error,
+                r.height_error,
+                r.fall_rate * 100.0,
+                r.mechanical_power_w,
+                r.cost_of_transport.map_or("–".into(), |c| format!("{c:.2}"))
+            );
+        }
+        let t = &self.targets;
+        let mark = |ok: bool| if ok { "ok" } else { "MISSED" };
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "linear-velocity error {:.3} m/s (target ≤ {}) {}",
+            self.lin_vel_error,
+            t.lin_vel_error_max,
+            mark(self.lin_vel_error <= t.lin_vel_error_max)
+        );
+        let _ = writeln!(
+            s,
+            "yaw-rate error        {:.3} rad/s (target ≤ {}) {}",
+            self.yaw_rate_error,
+            t.yaw_rate_error_max,
+            mark(self.yaw_rate_error <= t.yaw_rate_error_max)
+        );
+        let _ = writeln!(s, "height error          {:.3} m", self.height_error);
+        let _ = writeln!(
+            s,
+            "falls                 {:.1} % of episodes (target ≤ {} %) {}",
+            self.fall_rate * 100.0,
+            t.fall_rate_max * 100.0,
+            mark(self.fall_rate <= t.fall_rate_max)
+        );
+        let _ = writeln!(
+            s,
+            "push survival         {:.1} % (target ≥ {} %) {}",
+            self.push_survival * 100.0,
+            t.push_survival_min * 100.0,
+            mark(self.push_survival >= t.push_survival_min)
+        );
+        let _ = writeln!(
+            s,
+            "jump apex             {:.3} m above the take-off height (target ≥ {}) {}",
+            self.jump_apex_m,
+            t.jump_apex_min_m,
+            mark(self.jump_apex_m >= t.jump_apex_min_m)
+        );
+        let _ = writeln!(
+            s,
+            "upright landings      {:.1} % (target ≥ {} %) {}",
+            self.upright_landings * 100.0,
+            t.upright_landings_min * 100.0,
+            mark(self.upright_landings >= t.upright_landings_min)
+        );
+        let _ = writeln!(
+            s,
+            "mechanical power      {:.0} W, cost of transport {:.2}",
+            self.mechanical_power_w, self.cost_of_transport
+        );
+        let _ = writeln!(s, "standing height       {:.3} m", self.standing_height_m);
+        s
+    }
+}
+
+/// A PNG of commanded (yellow) against actual (blue) velocity over the
+/// episode, one panel per tracking scenario (3 × 3: forward 0.5 … 2.0,
+/// backward, strafe left and right, turn left and right): vx for forward
+/// and backward, vy for strafing, ωz for turning. Grey lines every 0.5
+/// (m/s or rad/s) from −1 to 2.5, time 0–20 s left to right.
+pub fn velocity_plot(report: &EvalReport) -> Vec<u8> {
+    const PANEL: (usize, usize) = (300, 200);
+    let (w, h) = (PANEL.0 * 3, PANEL.1 * 3);
+    let mut img = vec![[30u8, 34, 40]; w * h];
+    let dot = |img: &mut Vec<[u8; 3]>, x: i64, y: i64, c: [u8; 3]| {
+        if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
+            img[y as usize * w + x as usize] = c;
+        }
+    };
+    let panels: Vec<(usize, usize)> = report
+        .scenarios
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| {
+            ["forward", "backward", "strafe", "turn"]
+                .iter()
+                .any(|p| r.name.starts_with(p))
+        })
+        .map(|(i, r)| {
+            let component = if r.name.starts_with("strafe") {
+                1
+            } else if r.name.starts_with("turn") {
+                2
+            } else {
+                0
+            };
+            (i, component)
+        })
+        .collect();
+    let (lo, hi) = (-1.25, 2.5);
+    for (p, &(s, comp)) in panels.iter().enumerate().take(9) {
+        let (ox, oy) = ((p % 3) * PANEL.0, (p / 3) * PANEL.1);
+        let trace = &report.traces[s];
+        let to_y = |v: f64| {
+            oy as i64 + 10 + ((hi - v.clamp(lo, hi)) / (hi - lo) * (PANEL.1 - 20) as f64) as i64
+        };
+        let to_x = |t: usize| ox as i64 + 10 + (t * (PANEL.0 - 20) / trace.len().max(1)) as i64;
+        let mut g = lo;
+        while g <= hi + 1e-9 {
+            let shade = if g.abs() < 1e-9 {
+                [120, 128, 138]
+            } else {
+                [58, 64, 72]
+            };
+            for x in ox + 10..ox + PANEL.0 - 10 {
+                dot(&mut img, x as i64, to_y(g), shade);
+            }
+            g += 0.5;
+        }
+        for (series, colour) in [(comp, [255u8, 212, 121]), (comp + 3, [124, 196, 255])] {
+            let mut last: Option<(i64, i64)> = None;
+            for (t, sample) in trace.iter().enumerate() {
+                let (x, y) = (to_x(t), to_y(sample[series]));
+                if let Some((lx, ly)) = last {
+                    // A thick line segment.
+                    let n = (x - lx).abs().max((y - ly).abs()).max(1);
+                    for k in 0..=n {
+                        let (px, py) = (lx + (x - lx) * k / n, ly + (y - ly) * k / n);
+                        for d in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                            dot(&mut img, px + d.0, py + d.1, colour);
+                        }
+                    }
+                }
+                last = Some((x, y));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut out, w as u32, h as u32);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().expect("in-memory PNG");
+        let data: Vec<u8> = img.into_iter().flatten().collect();
+        writer.write_image_data(&data).expect("in-memory PNG");
+    }
+    out
+}

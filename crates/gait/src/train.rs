@@ -1,0 +1,489 @@
+//! `gait train`: the locomotion task and the PPO learner in one loop, as
+//! rsl_rl's `OnPolicyRunner` runs them, with a run folder that holds the
+//! resolved config, checkpoints, TensorBoard events and `metrics.csv`.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use gait_env::{EnvConfig, LocomotionEnv, OBS_DIM, TERMS};
+use gait_learner::{IterationRecord, Ppo, PpoConfig, TrainingLog};
+use gait_model::Model;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+/// Everything a training run is: the task, the learner, and the loop.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub run: RunConfig,
+    pub env: EnvConfig,
+    pub ppo: PpoConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Learning iterations in all (a resumed run goes on to this number).
+    pub iterations: u64,
+    /// A checkpoint every this many iterations (and at the end).
+    pub save_interval: u64,
+    /// The console block every this many iterations (the progress bar always).
+    pub print_interval: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 1500,
+            save_interval: 100,
+            print_interval: 1,
+        }
+    }
+}
+
+pub const PRESETS: [&str; 3] = ["cpu", "seed", "tiny"];
+
+impl TrainConfig {
+    /// `seed`: SPEC exactly (4096 environments × 50 steps, 1500 iterations,
+    /// 512-256-128, the seed's rewards). `cpu` (the default): what reaches
+    /// the walking targets soonest on a 2-core CPU. `tiny`: a few seconds of
+    /// everything, for smoke tests.
+    pub fn preset(name: &str) -> Result<Self> {
+        let seed = Self {
+            run: RunConfig::default(),
+            env: EnvConfig::preset("seed")?,
+            ppo: PpoConfig::preset("seed").expect("built in"),
+        };
+        Ok(match name {
+            "seed" => seed,
+            "cpu" => {
+                let mut c = seed;
+                // Fewer, shorter rollouts and a smaller network: on two cores
+                // learning costs as much as simulating, so the sample budget
+                // goes to more iterations rather than bigger batches. rsl_rl's
+                // adaptive learning rate (as Genesis' Go2 example) with 4
+                // mini-batches takes bigger steps per sample than one 204,800
+                // sample batch at a fixed 3e-4.
+                c.env.num_envs = 2048;
+                c.ppo.steps_per_env = 24;
+                c.ppo.actor_hidden = vec![256, 128, 64];
+                c.ppo.critic_hidden = vec![256, 128, 64];
+                c.ppo.learning_rate = 1e-3;
+                c.ppo.schedule = gait_learner::ppo::Schedule::Adaptive;
+                c.ppo.num_mini_batches = 4;
+                c.ppo.num_learning_epochs = 5;
+                c.ppo.value_loss_coef = 1.0;
+                c.run.iterations = 600;
+                c.run.save_interval = 50;
+                c.run.print_interval = 10;
+                c
+            }
+            "tiny" => {
+                let mut c = seed;
+                c.env.num_envs = 16;
+                c.ppo.steps_per_env = 8;
+                c.ppo.actor_hidden = vec![32, 32];
+                c.ppo.critic_hidden = vec![32, 32];
+                c.ppo.num_mini_batches = 2;
+                c.ppo.num_learning_epochs = 2;
+                c.run.iterations = 4;
+                c.run.save_interval = 2;
+                c.run.print_interval = 1;
+                c
+            }
+            other => bail!(
+                "unknown training preset '{other}' (built in: {})",
+                PRESETS.join(", ")
+            ),
+        })
+    }
+
+    /// The preset, a TOML file over it (sections `[run]`, `[env]`, `[ppo]`),
+    /// then `key.path=value` overrides.
+    pub fn load(preset: &str, file: Option<&Path>, overrides: &[String]) -> Result<Self> {
+        let base = Self::preset(preset)?;
+        let text = match file {
+            Some(path) => Some(
+                std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?,
+            ),
+            None => None,
+        };
+        let origin = file.map(|p| p.display().to_string()).unwrap_or_default();
+        Ok(gait_env::config::layered(
+            &base,
+            text.as_deref().map(|t| (origin.as_str(), t)),
+            overrides,
+        )?)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("configs serialise")
+    }
+}
+
+/// Means over the last 100 finished episodes, as rsl_rl reports them.
+struct EpisodeWindow {
+    returns: VecDeque<f64>,
+    lengths: VecDeque<f64>,
+    terms: VecDeque<[f64; TERMS.len()]>,
+}
+
+impl EpisodeWindow {
+    fn new() -> Self {
+        Self {
+            returns: VecDeque::new(),
+            lengths: VecDeque::new(),
+            terms: VecDeque::new(),
+        }
+    }
+    fn push(&mut self, ret: f64, len: f64, terms: [f64; TERMS.len()]) {
+        if self.returns.len() == 100 {
+            self.returns.pop_front();
+            self.lengths.pop_front();
+            self.terms.pop_front();
+        }
+        self.returns.push_back(ret);
+        self.lengths.push_back(len);
+        self.terms.push_back(terms);
+    }
+    fn mean(x: &VecDeque<f64>) -> Option<f64> {
+        (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64)
+    }
+}
+
+/// A training run in progress.
+pub struct Trainer {
+    pub cfg: TrainConfig,
+    pub env: LocomotionEnv,
+    pub ppo: Ppo,
+    pub run_dir: PathBuf,
+    log: TrainingLog,
+    /// Iterations completed.
+    pub iteration: u64,
+    total_steps: u64,
+    episodes: EpisodeWindow,
+    started: Instant,
+    started_at: u64,
+    elapsed_before: f64,
+    nonfinite_reported: usize,
+}
+
+/// The checkpoint file of iteration `it` in a run folder.
+pub fn checkpoint_path(run_dir: &Path, it: u64) -> PathBuf {
+    run_dir.join(format!("model_{it}.safetensors"))
+}
+
+/// The newest checkpoint of a run folder (highest iteration).
+pub fn latest_checkpoint(run_dir: &Path) -> Result<PathBuf> {
+    let entries = std::fs::read_dir(run_dir)
+        .with_context(|| format!("cannot read the run folder {}", run_dir.display()))?;
+    entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let it: u64 = name
+                .strip_prefix("model_")?
+                .strip_suffix(".safetensors")?
+                .parse()
+                .ok()?;
+            Some((it, e.path()))
+        })
+        .max_by_key(|(it, _)| *it)
+        .map(|(_, p)| p)
+        .with_context(|| format!("{} holds no model_*.safetensors", run_dir.display()))
+}
+
+impl Trainer {
+    /// A fresh run in `run_dir` (created; it must not hold a run already).
+    pub fn new(model: &Model, cfg: TrainConfig, run_dir: PathBuf) -> Result<Self> {
+        if run_dir.join("config.toml").exists() {
+            bail!(
+                "{} already holds a run: --resume it, or choose another --run-dir",
+                run_dir.display()
+            );
+        }
+        std::fs::create_dir_all(&run_dir)
+            .with_context(|| format!("cannot create {}", run_dir.display()))?;
+        gait_learner::checkpoint::write_atomic(
+            &run_dir.join("config.toml"),
+            cfg.to_toml().as_bytes(),
+        )
+        .with_context(|| format!("cannot write {}/config.toml", run_dir.display()))?;
+        let env = LocomotionEnv::new(model, cfg.env.clone())?;
+        let ppo = Ppo::new(OBS_DIM, env.num_actions(), env.num_envs(), cfg.ppo.clone());
+        Self::assemble(cfg, env, ppo, run_dir, 0, 0, 0.0)
+    }
+
+    /// Goes on with the run in `run_dir` from its newest checkpoint (the
+    /// environments start afresh, as rsl_rl's do). `iterations`, when given,
+    /// moves the end.
+    pub fn resume(model: &Model, run_dir: PathBuf, iterations: Option<u64>) -> Result<Self> {
+        let config_path = run_dir.join("config.toml");
+        let text = std::fs::read_to_string(&config_path)
+            .with_context(|| format!("cannot read {}", config_path.display()))?;
+        let mut cfg: TrainConfig = toml::from_str(&text)
+            .with_context(|| format!("{} is not a training config", config_path.display()))?;
+        if let Some(k) = iterations {
+            cfg.run.iterations = k;
+        }
+        let checkpoint = latest_checkpoint(&run_dir)?;
+        let (ppo, info) = Ppo::load_checkpoint(&checkpoint, cfg.env.num_envs)?;
+        let number = |key: &str| {
+            info.extra
+                .get(key)
+                .and_then(|v| v.parse::<f64>().ok())
+                .unwrap_or(0.0)
+        };
+        let env = LocomotionEnv::new(model, cfg.env.clone())?;
+        tracing::info!(
+            "resuming {} from {} (iteration {})",
+            run_dir.display(),
+            checkpoint.display(),
+            info.iteration
+        );
+        let mut t = Self::assemble(
+            cfg,
+            env,
+            ppo,
+            run_dir,
+            info.iteration,
+            number("total_steps") as u64,
+            number("elapsed_s"),
+        )?;
+        if let Some(scale) = info.extra.get("command_scale").and_then(|v| v.parse().ok()) {
+            t.env.set_command_scale(scale);
+        }
+        Ok(t)
+    }
+
+    fn assemble(
+        cfg: TrainConfig,
+        mut env: LocomotionEnv,
+        ppo: Ppo,
+        run_dir: PathBuf,
+        iteration: u64,
+        total_steps: u64,
+        elapsed_before: f64,
+    ) -> Result<Self> {
+        env.reset_all();
+        let log = TrainingLog::open(&run_dir)?;
+        Ok(Self {
+            cfg,
+            env,
+            ppo,
+            run_dir,
+            log,
+            iteration,
+            total_steps,
+            episodes: EpisodeWindow::new(),
+            started: Instant::now(),
+            started_at: iteration,
+            elapsed_before,
+            nonfinite_reported: 0,
+        })
+    }
+
+    /// One iteration: a rollout of `steps_per_env` steps, then a PPO update.
+    pub fn iterate(&mut self) -> Result<IterationRecord> {
+        let steps = self.cfg.ppo.steps_per_env;
+        let n = self.env.num_envs();
+        let collect = Instant::now();
+        let mut dones = vec![false; n];
+        let mut timeouts = vec![false; n];
+        let mut term_sums = [0.0; TERMS.len()];
+        let mut finished = 0usize;
+        for _ in 0..steps {
+            let actions = self.ppo.act(self.env.observations());
+            // The learner's buffer is reused next step: the env copies what it needs.
+            let actions = actions.to_vec();
+            self.env.step(&actions)?;
+            for e in 0..n {
+                let (term, trunc) = (self.env.terminated()[e], self.env.truncated()[e]);
+                dones[e] = term || trunc;
+                timeouts[e] = trunc && !term;
+            }
+            self.ppo.process_step(self.env.rewards(), &dones, &timeouts);
+            for info in self.env.episode_infos() {
+                self.episodes
+                    .push(info.episode_return, info.length as f64, info.terms);
+                for (s, t) in term_sums.iter_mut().zip(info.terms) {
+                    *s += t;
+                }
+                finished += 1;
+            }
+        }
+        let collection_s = collect.elapsed().as_secs_f64();
+        let learn = Instant::now();
+        let update = self.ppo.update(self.env.observations());
+        let learning_s = learn.elapsed().as_secs_f64();
+        if !(update.value_loss.is_finite() && update.surrogate_loss.is_finite()) {
+            bail!(
+                "the PPO losses are not finite at iteration {}",
+                self.iteration + 1
+            );
+        }
+        self.iteration += 1;
+        let batch = (steps * n) as u64;
+        self.total_steps += batch;
+        let nonfinite = self.env.nonfinite_resets();
+        if nonfinite > self.nonfinite_reported {
+            tracing::warn!(
+                "{} environments reset after a non-finite state (in all: {nonfinite})",
+                nonfinite - self.nonfinite_reported
+            );
+            self.nonfinite_reported = nonfinite;
+        }
+        let mut episode_terms: Vec<(String, f64)> = if finished > 0 {
+            TERMS
+                .iter()
+                .zip(term_sums)
+                .map(|(name, s)| (name.to_string(), s / finished as f64))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        episode_terms.push(("command_scale".into(), self.env.command_scale()));
+        episode_terms.push(("nonfinite_resets".into(), nonfinite as f64));
+        let record = IterationRecord {
+            iteration: self.iteration,
+            last_iteration: self.cfg.run.iterations,
+            steps: batch,
+            total_steps: self.total_steps,
+            collection_s,
+            learning_s,
+            elapsed_s: self.elapsed_before + self.started.elapsed().as_secs_f64(),
+            update,
+            mean_reward: EpisodeWindow::mean(&self.episodes.returns),
+            mean_episode_length: EpisodeWindow::mean(&self.episodes.lengths),
+            episode_terms,
+        };
+        self.log.record(&record)?;
+        Ok(record)
+    }
+
+    /// Iterations run since this process started (for the ETA).
+    pub fn iterations_this_session(&self) -> u64 {
+        self.iteration - self.started_at
+    }
+
+    /// Writes `model_{iteration}.safetensors`; returns its path.
+    pub fn save(&self) -> Result<PathBuf> {
+        let path = checkpoint_path(&self.run_dir, self.iteration);
+        let extra = BTreeMap::from([
+            ("env_config".to_string(), self.cfg.env.to_toml()),
+            ("total_steps".to_string(), self.total_steps.to_string()),
+            (
+                "elapsed_s".to_string(),
+                format!(
+                    "{:.3}",
+                    self.elapsed_before + self.started.elapsed().as_secs_f64()
+                ),
+            ),
+            (
+                "command_scale".to_string(),
+                format!("{:?}", self.env.command_scale()),
+            ),
+            ("robot".to_string(), "go2".to_string()),
+        ]);
+        self.ppo.save_checkpoint(&path, self.iteration, &extra)?;
+        Ok(path)
+    }
+}
+
+/// Runs a trainer to its last iteration, or until `stop` (Ctrl-C): either
+/// way the last state is saved.
+pub fn run(trainer: &mut Trainer, stop: &AtomicBool) -> Result<PathBuf> {
+    let total = trainer.cfg.run.iterations;
+    let progress = ProgressBar::new(total).with_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} it · {msg} · {elapsed_precise} elapsed, ETA {eta_precise}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    progress.set_prefix("train");
+    progress.set_position(trainer.iteration);
+    progress.reset_eta();
+    let mut last_saved = None;
+    while trainer.iteration < total {
+        let record = trainer.iterate()?;
+        progress.set_position(trainer.iteration);
+        progress.set_message(format!(
+            "{:.0} steps/s · reward {} · episode {}",
+            record.steps_per_second(),
+            record.mean_reward.map_or("–".into(), |r| format!("{r:.2}")),
+            record
+                .mean_episode_length
+                .map_or("–".into(), |l| format!("{l:.0}")),
+        ));
+        let print = trainer.cfg.run.print_interval.max(1);
+        if trainer.iteration % print == 0 || trainer.iteration == total {
+            progress.suspend(|| {
+                println!(
+                    "{}",
+                    record.console_block(trainer.iterations_this_session())
+                )
+            });
+        }
+        let interrupted = stop.load(Ordering::Relaxed);
+        let save_interval = trainer.cfg.run.save_interval.max(1);
+        if trainer.iteration % save_interval == 0 || trainer.iteration == total || interrupted {
+            let path = trainer.save()?;
+            last_saved = Some(path.clone());
+            if interrupted {
+                progress.abandon_with_message("interrupted");
+                println!(
+                    "interrupted: saved {} (iteration {}); `gait train --resume {}` goes on",
+                    path.display(),
+                    trainer.iteration,
+                    trainer.run_dir.display()
+                );
+                return Ok(path);
+            }
+        }
+    }
+    progress.finish();
+    match last_saved {
+        Some(p) => Ok(p),
+        None => trainer.save(),
+    }
+}
+
+/// A run folder name: `runs/{preset}-{UTC date and time}`.
+pub fn default_run_dir(preset: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    PathBuf::from("runs").join(format!(
+        "{preset}-{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    ))
+}
+
+/// The newest run folder under `runs/`.
+pub fn latest_run() -> Result<PathBuf> {
+    let entries = std::fs::read_dir("runs").context("no runs/ folder here to resume from")?;
+    entries
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("config.toml").exists())
+        .max_by_key(|e| e.metadata().and_then(|m| m.modified()).ok())
+        .map(|e| e.path())
+        .context("runs/ holds no run to resume")
+}

@@ -1,0 +1,186 @@
+//! `gait train` and `gait eval` end to end on the `tiny` preset: a run
+//! folder with config, checkpoints, TensorBoard events and metrics.csv;
+//! resume continues the iteration count; Ctrl-C saves; eval runs on the
+//! result; bad settings are named.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn gait() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_gait"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("gait-cli-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn csv_rows(dir: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    text.lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+#[test]
+fn train_resume_and_eval_the_tiny_preset() {
+    let dir = scratch("run");
+    let out = run_ok(
+        gait()
+            .args([
+                "train",
+                "--preset",
+                "tiny",
+                "--iterations",
+                "2",
+                "--run-dir",
+            ])
+            .arg(&dir),
+    );
+    assert!(out.contains("Learning iteration 2/2"), "{out}");
+    for file in ["config.toml", "model_2.safetensors", "metrics.csv"] {
+        assert!(dir.join(file).exists(), "{file} missing");
+    }
+    let events = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .contains("tfevents")
+        })
+        .count();
+    assert_eq!(events, 1);
+    let rows = csv_rows(&dir);
+    assert_eq!(rows.len(), 3, "header and two iterations");
+    let col = |name: &str| rows[0].iter().position(|c| c == name).unwrap();
+    for row in &rows[1..] {
+        for name in ["value_loss", "surrogate_loss", "mean_std"] {
+            let x: f64 = row[col(name)].parse().unwrap();
+            assert!(x.is_finite(), "{name} = {x}");
+        }
+    }
+
+    // Resume to 4: iterations 3 and 4 follow on.
+    let out = run_ok(
+        gait()
+            .args(["train", "--iterations", "4", "--resume"])
+            .arg(&dir),
+    );
+    assert!(out.contains("Learning iteration 4/4"), "{out}");
+    assert!(dir.join("model_4.safetensors").exists());
+    let rows = csv_rows(&dir);
+    let iterations: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(iterations, ["1", "2", "3", "4"]);
+
+    // Eval on the result: every scenario reported, numbers finite.
+    let json = run_ok(
+        gait()
+            .args(["eval", "--envs", "2", "--json", "--checkpoint"])
+            .arg(dir.join("model_4.safetensors")),
+    );
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(report["iteration"], 4);
+    assert_eq!(report["scenarios"].as_array().unwrap().len(), 14);
+    for key in [
+        "lin_vel_error",
+        "yaw_rate_error",
+        "fall_rate",
+        "standing_height_m",
+    ] {
+        assert!(report[key].as_f64().unwrap().is_finite(), "{key}");
+    }
+    assert!(dir.join("eval_model_4.json").exists());
+    let png = std::fs::read(dir.join("eval_model_4_velocity.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn ctrl_c_saves_a_checkpoint_and_exits_cleanly() {
+    let dir = scratch("ctrlc");
+    let child = gait()
+        .args([
+            "train",
+            "--preset",
+            "tiny",
+            "--iterations",
+            "100000",
+            "--run-dir",
+        ])
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first iterations to be logged.
+    let start = Instant::now();
+    while csv_rows_if_any(&dir) < 3 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "training did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("interrupted: saved"), "{stdout}");
+    let saved = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("model_"))
+        .count();
+    assert!(saved >= 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn csv_rows_if_any(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("metrics.csv")).map_or(0, |t| t.lines().count())
+}
+
+#[test]
+fn bad_training_settings_are_named() {
+    let out = gait()
+        .args([
+            "train",
+            "--preset",
+            "tiny",
+            "--print-config",
+            "--set",
+            "ppo.learning_rat=1",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("learning_rat"), "{err}");
+    let out = gait().args(["train", "--preset", "fast"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown training preset 'fast'"));
+    let out = run_ok(gait().args(["train", "--preset", "tiny", "--print-config"]));
+    let parsed: toml::Value = toml::from_str(&out).unwrap();
+    assert_eq!(parsed["env"]["num_envs"].as_integer(), Some(16));
+}
