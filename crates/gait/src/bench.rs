@@ -645,3 +645,116 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     }
     Ok(String::from_utf8(s)?)
 }
+
+#[derive(Serialize)]
+struct TrainRow {
+    preset: String,
+    envs: usize,
+    steps_per_env: usize,
+    network: String,
+    iterations_timed: usize,
+    /// Median over the timed iterations.
+    steps_per_s: f64,
+    collection_s: f64,
+    learning_s: f64,
+    /// Against Genesis' CPU backend with rsl_rl on its Go2 example (4096
+    /// environments × 24 steps, 512-256-128), 1,170 steps/s: a figure
+    /// measured on this machine and quoted by the issue, not re-measured here
+    /// (Genesis is not installed by gait's tools).
+    ratio_vs_genesis_quoted: f64,
+}
+
+#[derive(Serialize)]
+struct TrainReport {
+    what: &'static str,
+    genesis_quoted_steps_per_s: f64,
+    rows: Vec<TrainRow>,
+}
+
+/// End-to-end training throughput (collection and learning) of the `seed`
+/// and `cpu` presets: one warm-up iteration, then `iterations` timed.
+pub fn train(iterations: usize, json: bool) -> Result<String> {
+    const GENESIS: f64 = 1170.0;
+    let model = gait_model::builtin::go2();
+    let mut rows = Vec::new();
+    let progress = ProgressBar::new((2 * (iterations + 1)) as u64).with_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} iterations {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_prefix("bench train");
+    for preset in ["cpu", "seed"] {
+        progress.set_message(preset);
+        let cfg = crate::train::TrainConfig::preset(preset)?;
+        let network = cfg
+            .ppo
+            .actor_hidden
+            .iter()
+            .map(|h| h.to_string())
+            .collect::<Vec<_>>()
+            .join("-");
+        let dir =
+            std::env::temp_dir().join(format!("gait-bench-train-{}-{preset}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut trainer = crate::train::Trainer::new(&model, cfg.clone(), dir.clone())?;
+        let mut samples = Vec::new();
+        for k in 0..=iterations {
+            let r = trainer.iterate()?;
+            progress.inc(1);
+            if k > 0 {
+                samples.push((r.steps_per_second(), r.collection_s, r.learning_s));
+            }
+        }
+        drop(trainer);
+        let _ = std::fs::remove_dir_all(&dir);
+        samples.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+        let (fps, c, l) = samples[samples.len() / 2];
+        rows.push(TrainRow {
+            preset: preset.into(),
+            envs: cfg.env.num_envs,
+            steps_per_env: cfg.ppo.steps_per_env,
+            network,
+            iterations_timed: iterations,
+            steps_per_s: fps,
+            collection_s: c,
+            learning_s: l,
+            ratio_vs_genesis_quoted: fps / GENESIS,
+        });
+    }
+    progress.finish_and_clear();
+    let report = TrainReport {
+        what: "training iterations end to end (rollout + PPO update), median",
+        genesis_quoted_steps_per_s: GENESIS,
+        rows,
+    };
+    if json {
+        return Ok(serde_json::to_string_pretty(&report)?);
+    }
+    let mut s = Vec::new();
+    writeln!(s, "gait train throughput ({})", report.what)?;
+    writeln!(
+        s,
+        "{:<6} {:>6} {:>6} {:>12} {:>12} {:>10} {:>10} {:>14}",
+        "preset", "envs", "steps", "network", "steps/s", "collect s", "learn s", "× Genesis*"
+    )?;
+    for r in &report.rows {
+        writeln!(
+            s,
+            "{:<6} {:>6} {:>6} {:>12} {:>12.0} {:>10.3} {:>10.3} {:>14.1}",
+            r.preset,
+            r.envs,
+            r.steps_per_env,
+            r.network,
+            r.steps_per_s,
+            r.collection_s,
+            r.learning_s,
+            r.ratio_vs_genesis_quoted
+        )?;
+    }
+    writeln!(
+        s,
+        "* Genesis (CPU backend) + rsl_rl, Go2 example, 4096 × 24 steps: {GENESIS} steps/s, measured on this machine \
+         earlier and quoted, not re-measured in this run."
+    )?;
+    Ok(String::from_utf8(s)?)
+}

@@ -147,6 +147,9 @@ fn eval_config(mut cfg: EnvConfig, envs: usize, seed: u64) -> EnvConfig {
     cfg.commands.curriculum = false;
     cfg.randomization.pushes = false;
     cfg.episode.length_s = 1e7;
+    // A fall is a fall: the base or a thigh on the ground, or tipped past
+    // 45°, not the 10° tilt at which training ends episodes early.
+    cfg.episode.max_tilt_deg = cfg.episode.max_tilt_deg.max(45.0);
     cfg
 }
 

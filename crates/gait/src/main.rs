@@ -225,6 +225,15 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Training throughput end to end (rollout + update) of the `cpu` and
+    /// `seed` presets over a few iterations.
+    Train {
+        /// Iterations timed per preset (after one warm-up).
+        #[arg(long, default_value_t = 3)]
+        iterations: usize,
+        #[arg(long)]
+        json: bool,
+    },
     /// One PPO learning iteration and one rollout inference, for the seed's
     /// network and a small one, at 1 and 2 threads; PyTorch in the same run
     /// when Python `torch` is installed.
@@ -340,6 +349,12 @@ fn main() -> Result<()> {
                 print!("{}", cfg.to_toml());
             } else {
                 print!("{}", env_cmd::describe(&cfg));
+            }
+        }
+        Command::Bench(BenchCommand::Train { iterations, json }) => {
+            print!("{}", bench::train(iterations.max(1), json)?);
+            if json {
+                println!();
             }
         }
         Command::Bench(BenchCommand::Learn { quick, json }) => {
