@@ -533,82 +533,38 @@ impl EvalReport {
 /// episode, one panel per tracking scenario (3 × 3: forward 0.5 … 2.0,
 /// backward, strafe left and right, turn left and right): vx for forward
 /// and backward, vy for strafing, ωz for turning. Grey lines every 0.5
-/// (m/s or rad/s) from −1 to 2.5, time 0–20 s left to right.
+/// (m/s or rad/s) from −1.25 to 2.5, the zero line brighter; time 0–20 s
+/// left to right. Means over the scenario's environments.
 pub fn velocity_plot(report: &EvalReport) -> Vec<u8> {
+    use crate::plot::{Canvas, Panel, BLUE, YELLOW};
     const PANEL: (usize, usize) = (300, 200);
-    let (w, h) = (PANEL.0 * 3, PANEL.1 * 3);
-    let mut img = vec![[30u8, 34, 40]; w * h];
-    let dot = |img: &mut Vec<[u8; 3]>, x: i64, y: i64, c: [u8; 3]| {
-        if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
-            img[y as usize * w + x as usize] = c;
-        }
-    };
-    let panels: Vec<(usize, usize)> = report
-        .scenarios
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| {
-            ["forward", "backward", "strafe", "turn"]
-                .iter()
-                .any(|p| r.name.starts_with(p))
-        })
-        .map(|(i, r)| {
-            let component = if r.name.starts_with("strafe") {
-                1
-            } else if r.name.starts_with("turn") {
-                2
-            } else {
-                0
-            };
-            (i, component)
-        })
-        .collect();
-    let (lo, hi) = (-1.25, 2.5);
-    for (p, &(s, comp)) in panels.iter().enumerate().take(9) {
-        let (ox, oy) = ((p % 3) * PANEL.0, (p / 3) * PANEL.1);
-        let trace = &report.traces[s];
-        let to_y = |v: f64| {
-            oy as i64 + 10 + ((hi - v.clamp(lo, hi)) / (hi - lo) * (PANEL.1 - 20) as f64) as i64
+    let mut canvas = Canvas::new(PANEL.0 * 3, PANEL.1 * 3);
+    let panels = report.scenarios.iter().enumerate().filter_map(|(i, r)| {
+        let component = if r.name.starts_with("strafe") {
+            1
+        } else if r.name.starts_with("turn") {
+            2
+        } else if r.name.starts_with("forward") || r.name.starts_with("backward") {
+            0
+        } else {
+            return None;
         };
-        let to_x = |t: usize| ox as i64 + 10 + (t * (PANEL.0 - 20) / trace.len().max(1)) as i64;
-        let mut g = lo;
-        while g <= hi + 1e-9 {
-            let shade = if g.abs() < 1e-9 {
-                [120, 128, 138]
-            } else {
-                [58, 64, 72]
-            };
-            for x in ox + 10..ox + PANEL.0 - 10 {
-                dot(&mut img, x as i64, to_y(g), shade);
-            }
-            g += 0.5;
-        }
-        for (series, colour) in [(comp, [255u8, 212, 121]), (comp + 3, [124, 196, 255])] {
-            let mut last: Option<(i64, i64)> = None;
-            for (t, sample) in trace.iter().enumerate() {
-                let (x, y) = (to_x(t), to_y(sample[series]));
-                if let Some((lx, ly)) = last {
-                    // A thick line segment.
-                    let n = (x - lx).abs().max((y - ly).abs()).max(1);
-                    for k in 0..=n {
-                        let (px, py) = (lx + (x - lx) * k / n, ly + (y - ly) * k / n);
-                        for d in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-                            dot(&mut img, px + d.0, py + d.1, colour);
-                        }
-                    }
-                }
-                last = Some((x, y));
-            }
-        }
+        Some((i, component))
+    });
+    for (p, (s, comp)) in panels.enumerate().take(9) {
+        let trace = &report.traces[s];
+        let panel = Panel {
+            x: (p % 3) * PANEL.0 + 10,
+            y: (p / 3) * PANEL.1 + 10,
+            w: PANEL.0 - 20,
+            h: PANEL.1 - 20,
+            x_range: (0.0, trace.len() as f64),
+            y_range: (-1.25, 2.5),
+        };
+        canvas.grid(&panel, 0.5);
+        let series = |k: usize| trace.iter().enumerate().map(move |(t, v)| (t as f64, v[k]));
+        canvas.line(&panel, series(comp), YELLOW);
+        canvas.line(&panel, series(comp + 3), BLUE);
     }
-    let mut out = Vec::new();
-    {
-        let mut encoder = png::Encoder::new(&mut out, w as u32, h as u32);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().expect("in-memory PNG");
-        let data: Vec<u8> = img.into_iter().flatten().collect();
-        writer.write_image_data(&data).expect("in-memory PNG");
-    }
-    out
+    canvas.to_png()
 }

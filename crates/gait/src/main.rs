@@ -8,6 +8,7 @@ mod describe;
 mod dynamics_cmd;
 mod env_cmd;
 mod eval;
+mod plot;
 mod train;
 
 use std::path::PathBuf;

@@ -370,8 +370,15 @@ impl Trainer {
         self.iteration - self.started_at
     }
 
-    /// Writes `model_{iteration}.safetensors`; returns its path.
+    /// Writes `model_{iteration}.safetensors` (and `learning_curve.png`
+    /// from `metrics.csv`); returns the checkpoint's path.
     pub fn save(&self) -> Result<PathBuf> {
+        let csv = std::fs::read_to_string(self.log.csv_file()).unwrap_or_default();
+        if let Some(png) = crate::plot::learning_curve(&csv) {
+            let path = self.run_dir.join("learning_curve.png");
+            gait_learner::checkpoint::write_atomic(&path, &png)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
         let path = checkpoint_path(&self.run_dir, self.iteration);
         let extra = BTreeMap::from([
             ("env_config".to_string(), self.cfg.env.to_toml()),
