@@ -294,8 +294,6 @@ impl Trainer {
         let collect = Instant::now();
         let mut dones = vec![false; n];
         let mut timeouts = vec![false; n];
-        let mut term_sums = [0.0; TERMS.len()];
-        let mut finished = 0usize;
         for _ in 0..steps {
             let actions = self.ppo.act(self.env.observations());
             // The learner's buffer is reused next step: the env copies what it needs.
@@ -310,10 +308,6 @@ impl Trainer {
             for info in self.env.episode_infos() {
                 self.episodes
                     .push(info.episode_return, info.length as f64, info.terms);
-                for (s, t) in term_sums.iter_mut().zip(info.terms) {
-                    *s += t;
-                }
-                finished += 1;
             }
         }
         let collection_s = collect.elapsed().as_secs_f64();
@@ -337,15 +331,22 @@ impl Trainer {
             );
             self.nonfinite_reported = nonfinite;
         }
-        let mut episode_terms: Vec<(String, f64)> = if finished > 0 {
-            TERMS
-                .iter()
-                .zip(term_sums)
-                .map(|(name, s)| (name.to_string(), s / finished as f64))
-                .collect()
-        } else {
-            Vec::new()
-        };
+        // Per-episode sums of each reward term, averaged over the same window
+        // as the reward (so every row has every column; NaN before the first
+        // episode ends).
+        let window = &self.episodes.terms;
+        let mut episode_terms: Vec<(String, f64)> = TERMS
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                let mean = if window.is_empty() {
+                    f64::NAN
+                } else {
+                    window.iter().map(|t| t[k]).sum::<f64>() / window.len() as f64
+                };
+                (name.to_string(), mean)
+            })
+            .collect();
         episode_terms.push(("command_scale".into(), self.env.command_scale()));
         episode_terms.push(("nonfinite_resets".into(), nonfinite as f64));
         let record = IterationRecord {
