@@ -358,3 +358,35 @@ fn randomisation_and_privileged_observations() {
     // The robot starts in the air: no foot contacts yet, zero base velocity.
     assert!(e.privileged()[..7].iter().all(|&x| x == 0.0));
 }
+
+/// Each environment's action moves that environment's robot and no other,
+/// and its observations see it: the index the learner uses is the world's.
+#[test]
+fn each_environment_observes_and_actuates_its_own_robot() {
+    let n = 20;
+    let mut e = env(n);
+    e.reset_all();
+    let nj = e.num_actions();
+    let zero = vec![0.0f32; n * nj];
+    for _ in 0..30 {
+        e.step(&zero).unwrap();
+    }
+    let mut actions = zero.clone();
+    // Environment 13: the first policy joint (FR hip) pushed out by 0.25 rad.
+    actions[13 * nj] = 1.0;
+    for _ in 0..30 {
+        e.step(&actions).unwrap();
+    }
+    let obs = e.observations();
+    for w in 0..n {
+        let hip = obs[w * gait_env::OBS_DIM + 12];
+        if w == 13 {
+            assert!(
+                (hip - 0.25).abs() < 0.08,
+                "env 13 observes its hip at {hip}"
+            );
+        } else {
+            assert!(hip.abs() < 0.05, "env {w} observes its hip at {hip}");
+        }
+    }
+}

@@ -111,12 +111,20 @@ pub fn learning_curve(csv: &str) -> Option<Vec<u8>> {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next()?.split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
-    let (it, reward, length) = (col("iteration")?, col("mean_reward")?, col("mean_episode_length")?);
+    let (it, reward, length) = (
+        col("iteration")?,
+        col("mean_reward")?,
+        col("mean_episode_length")?,
+    );
     let rows: Vec<(f64, f64, f64)> = lines
         .filter_map(|l| {
             let f: Vec<&str> = l.split(',').collect();
             let get = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
-            Some((get(it)?, get(reward).unwrap_or(f64::NAN), get(length).unwrap_or(f64::NAN)))
+            Some((
+                get(it)?,
+                get(reward).unwrap_or(f64::NAN),
+                get(length).unwrap_or(f64::NAN),
+            ))
         })
         .collect();
     if rows.len() < 2 {
@@ -124,9 +132,21 @@ pub fn learning_curve(csv: &str) -> Option<Vec<u8>> {
     }
     let last = rows.last()?.0;
     let finite = |v: f64| v.is_finite();
-    let rmax = rows.iter().map(|r| r.1).filter(|v| finite(*v)).fold(1.0f64, f64::max);
-    let rmin = rows.iter().map(|r| r.1).filter(|v| finite(*v)).fold(0.0f64, f64::min);
-    let lmax = rows.iter().map(|r| r.2).filter(|v| finite(*v)).fold(1.0f64, f64::max);
+    let rmax = rows
+        .iter()
+        .map(|r| r.1)
+        .filter(|v| finite(*v))
+        .fold(1.0f64, f64::max);
+    let rmin = rows
+        .iter()
+        .map(|r| r.1)
+        .filter(|v| finite(*v))
+        .fold(0.0f64, f64::min);
+    let lmax = rows
+        .iter()
+        .map(|r| r.2)
+        .filter(|v| finite(*v))
+        .fold(1.0f64, f64::max);
     let mut canvas = Canvas::new(900, 320);
     let left = Panel {
         x: 20,

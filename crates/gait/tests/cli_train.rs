@@ -51,7 +51,12 @@ fn train_resume_and_eval_the_tiny_preset() {
             .arg(&dir),
     );
     assert!(out.contains("Learning iteration 2/2"), "{out}");
-    for file in ["config.toml", "model_2.safetensors", "metrics.csv", "learning_curve.png"] {
+    for file in [
+        "config.toml",
+        "model_2.safetensors",
+        "metrics.csv",
+        "learning_curve.png",
+    ] {
         assert!(dir.join(file).exists(), "{file} missing");
     }
     let events = std::fs::read_dir(&dir)
