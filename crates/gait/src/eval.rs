@@ -231,6 +231,7 @@ pub fn evaluate(
             .progress_chars("=> "),
     );
     progress.set_prefix("eval");
+    let debug = std::env::var_os("GAIT_EVAL_DEBUG").is_some();
     for step in 0..steps {
         // Events at 4, 8, 12, 16 s.
         if step > 0 && step % event_steps == 0 {
@@ -263,6 +264,14 @@ pub fn evaluate(
             let c = env.command(e);
             let (q, v) = env.state(e);
             if env.terminated()[e] {
+                if debug && !fell[e] {
+                    eprintln!(
+                        "fall: {} env {e} step {step} z {:.3} tilt {:.1}",
+                        list[s].name,
+                        q[2],
+                        tilt_deg(q)
+                    );
+                }
                 fell[e] = true;
                 since_reset[e] = 0;
                 // A push followed by a fall is not survived; a jump that ends in a fall

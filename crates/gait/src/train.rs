@@ -61,9 +61,18 @@ impl TrainConfig {
             "seed" => seed,
             "cpu" => {
                 let mut c = seed;
+                // Joint armature 0.01 kg·m² (MuJoCo Menagerie's Go2, near the
+                // real motors' reflected inertia) instead of Genesis' 0.1: with
+                // 0.1 and Kp 20 the legs answer the policy too slowly to find a
+                // gait (runs with 0.1 stood still for 100+ iterations; with 0.01
+                // the same settings walked at 0.5 m/s within 90).
+                c.env.sim.armature = 0.01;
+                // Genesis' wider tracking kernel exp(−e²/σ): a gradient toward
+                // the command from the first iterations.
+                c.env.rewards.kernel = gait_env::rewards::KernelForm::Sigma;
                 // Fewer, shorter rollouts and a smaller network: on two cores
-                // learning costs as much as simulating, so the sample budget
-                // goes to more iterations rather than bigger batches. rsl_rl's
+                // learning costs more than simulating, so the sample budget goes
+                // to more iterations rather than bigger batches. rsl_rl's
                 // adaptive learning rate (as Genesis' Go2 example) with 4
                 // mini-batches takes bigger steps per sample than one 204,800
                 // sample batch at a fixed 3e-4.
@@ -76,7 +85,16 @@ impl TrainConfig {
                 c.ppo.num_mini_batches = 4;
                 c.ppo.num_learning_epochs = 5;
                 c.ppo.value_loss_coef = 1.0;
-                c.run.iterations = 600;
+                // Half rsl_rl's entropy bonus: with the full 0.01 the action
+                // noise grew instead of shrinking in the first runs.
+                c.ppo.entropy_coef = 0.005;
+                // Walking first: with the seed's jumps (5 % of command draws,
+                // take-off reward weight 500) the jump terms outweighed the
+                // velocity tracking and the policy learned neither in 120
+                // iterations. Jumps need their own stage (not built yet).
+                c.env.commands.jump_rate = 0.0;
+                // About 25 minutes on a 2-core machine (~2 s an iteration).
+                c.run.iterations = 750;
                 c.run.save_interval = 50;
                 c.run.print_interval = 10;
                 c
