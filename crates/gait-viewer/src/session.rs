@@ -72,7 +72,7 @@ impl Policy {
 
 /// The task settings play needs over a training preset: commands come from
 /// the keys (never resampled), no random jumps or pushes, episodes that do
-/// not time out; a fall still resets.
+/// not time out; a fall (not a 10° tilt) resets.
 pub fn play_config(mut cfg: EnvConfig, envs: usize) -> EnvConfig {
     cfg.num_envs = envs;
     cfg.threads = 1;
@@ -82,6 +82,9 @@ pub fn play_config(mut cfg: EnvConfig, envs: usize) -> EnvConfig {
     cfg.commands.curriculum = false;
     cfg.randomization.pushes = false;
     cfg.episode.length_s = 1e7;
+    // Reset on a real fall (base or thigh down, tipped past 45°), not at the
+    // 10° tilt where training cuts episodes short.
+    cfg.episode.max_tilt_deg = cfg.episode.max_tilt_deg.max(45.0);
     cfg
 }
 
@@ -101,6 +104,9 @@ pub struct Session {
     model: Model,
     policy: Option<Policy>,
     paused: bool,
+    /// What the page commands, per robot: held over resets (the task would
+    /// draw a random command for a new episode).
+    commands: Vec<[f64; 4]>,
     drags: Vec<Option<Drag>>,
     time: f64,
     falls: Vec<u64>,
@@ -127,9 +133,9 @@ impl Session {
         }
         env.reset_all();
         let n = env.num_envs();
+        let standing = [0.0, 0.0, 0.0, env.config().commands.nominal_height];
         for e in 0..n {
-            let h = env.config().commands.nominal_height;
-            env.set_command(e, [0.0, 0.0, 0.0, h]);
+            env.set_command(e, standing);
         }
         let mass = model.bodies.iter().map(|b| b.inertia.mass).sum();
         let actions = vec![0.0; n * env.num_actions()];
@@ -138,6 +144,7 @@ impl Session {
             env,
             policy,
             paused: false,
+            commands: vec![standing; n],
             drags: vec![None; n],
             time: 0.0,
             falls: vec![0; n],
@@ -179,7 +186,7 @@ impl Session {
             clamp(vx, c.vx),
             clamp(vy, c.vy),
             clamp(wz, c.wz),
-            height.map_or(self.env.command(env)[3], |h| clamp(h, c.height)),
+            height.map_or(self.commands[env][3], |h| clamp(h, c.height)),
         ]
     }
 
@@ -201,6 +208,7 @@ impl Session {
                 height,
             } => {
                 let c = self.clamp_command(vx, vy, wz, height, env);
+                self.commands[env] = c;
                 self.env.set_command(env, c);
             }
             ClientMessage::Jump { env } => {
@@ -254,6 +262,11 @@ impl Session {
             None => self.actions.iter_mut().for_each(|a| *a = 0.0),
         }
         self.apply_drags();
+        // The page's command, every step: a reset after a fall would
+        // otherwise leave the task's random one in place.
+        for (e, c) in self.commands.iter().enumerate() {
+            self.env.set_command(e, *c);
+        }
         self.env.step(&self.actions)?;
         for e in 0..n {
             if self.env.terminated()[e] {

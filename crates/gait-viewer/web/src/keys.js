@@ -84,8 +84,10 @@ export class Keys {
     }
     const c = this.command;
     const text = [c.vx, c.vy, c.wz, c.height].map((x) => x.toFixed(3)).join(",");
-    // Send changes, at most 30 times a second.
-    if (text !== this.sent && now - this.lastSend > 1 / 30) {
+    // Send changes, at most 30 times a second, and the same command again
+    // every half second (a server restart or a lost message heals).
+    const stale = now - this.lastSend > 0.5;
+    if ((text !== this.sent && now - this.lastSend > 1 / 30) || stale) {
       this.sent = text;
       this.lastSend = now;
       this.send({ type: "command", vx: c.vx, vy: c.vy, wz: c.wz, height: c.height });
