@@ -166,6 +166,9 @@ impl Default for ObservationConfig {
 pub struct CommandConfig {
     /// Commands are resampled every this many seconds and at reset.
     pub resample_s: f64,
+    /// Commands are set from outside (`LocomotionEnv::set_command`) and kept
+    /// over resets: never resampled.
+    pub held: bool,
     /// Ranges (min, max): forward and back, strafing, turning, base height.
     pub vx: [f64; 2],
     pub vy: [f64; 2],
@@ -192,6 +195,7 @@ impl Default for CommandConfig {
     fn default() -> Self {
         Self {
             resample_s: 4.0,
+            held: false,
             vx: [-1.0, 2.0],
             vy: [-0.8, 0.8],
             wz: [-1.5, 1.5],
@@ -381,6 +385,20 @@ impl EnvConfig {
         overrides: &[String],
     ) -> Result<Self, ConfigError> {
         layered(&Self::preset(preset)?, toml_text, overrides)
+    }
+
+    /// The task driven from outside (teleoperation, evaluation): commands
+    /// held as set, no random jumps or pushes, no time-outs, and a reset only
+    /// on a real fall (base or thigh down, tipped past 45°), not at the 10°
+    /// tilt where training cuts episodes short.
+    pub fn held_commands(mut self) -> Self {
+        self.commands.held = true;
+        self.commands.jump_rate = 0.0;
+        self.commands.curriculum = false;
+        self.randomization.pushes = false;
+        self.episode.length_s = 1e7;
+        self.episode.max_tilt_deg = self.episode.max_tilt_deg.max(45.0);
+        self
     }
 
     pub fn to_toml(&self) -> String {

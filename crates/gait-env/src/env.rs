@@ -669,7 +669,7 @@ impl LocomotionEnv {
 
                     // Commands: resample every resample_s; jumps at random.
                     e.command_timer += dt;
-                    if e.command_timer >= cfg.commands.resample_s {
+                    if !cfg.commands.held && e.command_timer >= cfg.commands.resample_s {
                         sample_command(e, cfg, command_scale);
                     }
                     if !jumping && e.rng.unit() < cfg.commands.jump_rate * dt {
@@ -725,7 +725,9 @@ impl LocomotionEnv {
             e.previous_action.iter_mut().for_each(|x| *x = 0.0);
             e.push_timer = 0.0;
             e.done = false;
-            sample_command(e, cfg, self.command_scale);
+            if !cfg.commands.held {
+                sample_command(e, cfg, self.command_scale);
+            }
         }
     }
 

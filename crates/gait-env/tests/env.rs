@@ -390,3 +390,36 @@ fn each_environment_observes_and_actuates_its_own_robot() {
         }
     }
 }
+
+/// Held commands (`EnvConfig::held_commands`) stay as set: past the
+/// resampling time and over a reset after a fall.
+#[test]
+fn held_commands_survive_resampling_and_resets() {
+    let mut cfg = EnvConfig {
+        num_envs: 2,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap().held_commands()
+    };
+    // Resets often: any 2° tilt ends the episode.
+    cfg.episode.max_tilt_deg = 2.0;
+    let mut e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
+    e.reset_all();
+    let nominal = e.config().commands.nominal_height;
+    assert_eq!(e.command(0), [0.0, 0.0, 0.0, nominal], "starts standing");
+    let command = [0.7, -0.2, 0.4, 0.32];
+    e.set_command(1, command);
+    let nj = e.num_actions();
+    // Past the 4 s resampling time, with wild actions that make robots fall.
+    let mut resets = 0;
+    for k in 0..300 {
+        let a: Vec<f32> = (0..2 * nj)
+            .map(|i| if (i + k) % 2 == 0 { 4.0 } else { -4.0 })
+            .collect();
+        e.step(&a).unwrap();
+        resets += usize::from(e.terminated()[1]);
+        assert_eq!(e.command(1), command, "step {k}");
+    }
+    assert!(resets > 0, "the test needs a reset to happen");
+    e.reset_all();
+    assert_eq!(e.command(1), command);
+}

@@ -84,51 +84,10 @@ impl Activation {
             }
         }
     }
-
-    #[cfg(test)]
-    #[allow(dead_code)]
-    #[inline(always)]
-    fn apply(self, z: f32) -> f32 {
-        match self {
-            Activation::Elu => {
-                if z > 0.0 {
-                    z
-                } else {
-                    exp_nonpositive(z) - 1.0
-                }
-            }
-            Activation::Relu => z.max(0.0),
-            Activation::Tanh => z.tanh(),
-        }
-    }
-
-    /// The derivative, from the activation's output `a` (and input `z`).
-    #[cfg(test)]
-    #[allow(dead_code)]
-    #[inline(always)]
-    fn derivative(self, z: f32, a: f32) -> f32 {
-        match self {
-            Activation::Elu => {
-                if z > 0.0 {
-                    1.0
-                } else {
-                    a + 1.0
-                }
-            }
-            Activation::Relu => {
-                if z > 0.0 {
-                    1.0
-                } else {
-                    0.0
-                }
-            }
-            Activation::Tanh => 1.0 - a * a,
-        }
-    }
 }
 
 /// Splits `rows` rows into one block per thread (at least 256 rows each),
-/// as `(first row, row count)`, so that element-wise passes, a real share of
+/// as `(blocks, rows per block)`, so that element-wise passes, a real share of
 /// the work, run on every thread; the split depends on the thread count
 /// only, which keeps reductions over blocks deterministic.
 fn row_blocks(threads: usize, rows: usize) -> (usize, usize) {

@@ -253,6 +253,23 @@ impl ActorCritic {
         &self.params[a..c]
     }
 
+    /// Actor and critic forward passes over the same `rows` (already
+    /// normalised) observations, into their tapes.
+    pub fn forward(
+        &self,
+        input: &[f32],
+        rows: usize,
+        actor_tape: &mut Tape,
+        critic_tape: &mut Tape,
+        threads: usize,
+    ) {
+        let (a, c) = self.split();
+        self.actor
+            .forward(&self.params[..a], input, rows, actor_tape, threads);
+        self.critic
+            .forward(&self.params[a..c], input, rows, critic_tape, threads);
+    }
+
     /// The standard deviation of each action.
     pub fn sigma(&self) -> Vec<f32> {
         let (_, c) = self.split();
@@ -393,18 +410,10 @@ impl Ppo {
             norm.apply(stored);
         }
         let sigma = self.ac.sigma();
-        let (a_end, c_end) = self.ac.split();
-        self.ac.actor.forward(
-            &self.ac.params[..a_end],
+        self.ac.forward(
             stored,
             n,
             &mut self.actor_tape,
-            self.threads,
-        );
-        self.ac.critic.forward(
-            &self.ac.params[a_end..c_end],
-            stored,
-            n,
             &mut self.critic_tape,
             self.threads,
         );
@@ -520,17 +529,10 @@ impl Ppo {
         let (na, b) = (self.ac.num_actions(), mb.size);
         let (a_end, c_end) = self.ac.split();
         let sigma = self.ac.sigma();
-        self.ac.actor.forward(
-            &self.ac.params[..a_end],
+        self.ac.forward(
             &mb.obs,
             b,
             &mut self.actor_tape,
-            self.threads,
-        );
-        self.ac.critic.forward(
-            &self.ac.params[a_end..c_end],
-            &mb.obs,
-            b,
             &mut self.critic_tape,
             self.threads,
         );
@@ -647,18 +649,10 @@ impl Ppo {
         let mut mb = MiniBatch::new(indices.len(), no, na);
         mb.gather(self, indices);
         let sigma = self.ac.sigma();
-        let (a_end, c_end) = self.ac.split();
-        self.ac.actor.forward(
-            &self.ac.params[..a_end],
+        self.ac.forward(
             &mb.obs,
             mb.size,
             &mut self.actor_tape,
-            1,
-        );
-        self.ac.critic.forward(
-            &self.ac.params[a_end..c_end],
-            &mb.obs,
-            mb.size,
             &mut self.critic_tape,
             1,
         );

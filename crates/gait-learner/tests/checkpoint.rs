@@ -34,7 +34,7 @@ fn resuming_from_a_checkpoint_equals_the_uninterrupted_run() {
     // Uninterrupted: 6 iterations.
     let mut ppo = Ppo::new(4, 2, n, config());
     let mut env = PointMasses::new(n);
-    let returns: Vec<f64> = (0..6).map(|_| iterate(&mut ppo, &mut env)).collect();
+    let returns: Vec<f64> = (0..6).map(|_| iterate(&mut ppo, &mut env).0).collect();
 
     // Interrupted after 3, written to disk, and resumed in a fresh learner.
     let dir = scratch("resume");
@@ -62,7 +62,7 @@ fn resuming_from_a_checkpoint_equals_the_uninterrupted_run() {
         .split(',')
         .map(|b| f32::from_bits(b.parse().unwrap()))
         .collect();
-    let resumed_returns: Vec<f64> = (0..3).map(|_| iterate(&mut resumed, &mut env)).collect();
+    let resumed_returns: Vec<f64> = (0..3).map(|_| iterate(&mut resumed, &mut env).0).collect();
     assert_eq!(
         resumed_returns,
         returns[3..],

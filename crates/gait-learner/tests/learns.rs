@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::PointMasses;
+use common::{iterate, PointMasses};
 use gait_learner::{Ppo, PpoConfig};
 
 #[test]
@@ -23,20 +23,10 @@ fn ppo_drives_point_masses_to_the_goal() {
     };
     let mut ppo = Ppo::new(4, 2, n, cfg);
     let mut env = PointMasses::new(n);
-    let (mut rewards, mut dones) = (vec![0.0f32; n], vec![false; n]);
     let mut first = None;
     let mut last = f64::NEG_INFINITY;
     for iteration in 0..60 {
-        let mut finished = Vec::new();
-        for _ in 0..40 {
-            let obs = env.state.clone();
-            let actions = ppo.act(&obs).to_vec();
-            env.step(&actions, &mut rewards, &mut dones, &mut finished);
-            // Every episode end here is a time-out.
-            ppo.process_step(&rewards, &dones, &dones);
-        }
-        let stats = ppo.update(&env.state.clone());
-        let mean = finished.iter().sum::<f64>() / finished.len().max(1) as f64;
+        let (mean, stats) = iterate(&mut ppo, &mut env);
         first.get_or_insert(mean);
         last = mean;
         if iteration % 10 == 0 {

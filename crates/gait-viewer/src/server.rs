@@ -235,7 +235,6 @@ fn simulate(source: Source, commands: Receiver<ClientMessage>, shared: &Shared) 
         Source::Replay(replay) => {
             let mut paused = false;
             let mut k = 0usize;
-            let mut clock = 0.0;
             let dt = replay.dt;
             while !shared.stop.load(Ordering::Relaxed) {
                 while let Ok(msg) = commands.try_recv() {
@@ -250,7 +249,6 @@ fn simulate(source: Source, commands: Receiver<ClientMessage>, shared: &Shared) 
                 }
                 if !paused {
                     k = (k + 1) % replay.frames.len();
-                    clock += dt;
                 }
                 let mut frame: serde_json::Value =
                     serde_json::from_str(&replay.frames[k]).unwrap_or_default();
@@ -258,7 +256,6 @@ fn simulate(source: Source, commands: Receiver<ClientMessage>, shared: &Shared) 
                 frame["paused"] = serde_json::json!(paused);
                 stamp(&mut frame, shared, if paused { 0.0 } else { 1.0 }, 1.0 / dt);
                 publish(shared, frame.to_string());
-                let _ = clock;
                 std::thread::sleep(Duration::from_secs_f64(dt));
             }
         }

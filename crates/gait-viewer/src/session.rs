@@ -70,22 +70,14 @@ impl Policy {
     }
 }
 
-/// The task settings play needs over a training preset: commands come from
-/// the keys (never resampled), no random jumps or pushes, episodes that do
-/// not time out; a fall (not a 10° tilt) resets.
-pub fn play_config(mut cfg: EnvConfig, envs: usize) -> EnvConfig {
-    cfg.num_envs = envs;
-    cfg.threads = 1;
-    cfg.commands.resample_s = 1e9;
-    cfg.commands.jump_rate = 0.0;
-    cfg.commands.standing_share = 0.0;
-    cfg.commands.curriculum = false;
-    cfg.randomization.pushes = false;
-    cfg.episode.length_s = 1e7;
-    // Reset on a real fall (base or thigh down, tipped past 45°), not at the
-    // 10° tilt where training cuts episodes short.
-    cfg.episode.max_tilt_deg = cfg.episode.max_tilt_deg.max(45.0);
-    cfg
+/// The task settings play needs over a training preset: the task driven
+/// from the keys (`EnvConfig::held_commands`), on one thread.
+pub fn play_config(cfg: EnvConfig, envs: usize) -> EnvConfig {
+    EnvConfig {
+        num_envs: envs,
+        threads: 1,
+        ..cfg.held_commands()
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -104,9 +96,6 @@ pub struct Session {
     model: Model,
     policy: Option<Policy>,
     paused: bool,
-    /// What the page commands, per robot: held over resets (the task would
-    /// draw a random command for a new episode).
-    commands: Vec<[f64; 4]>,
     drags: Vec<Option<Drag>>,
     time: f64,
     falls: Vec<u64>,
@@ -131,12 +120,10 @@ impl Session {
                 });
             }
         }
+        // Every robot starts standing still at the nominal height; with
+        // held commands the reset keeps that.
         env.reset_all();
         let n = env.num_envs();
-        let standing = [0.0, 0.0, 0.0, env.config().commands.nominal_height];
-        for e in 0..n {
-            env.set_command(e, standing);
-        }
         let mass = model.bodies.iter().map(|b| b.inertia.mass).sum();
         let actions = vec![0.0; n * env.num_actions()];
         let poses = vec![Pose::IDENTITY; model.bodies.len()];
@@ -144,7 +131,6 @@ impl Session {
             env,
             policy,
             paused: false,
-            commands: vec![standing; n],
             drags: vec![None; n],
             time: 0.0,
             falls: vec![0; n],
@@ -186,7 +172,7 @@ impl Session {
             clamp(vx, c.vx),
             clamp(vy, c.vy),
             clamp(wz, c.wz),
-            height.map_or(self.commands[env][3], |h| clamp(h, c.height)),
+            height.map_or(self.env.command(env)[3], |h| clamp(h, c.height)),
         ]
     }
 
@@ -208,7 +194,6 @@ impl Session {
                 height,
             } => {
                 let c = self.clamp_command(vx, vy, wz, height, env);
-                self.commands[env] = c;
                 self.env.set_command(env, c);
             }
             ClientMessage::Jump { env } => {
@@ -262,11 +247,6 @@ impl Session {
             None => self.actions.iter_mut().for_each(|a| *a = 0.0),
         }
         self.apply_drags();
-        // The page's command, every step: a reset after a fall would
-        // otherwise leave the task's random one in place.
-        for (e, c) in self.commands.iter().enumerate() {
-            self.env.set_command(e, *c);
-        }
         self.env.step(&self.actions)?;
         for e in 0..n {
             if self.env.terminated()[e] {

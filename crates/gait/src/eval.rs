@@ -136,21 +136,14 @@ pub struct EvalReport {
     pub traces: Vec<Vec<[f64; 6]>>,
 }
 
-/// The evaluation configuration: the checkpoint's task, with commands held,
-/// nothing random but the seeded start, no time-outs (we stop at 20 s).
-fn eval_config(mut cfg: EnvConfig, envs: usize, seed: u64) -> EnvConfig {
-    cfg.num_envs = envs;
-    cfg.seed = seed;
-    cfg.commands.resample_s = 1e9;
-    cfg.commands.jump_rate = 0.0;
-    cfg.commands.standing_share = 0.0;
-    cfg.commands.curriculum = false;
-    cfg.randomization.pushes = false;
-    cfg.episode.length_s = 1e7;
-    // A fall is a fall: the base or a thigh on the ground, or tipped past
-    // 45°, not the 10° tilt at which training ends episodes early.
-    cfg.episode.max_tilt_deg = cfg.episode.max_tilt_deg.max(45.0);
-    cfg
+/// The evaluation configuration: the checkpoint's task driven from outside
+/// (`EnvConfig::held_commands`), seeded; we stop at 20 s.
+fn eval_config(cfg: EnvConfig, envs: usize, seed: u64) -> EnvConfig {
+    EnvConfig {
+        num_envs: envs,
+        seed,
+        ..cfg.held_commands()
+    }
 }
 
 fn tilt_deg(q: &[f32]) -> f64 {
@@ -280,7 +273,6 @@ pub fn evaluate(
                 if jump_window[e].take().is_some() {
                     jumps.push((0.0, false));
                 }
-                env.set_command(e, command_of(&list[s]));
                 continue;
             }
             since_reset[e] += 1;
@@ -422,13 +414,7 @@ pub fn evaluate(
         jump_apex_min_m: 0.15,
         upright_landings_min: 0.9,
     };
-    let meets = lin <= targets.lin_vel_error_max
-        && yaw <= targets.yaw_rate_error_max
-        && fall_rate <= targets.fall_rate_max
-        && push_survival >= targets.push_survival_min
-        && jump_apex >= targets.jump_apex_min_m
-        && upright >= targets.upright_landings_min;
-    Ok(EvalReport {
+    let mut report = EvalReport {
         checkpoint: checkpoint.display().to_string(),
         iteration: info.iteration,
         envs_per_scenario: k,
@@ -445,13 +431,93 @@ pub fn evaluate(
         mechanical_power_w: power,
         cost_of_transport: cot,
         targets,
-        meets_targets: meets,
+        meets_targets: false,
         scenarios: results,
         traces,
-    })
+    };
+    report.meets_targets = report.checks().iter().all(Check::holds);
+    Ok(report)
+}
+
+/// One target of the issue: the measured value against its bound.
+struct Check {
+    label: &'static str,
+    value: f64,
+    bound: f64,
+    /// The value must be at most the bound (else at least).
+    at_most: bool,
+    /// Shown as a percentage.
+    percent: bool,
+    unit: &'static str,
+}
+
+impl Check {
+    fn holds(&self) -> bool {
+        if self.at_most {
+            self.value <= self.bound
+        } else {
+            self.value >= self.bound
+        }
+    }
 }
 
 impl EvalReport {
+    /// The issue's targets, each against what was measured.
+    fn checks(&self) -> [Check; 6] {
+        let t = &self.targets;
+        let check = |label, value, bound, at_most, percent, unit| Check {
+            label,
+            value,
+            bound,
+            at_most,
+            percent,
+            unit,
+        };
+        [
+            check(
+                "linear-velocity error",
+                self.lin_vel_error,
+                t.lin_vel_error_max,
+                true,
+                false,
+                "m/s",
+            ),
+            check(
+                "yaw-rate error",
+                self.yaw_rate_error,
+                t.yaw_rate_error_max,
+                true,
+                false,
+                "rad/s",
+            ),
+            check("falls", self.fall_rate, t.fall_rate_max, true, true, ""),
+            check(
+                "push survival",
+                self.push_survival,
+                t.push_survival_min,
+                false,
+                true,
+                "",
+            ),
+            check(
+                "jump apex",
+                self.jump_apex_m,
+                t.jump_apex_min_m,
+                false,
+                false,
+                "m",
+            ),
+            check(
+                "upright landings",
+                self.upright_landings,
+                t.upright_landings_min,
+                false,
+                true,
+                "",
+            ),
+        ]
+    }
+
     pub fn table(&self) -> String {
         use std::fmt::Write;
         let mut s = String::new();
@@ -482,52 +548,24 @@ impl EvalReport {
                 r.cost_of_transport.map_or("–".into(), |c| format!("{c:.2}"))
             );
         }
-        let t = &self.targets;
-        let mark = |ok: bool| if ok { "ok" } else { "MISSED" };
         let _ = writeln!(s);
-        let _ = writeln!(
-            s,
-            "linear-velocity error {:.3} m/s (target ≤ {}) {}",
-            self.lin_vel_error,
-            t.lin_vel_error_max,
-            mark(self.lin_vel_error <= t.lin_vel_error_max)
-        );
-        let _ = writeln!(
-            s,
-            "yaw-rate error        {:.3} rad/s (target ≤ {}) {}",
-            self.yaw_rate_error,
-            t.yaw_rate_error_max,
-            mark(self.yaw_rate_error <= t.yaw_rate_error_max)
-        );
+        for c in self.checks() {
+            let (value, bound) = if c.percent {
+                (
+                    format!("{:.1} %", c.value * 100.0),
+                    format!("{} %", c.bound * 100.0),
+                )
+            } else {
+                (
+                    format!("{:.3} {}", c.value, c.unit),
+                    format!("{} {}", c.bound, c.unit),
+                )
+            };
+            let op = if c.at_most { "≤" } else { "≥" };
+            let mark = if c.holds() { "ok" } else { "MISSED" };
+            let _ = writeln!(s, "{:<21} {value} (target {op} {bound}) {mark}", c.label);
+        }
         let _ = writeln!(s, "height error          {:.3} m", self.height_error);
-        let _ = writeln!(
-            s,
-            "falls                 {:.1} % of episodes (target ≤ {} %) {}",
-            self.fall_rate * 100.0,
-            t.fall_rate_max * 100.0,
-            mark(self.fall_rate <= t.fall_rate_max)
-        );
-        let _ = writeln!(
-            s,
-            "push survival         {:.1} % (target ≥ {} %) {}",
-            self.push_survival * 100.0,
-            t.push_survival_min * 100.0,
-            mark(self.push_survival >= t.push_survival_min)
-        );
-        let _ = writeln!(
-            s,
-            "jump apex             {:.3} m above the take-off height (target ≥ {}) {}",
-            self.jump_apex_m,
-            t.jump_apex_min_m,
-            mark(self.jump_apex_m >= t.jump_apex_min_m)
-        );
-        let _ = writeln!(
-            s,
-            "upright landings      {:.1} % (target ≥ {} %) {}",
-            self.upright_landings * 100.0,
-            t.upright_landings_min * 100.0,
-            mark(self.upright_landings >= t.upright_landings_min)
-        );
         let _ = writeln!(
             s,
             "mechanical power      {:.0} W, cost of transport {:.2}",

@@ -148,22 +148,16 @@ pub fn learning_curve(csv: &str) -> Option<Vec<u8>> {
         .filter(|v| finite(*v))
         .fold(1.0f64, f64::max);
     let mut canvas = Canvas::new(900, 320);
-    let left = Panel {
-        x: 20,
+    let panel = |x: usize, top: f64, bottom: f64| Panel {
+        x,
         y: 20,
         w: 410,
         h: 280,
         x_range: (0.0, last),
-        y_range: (rmin, rmax * 1.05),
+        y_range: (bottom, top),
     };
-    let right = Panel {
-        x: 470,
-        y: 20,
-        w: 410,
-        h: 280,
-        x_range: (0.0, last),
-        y_range: (0.0, lmax * 1.05),
-    };
+    let left = panel(20, rmax * 1.05, rmin);
+    let right = panel(470, lmax * 1.05, 0.0);
     canvas.grid(&left, 5.0);
     canvas.grid(&right, 100.0);
     canvas.line(&left, rows.iter().map(|r| (r.0, r.1)), BLUE);

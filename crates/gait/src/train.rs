@@ -313,10 +313,9 @@ impl Trainer {
         let mut dones = vec![false; n];
         let mut timeouts = vec![false; n];
         for _ in 0..steps {
+            // The learner's action buffer, borrowed straight into the env (no copy).
             let actions = self.ppo.act(self.env.observations());
-            // The learner's buffer is reused next step: the env copies what it needs.
-            let actions = actions.to_vec();
-            self.env.step(&actions)?;
+            self.env.step(actions)?;
             for e in 0..n {
                 let (term, trunc) = (self.env.terminated()[e], self.env.truncated()[e]);
                 dones[e] = term || trunc;

@@ -73,9 +73,12 @@ impl PointMasses {
 }
 
 /// One PPO iteration on the task (40 steps, then an update); returns the
-/// mean return of the episodes that ended in it.
+/// mean return of the episodes that ended in it and the update's figures.
 #[allow(dead_code)]
-pub fn iterate(ppo: &mut gait_learner::Ppo, env: &mut PointMasses) -> f64 {
+pub fn iterate(
+    ppo: &mut gait_learner::Ppo,
+    env: &mut PointMasses,
+) -> (f64, gait_learner::UpdateStats) {
     let n = env.steps.len();
     let (mut rewards, mut dones) = (vec![0.0f32; n], vec![false; n]);
     let mut finished = Vec::new();
@@ -86,8 +89,9 @@ pub fn iterate(ppo: &mut gait_learner::Ppo, env: &mut PointMasses) -> f64 {
         // Every episode end here is a time-out.
         ppo.process_step(&rewards, &dones, &dones);
     }
-    ppo.update(&env.state.clone());
-    finished.iter().sum::<f64>() / finished.len().max(1) as f64
+    let stats = ppo.update(&env.state.clone());
+    let mean = finished.iter().sum::<f64>() / finished.len().max(1) as f64;
+    (mean, stats)
 }
 
 /// Runs a Python script with one argument and returns its standard output;
