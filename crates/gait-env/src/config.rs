@@ -257,6 +257,9 @@ pub struct EpisodeConfig {
     pub length_s: f64,
     /// Roll or pitch beyond this ends the episode (degrees).
     pub max_tilt_deg: f64,
+    /// The same limit while a jump is active (SPEC §6: jumps may need
+    /// more than walking's 10°: a landing pitches the base).
+    pub jump_max_tilt_deg: f64,
     pub terminate_on_base_contact: bool,
     pub terminate_on_thigh_contact: bool,
     /// Initial base height (m), joint-angle noise (rad) and base-velocity noise (m/s, rad/s).
@@ -270,6 +273,7 @@ impl Default for EpisodeConfig {
         Self {
             length_s: 20.0,
             max_tilt_deg: 10.0,
+            jump_max_tilt_deg: 10.0,
             terminate_on_base_contact: true,
             terminate_on_thigh_contact: true,
             init_height: 0.42,
@@ -398,7 +402,29 @@ impl EnvConfig {
         self.randomization.pushes = false;
         self.episode.length_s = 1e7;
         self.episode.max_tilt_deg = self.episode.max_tilt_deg.max(45.0);
+        self.episode.jump_max_tilt_deg = self.episode.jump_max_tilt_deg.max(45.0);
         self
+    }
+
+    /// The first setting in which `other` differs from this config that is
+    /// fixed once the environments are built (their count, seed, threads,
+    /// simulation, control and observation layout); `None` when only the
+    /// task differs, so `LocomotionEnv::set_task` can take it.
+    pub fn fixed_difference(&self, other: &EnvConfig) -> Option<&'static str> {
+        [
+            ("num_envs", self.num_envs == other.num_envs),
+            ("seed", self.seed == other.seed),
+            ("threads", self.threads == other.threads),
+            ("sim", self.sim == other.sim),
+            ("control", self.control == other.control),
+            (
+                "observation.privileged",
+                self.observation.privileged == other.observation.privileged,
+            ),
+        ]
+        .into_iter()
+        .find(|(_, same)| !same)
+        .map(|(name, _)| name)
     }
 
     pub fn to_toml(&self) -> String {

@@ -96,6 +96,8 @@ pub enum EnvError {
     },
     #[error("cannot start a pool of {0} threads")]
     Pool(usize),
+    #[error("a task change cannot change `{0}`: it is fixed when the environments are built")]
+    FixedSetting(&'static str),
 }
 
 /// N environments of the quadruped task.
@@ -313,6 +315,22 @@ impl LocomotionEnv {
     pub fn config(&self) -> &EnvConfig {
         &self.cfg
     }
+
+    /// Replaces the task between steps (a training stage, say jumps from
+    /// iteration N on): commands, rewards, jumps, episodes, randomisation
+    /// and observation noise. What the environments were built with — the
+    /// count, seed, threads, simulation and control — must stay as it is.
+    /// Running episodes go on under the new settings; randomised physics
+    /// takes effect at each environment's next reset.
+    pub fn set_task(&mut self, cfg: EnvConfig) -> Result<(), EnvError> {
+        if let Some(name) = self.cfg.fixed_difference(&cfg) {
+            return Err(EnvError::FixedSetting(name));
+        }
+        self.max_steps = (cfg.episode.length_s / cfg.sim.dt).round() as usize;
+        self.cfg = cfg;
+        Ok(())
+    }
+
     /// Adds `dv` (world frame, m/s) to the base velocity of one
     /// environment: a push.
     pub fn push(&mut self, env: usize, dv: [f64; 3]) {
@@ -547,6 +565,7 @@ impl LocomotionEnv {
         );
         let max_steps = self.max_steps;
         let max_tilt = cfg.episode.max_tilt_deg.to_radians();
+        let jump_max_tilt = cfg.episode.jump_max_tilt_deg.to_radians();
         let command_scale = self.command_scale;
         self.pool.install(|| {
             self.envs
@@ -656,7 +675,8 @@ impl LocomotionEnv {
                     e.steps += 1;
 
                     let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
-                    let tilted = roll.abs() > max_tilt || pitch.abs() > max_tilt;
+                    let limit = if jumping { jump_max_tilt } else { max_tilt };
+                    let tilted = roll.abs() > limit || pitch.abs() > limit;
                     let base_down = cfg.episode.terminate_on_base_contact && touching(0);
                     let thigh_down = cfg.episode.terminate_on_thigh_contact
                         && thighs.iter().any(|&b| touching(b));

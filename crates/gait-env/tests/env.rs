@@ -423,3 +423,71 @@ fn held_commands_survive_resampling_and_resets() {
     e.reset_all();
     assert_eq!(e.command(1), command);
 }
+
+/// A base pitched `deg` degrees, 0.45 m up, legs in the default pose
+/// (the quaternion is stored x, y, z, w).
+fn pitched(deg: f64) -> Vec<f32> {
+    let half = (deg / 2.0).to_radians();
+    let mut q = vec![
+        0.0,
+        0.0,
+        0.45,
+        0.0,
+        half.sin() as f32,
+        0.0,
+        half.cos() as f32,
+    ];
+    let go2 = gait_model::builtin::go2();
+    q.extend(
+        gait_model::builtin::go2_default_pose(&go2)
+            .iter()
+            .map(|&x| x as f32),
+    );
+    q
+}
+
+#[test]
+fn a_jump_has_its_own_tilt_limit_and_the_task_can_change_between_steps() {
+    let mut e = env(2);
+    // The seed's limits: 10° walking or jumping.
+    assert_eq!(e.config().episode.jump_max_tilt_deg, 10.0);
+    let mut task = e.config().clone();
+    task.episode.jump_max_tilt_deg = 25.0;
+    e.set_task(task.clone()).unwrap();
+    assert_eq!(e.config().episode.jump_max_tilt_deg, 25.0);
+    // 20°: past walking's limit, inside the jump's.
+    for env in 0..2 {
+        e.set_state(env, &pitched(20.0), &[0.0; 18]);
+    }
+    e.trigger_jump(0, 0.5);
+    e.step(&[0.0; 24]).unwrap();
+    assert!(!e.terminated()[0], "jumping at 20° goes on");
+    assert!(e.terminated()[1], "walking at 20° ends");
+    // 30°: past the jump's limit too.
+    e.set_state(0, &pitched(30.0), &[0.0; 18]);
+    e.step(&[0.0; 24]).unwrap();
+    assert!(e.terminated()[0]);
+
+    // A shorter episode takes effect at once; the robot may not change.
+    task.episode.length_s = 0.1;
+    e.set_task(task.clone()).unwrap();
+    let mut truncated_at = None;
+    for step in 1..=10 {
+        e.step(&[0.0; 24]).unwrap();
+        if e.truncated()[1] && truncated_at.is_none() {
+            truncated_at = Some(step);
+        }
+    }
+    assert!(truncated_at.is_some_and(|s| s <= 5), "{truncated_at:?}");
+    let mut rebuilt = task.clone();
+    rebuilt.sim.kp = 40.0;
+    let err = e.set_task(rebuilt).unwrap_err().to_string();
+    assert!(err.contains("`sim`"), "{err}");
+    let mut more = task;
+    more.num_envs = 3;
+    assert!(e
+        .set_task(more)
+        .unwrap_err()
+        .to_string()
+        .contains("num_envs"));
+}

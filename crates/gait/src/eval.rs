@@ -139,11 +139,17 @@ pub struct EvalReport {
 /// The evaluation configuration: the checkpoint's task driven from outside
 /// (`EnvConfig::held_commands`), seeded; we stop at 20 s.
 fn eval_config(cfg: EnvConfig, envs: usize, seed: u64) -> EnvConfig {
-    EnvConfig {
+    let mut cfg = EnvConfig {
         num_envs: envs,
         seed,
         ..cfg.held_commands()
-    }
+    };
+    // Each environment starts a little differently (the seeded noise of
+    // every reset), or a deterministic policy would run the same episode
+    // in all of a scenario's environments.
+    cfg.episode.init_joint_noise = cfg.episode.init_joint_noise.max(0.1);
+    cfg.episode.init_velocity_noise = cfg.episode.init_velocity_noise.max(0.2);
+    cfg
 }
 
 fn tilt_deg(q: &[f32]) -> f64 {

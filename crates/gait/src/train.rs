@@ -32,6 +32,39 @@ pub struct RunConfig {
     pub save_interval: u64,
     /// The console block every this many iterations (the progress bar always).
     pub print_interval: u64,
+    /// Training stages, in order: each changes the task from an iteration on.
+    pub stages: Vec<Stage>,
+}
+
+/// A training stage: from `from_iteration` on, the settings in `env` (a
+/// table laid out as `[env]`) lie over the run's `[env]` and over every
+/// earlier stage's. Only the task may change: commands, rewards, jumps,
+/// episodes, randomisation (see `LocomotionEnv::set_task`).
+///
+/// ```toml
+/// [[run.stages]]
+/// name = "jumps"
+/// from_iteration = 600
+/// [run.stages.env.commands]
+/// jump_rate = 0.25
+/// ```
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage {
+    pub name: String,
+    pub from_iteration: u64,
+    pub env: toml::Table,
+}
+
+impl Stage {
+    /// A built-in stage; `settings` is TOML in `[env]`'s layout (dotted keys).
+    fn new(name: &str, from_iteration: u64, settings: &str) -> Self {
+        Self {
+            name: name.into(),
+            from_iteration,
+            env: toml::from_str(settings).expect("built-in stage settings are TOML"),
+        }
+    }
 }
 
 impl Default for RunConfig {
@@ -40,6 +73,7 @@ impl Default for RunConfig {
             iterations: 1500,
             save_interval: 100,
             print_interval: 1,
+            stages: Vec::new(),
         }
     }
 }
@@ -88,13 +122,36 @@ impl TrainConfig {
                 // Half rsl_rl's entropy bonus: with the full 0.01 the action
                 // noise grew instead of shrinking in the first runs.
                 c.ppo.entropy_coef = 0.005;
-                // Walking first: with the seed's jumps (5 % of command draws,
-                // take-off reward weight 500) the jump terms outweighed the
-                // velocity tracking and the policy learned neither in 120
-                // iterations. Jumps need their own stage (not built yet).
+                // Three stages, because one task with everything in it learned
+                // nothing well:
+                // 1. walking, no jumps: with the seed's jumps from the start
+                //    (take-off weight 500) the jump terms outweighed velocity
+                //    tracking and the policy learned neither in 120 iterations;
                 c.env.commands.jump_rate = 0.0;
-                // About 25 minutes on a 2-core machine (~2 s an iteration).
-                c.run.iterations = 750;
+                c.run.stages = vec![
+                    // 2. the seed's narrow kernel exp(−e²/σ²) once the robot
+                    //    walks: under the wide one, standing still when 0.5 m/s
+                    //    is asked still earns 37 % of the tracking reward, and
+                    //    the first runs never learned to walk slowly;
+                    Stage::new("sharp tracking", 300, r#"rewards.kernel = "sigma_squared""#),
+                    // 3. jumps, fine-tuned into the walking policy: one every
+                    //    4 s on average, the seed's jump terms at a fifth
+                    //    (500/100/10 → 100/20/2, so a jump is worth a few
+                    //    seconds of tracking, not minutes of it), and 25° of
+                    //    tilt allowed while jumping so a landing's pitch does
+                    //    not end the episode.
+                    Stage::new(
+                        "jumps",
+                        550,
+                        "commands.jump_rate = 0.25\n\
+                         jump.height_weight = 100.0\n\
+                         jump.velocity_weight = 20.0\n\
+                         jump.landing_weight = 2.0\n\
+                         episode.jump_max_tilt_deg = 25.0",
+                    ),
+                ];
+                // About 26 minutes on a 2-core machine (~1.9 s an iteration).
+                c.run.iterations = 800;
                 c.run.save_interval = 50;
                 c.run.print_interval = 10;
                 c
@@ -131,11 +188,67 @@ impl TrainConfig {
             None => None,
         };
         let origin = file.map(|p| p.display().to_string()).unwrap_or_default();
-        Ok(gait_env::config::layered(
+        let cfg: Self = gait_env::config::layered(
             &base,
             text.as_deref().map(|t| (origin.as_str(), t)),
             overrides,
-        )?)
+        )?;
+        cfg.check_stages()?;
+        Ok(cfg)
+    }
+
+    /// Every stage in iteration order, and each one's settings valid over
+    /// the ones before it.
+    fn check_stages(&self) -> Result<()> {
+        for pair in self.run.stages.windows(2) {
+            if pair[1].from_iteration < pair[0].from_iteration {
+                bail!(
+                    "run.stages: '{}' (from iteration {}) comes after '{}' (from iteration {}); \
+                     list the stages in iteration order",
+                    pair[1].name,
+                    pair[1].from_iteration,
+                    pair[0].name,
+                    pair[0].from_iteration
+                );
+            }
+        }
+        for (k, stage) in self.run.stages.iter().enumerate() {
+            let task = self.env_at(stage.from_iteration)?;
+            if let Some(name) = self.env.fixed_difference(&task) {
+                bail!(
+                    "run.stages[{k}] ('{}') changes `{name}`, which is fixed when the \
+                     environments are built; a stage may change only the task \
+                     (commands, rewards, jump, episode, randomization, observation noise)",
+                    stage.name
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The task's settings for iteration `iteration` (0-based): `[env]` with
+    /// every stage begun by then laid over it.
+    pub fn env_at(&self, iteration: u64) -> Result<EnvConfig> {
+        let mut env = self.env.clone();
+        for (k, stage) in self.run.stages.iter().enumerate() {
+            if stage.from_iteration > iteration {
+                break;
+            }
+            let origin = format!("run.stages[{k}] ('{}')", stage.name);
+            let text = toml::to_string(&stage.env)
+                .with_context(|| format!("{origin}: cannot read its env table"))?;
+            env = gait_env::config::layered(&env, Some((origin.as_str(), text.as_str())), &[])?;
+        }
+        Ok(env)
+    }
+
+    /// The stage running at iteration `iteration`, if any.
+    pub fn stage_at(&self, iteration: u64) -> Option<&Stage> {
+        self.run
+            .stages
+            .iter()
+            .rev()
+            .find(|s| s.from_iteration <= iteration)
     }
 
     pub fn to_toml(&self) -> String {
@@ -245,6 +358,8 @@ impl Trainer {
             .with_context(|| format!("cannot read {}", config_path.display()))?;
         let mut cfg: TrainConfig = toml::from_str(&text)
             .with_context(|| format!("{} is not a training config", config_path.display()))?;
+        cfg.check_stages()
+            .with_context(|| format!("in {}", config_path.display()))?;
         if let Some(k) = iterations {
             cfg.run.iterations = k;
         }
@@ -307,6 +422,7 @@ impl Trainer {
 
     /// One iteration: a rollout of `steps_per_env` steps, then a PPO update.
     pub fn iterate(&mut self) -> Result<IterationRecord> {
+        self.enter_stage()?;
         let steps = self.cfg.ppo.steps_per_env;
         let n = self.env.num_envs();
         let collect = Instant::now();
@@ -383,6 +499,25 @@ impl Trainer {
         Ok(record)
     }
 
+    /// Sets the task of the stage this iteration belongs to, when it is not
+    /// the one the environments run already.
+    fn enter_stage(&mut self) -> Result<()> {
+        let task = self.cfg.env_at(self.iteration)?;
+        if &task != self.env.config() {
+            if let Some(stage) = self.cfg.stage_at(self.iteration) {
+                tracing::info!(
+                    "iteration {}: stage '{}' begins",
+                    self.iteration + 1,
+                    stage.name
+                );
+            }
+            self.env
+                .set_task(task)
+                .context("a training stage changes a setting it may not")?;
+        }
+        Ok(())
+    }
+
     /// Iterations run since this process started (for the ETA).
     pub fn iterations_this_session(&self) -> u64 {
         self.iteration - self.started_at
@@ -399,7 +534,8 @@ impl Trainer {
         }
         let path = checkpoint_path(&self.run_dir, self.iteration);
         let extra = BTreeMap::from([
-            ("env_config".to_string(), self.cfg.env.to_toml()),
+            // The task as it runs now (the current stage's).
+            ("env_config".to_string(), self.env.config().to_toml()),
             ("total_steps".to_string(), self.total_steps.to_string()),
             (
                 "elapsed_s".to_string(),

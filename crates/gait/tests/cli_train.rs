@@ -189,3 +189,120 @@ fn bad_training_settings_are_named() {
     let parsed: toml::Value = toml::from_str(&out).unwrap();
     assert_eq!(parsed["env"]["num_envs"].as_integer(), Some(16));
 }
+
+/// Stages change the task from their iteration on, over a resume too, and
+/// the checkpoint records the task as it ran; a stage's bad key or order is
+/// named.
+#[test]
+fn training_stages_change_the_task_from_their_iteration() {
+    let dir = scratch("stages");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.with_extension("toml");
+    std::fs::write(
+        &config,
+        "[[run.stages]]\n\
+         name = \"jumps\"\n\
+         from_iteration = 2\n\
+         [run.stages.env]\n\
+         commands.jump_rate = 0.5\n\
+         episode.jump_max_tilt_deg = 30.0\n",
+    )
+    .unwrap();
+    let run_dir = dir.join("run");
+    let train = |iterations: &str, resume: bool| {
+        let mut cmd = gait();
+        cmd.args(["train", "--preset", "tiny", "--iterations", iterations]);
+        if resume {
+            cmd.arg("--resume").arg(&run_dir);
+        } else {
+            cmd.arg("--config")
+                .arg(&config)
+                .arg("--run-dir")
+                .arg(&run_dir);
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let task_of = |it: u64| {
+        let path = run_dir.join(format!("model_{it}.safetensors"));
+        let (_, info) = gait_learner::Ppo::load_checkpoint(&path, 16).unwrap();
+        let env: gait_env::EnvConfig = toml::from_str(&info.extra["env_config"]).unwrap();
+        env
+    };
+    let log = train("2", false);
+    assert!(!log.contains("stage 'jumps' begins"), "{log}");
+    let before = task_of(2);
+    assert_eq!(
+        before.commands.jump_rate, 0.05,
+        "the tiny preset's own rate"
+    );
+    assert_eq!(before.episode.jump_max_tilt_deg, 10.0);
+    // Iteration 3 is the first with from_iteration = 2 iterations done.
+    let log = train("4", true);
+    assert!(log.contains("iteration 3: stage 'jumps' begins"), "{log}");
+    let after = task_of(4);
+    assert_eq!(after.commands.jump_rate, 0.5);
+    assert_eq!(after.episode.jump_max_tilt_deg, 30.0);
+    assert_eq!(after.sim, before.sim);
+
+    // A key the task does not have, named with its stage.
+    std::fs::write(
+        &config,
+        "[[run.stages]]\nname = \"jumps\"\nfrom_iteration = 2\n\
+         [run.stages.env]\ncommands.jump_rat = 0.5\n",
+    )
+    .unwrap();
+    let out = gait()
+        .args(["train", "--preset", "tiny", "--print-config", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("run.stages[0] ('jumps')") && err.contains("jump_rat"),
+        "{err}"
+    );
+    // Stages out of iteration order.
+    std::fs::write(
+        &config,
+        "[[run.stages]]\nname = \"late\"\nfrom_iteration = 5\n[run.stages.env]\n\
+         [[run.stages]]\nname = \"early\"\nfrom_iteration = 1\n[run.stages.env]\n",
+    )
+    .unwrap();
+    let out = gait()
+        .args(["train", "--preset", "tiny", "--print-config", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("'early'") && err.contains("iteration order"),
+        "{err}"
+    );
+    // A stage may not rebuild the robot.
+    std::fs::write(
+        &config,
+        "[[run.stages]]\nname = \"stiff\"\nfrom_iteration = 1\n\
+         [run.stages.env]\nsim.kp = 40.0\n",
+    )
+    .unwrap();
+    let other = dir.join("stiff");
+    let out = gait()
+        .args(["train", "--preset", "tiny", "--iterations", "2", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&other)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("`sim`"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(&config);
+}
