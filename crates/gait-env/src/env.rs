@@ -113,6 +113,8 @@ pub struct LocomotionEnv {
     policy_to_model: Vec<usize>,
     /// The default pose in policy order.
     default_pose: Vec<f64>,
+    /// The left–right mirror of observations and actions, if the robot has one.
+    mirror: Result<crate::mirror::Mirror, crate::mirror::MirrorError>,
     /// The initial configuration of a reset (model order).
     init_q: Vec<f32>,
     feet: [usize; 4],
@@ -277,6 +279,7 @@ impl LocomotionEnv {
             nj,
             nb,
             policy_to_model,
+            mirror: crate::mirror::mirror(model, &cfg.control.policy_joint_order, &default_pose),
             default_pose,
             init_q,
             feet,
@@ -329,6 +332,12 @@ impl LocomotionEnv {
         self.max_steps = (cfg.episode.length_s / cfg.sim.dt).round() as usize;
         self.cfg = cfg;
         Ok(())
+    }
+
+    /// The task's left–right mirror (for a mirror loss), or why the robot
+    /// has none.
+    pub fn mirror(&self) -> Result<&crate::mirror::Mirror, crate::mirror::MirrorError> {
+        self.mirror.as_ref().map_err(Clone::clone)
     }
 
     /// Adds `dv` (world frame, m/s) to the base velocity of one

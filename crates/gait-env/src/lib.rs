@@ -10,6 +10,7 @@
 pub mod config;
 pub mod env;
 pub mod jump;
+pub mod mirror;
 pub mod rewards;
 mod rng;
 

@@ -491,3 +491,110 @@ fn a_jump_has_its_own_tilt_limit_and_the_task_can_change_between_steps() {
         .to_string()
         .contains("num_envs"));
 }
+
+/// The Go2 reflected in its x–z plane, by hand: y, the quaternion's x and
+/// z, the base's lateral velocity and its roll and yaw rates flip; each
+/// joint takes its mirror joint's value, negated for the hips (x axes).
+fn mirrored_state(go2: &gait_model::Model, q: &[f32], v: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    let names: Vec<String> = go2.joints().map(|j| j.name.clone()).collect();
+    let mut mq = q.to_vec();
+    let mut mv = v.to_vec();
+    mq[1] = -q[1];
+    mq[3] = -q[3];
+    mq[5] = -q[5];
+    mv[1] = -v[1];
+    mv[3] = -v[3];
+    mv[5] = -v[5];
+    for (m, name) in names.iter().enumerate() {
+        let other = name
+            .replace("FL_", "fr_")
+            .replace("FR_", "FL_")
+            .replace("fr_", "FR_");
+        let other = other
+            .replace("RL_", "rr_")
+            .replace("RR_", "RL_")
+            .replace("rr_", "RR_");
+        let o = names.iter().position(|n| *n == other).unwrap();
+        let sign = if name.contains("hip") { -1.0 } else { 1.0 };
+        mq[7 + m] = sign * q[7 + o];
+        mv[6 + m] = sign * v[6 + o];
+    }
+    (mq, mv)
+}
+
+fn apply(index: &[usize], sign: &[f32], x: &[f32]) -> Vec<f32> {
+    index.iter().zip(sign).map(|(&i, &s)| s * x[i]).collect()
+}
+
+#[test]
+fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_robot() {
+    let go2 = gait_model::builtin::go2();
+    let mut e = env(2);
+    let mirror = e.mirror().unwrap().clone();
+    // A tilted, turning, moving robot with bent legs, in the air.
+    let default = gait_model::builtin::go2_default_pose(&go2);
+    let mut q = vec![0.3, 0.2, 0.5];
+    let quat = glam::DQuat::from_euler(glam::EulerRot::ZYX, 0.4, 0.15, -0.2);
+    q.extend([quat.x, quat.y, quat.z, quat.w].map(|x| x as f32));
+    q.extend(
+        default
+            .iter()
+            .enumerate()
+            .map(|(k, &x)| (x + 0.05 * (k as f64 - 5.0)) as f32),
+    );
+    let v: Vec<f32> = (0..18).map(|k| 0.1 * ((k * 7 % 11) as f32 - 5.0)).collect();
+    let (mq, mv) = mirrored_state(&go2, &q, &v);
+    e.set_state(0, &q, &v);
+    e.set_state(1, &mq, &mv);
+    e.set_command(0, [0.8, 0.3, -0.6, 0.28]);
+    e.set_command(1, [0.8, -0.3, 0.6, 0.28]);
+    let action: Vec<f32> = (0..12).map(|k| 0.1 * k as f32 - 0.5).collect();
+    e.set_last_action(0, &action);
+    e.set_last_action(
+        1,
+        &apply(&mirror.action_index, &mirror.action_sign, &action),
+    );
+    e.refresh_observations();
+    let obs = e.observations();
+    let expected = apply(
+        &mirror.observation_index,
+        &mirror.observation_sign,
+        &obs[..48],
+    );
+    for k in 0..48 {
+        assert!(
+            (obs[48 + k] - expected[k]).abs() < 1e-5,
+            "observation {k}: {} against the mirror's {}",
+            obs[48 + k],
+            expected[k]
+        );
+    }
+
+    // The physics agrees: mirrored actions keep the two robots mirrored
+    // through a second of standing, stepping and touching the ground.
+    let (mut q0, v0) = (q.clone(), vec![0.0f32; 18]);
+    q0[..7].copy_from_slice(&[0.0, 0.0, 0.35, 0.0, 0.0, 0.0, 1.0]);
+    let (mq0, mv0) = mirrored_state(&go2, &q0, &v0);
+    e.set_state(0, &q0, &v0);
+    e.set_state(1, &mq0, &mv0);
+    let mut worst: f32 = 0.0;
+    for step in 0..50 {
+        let a: Vec<f32> = (0..12)
+            .map(|k| 0.6 * ((0.3 * step as f32 + k as f32).sin()))
+            .collect();
+        let mut both = a.clone();
+        both.extend(apply(&mirror.action_index, &mirror.action_sign, &a));
+        e.step(&both).unwrap();
+        assert!(!e.terminated()[0] && !e.terminated()[1], "step {step}");
+        let obs = e.observations();
+        let expected = apply(
+            &mirror.observation_index,
+            &mirror.observation_sign,
+            &obs[..48],
+        );
+        for k in 0..36 {
+            worst = worst.max((obs[48 + k] - expected[k]).abs());
+        }
+    }
+    assert!(worst < 1e-2, "the mirrored robot drifted apart by {worst}");
+}

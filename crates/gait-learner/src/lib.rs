@@ -13,8 +13,10 @@ pub mod nn;
 pub mod normalizer;
 pub mod onnx;
 pub mod ppo;
+pub mod symmetry;
 pub mod tensorboard;
 
 pub use checkpoint::{CheckpointError, CheckpointInfo};
 pub use logging::{IterationRecord, TrainingLog};
 pub use ppo::{ActorCritic, Ppo, PpoConfig, UpdateStats};
+pub use symmetry::{SignedPermutation, Symmetry, SymmetryError};

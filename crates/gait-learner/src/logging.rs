@@ -72,6 +72,9 @@ impl IterationRecord {
         let u = &self.update;
         line("Value function loss:", format!("{:.4}", u.value_loss));
         line("Surrogate loss:", format!("{:.4}", u.surrogate_loss));
+        if let Some(l) = u.symmetry_loss {
+            line("Symmetry loss:", format!("{l:.4}"));
+        }
         line("Entropy:", format!("{:.4}", u.entropy));
         line("Approximate KL:", format!("{:.5}", u.kl));
         line("Learning rate:", format!("{:.2e}", u.learning_rate));
@@ -104,7 +107,7 @@ impl IterationRecord {
 }
 
 /// The fixed columns of `metrics.csv`; episode terms follow.
-const CSV_COLUMNS: [&str; 14] = [
+const CSV_COLUMNS: [&str; 15] = [
     "iteration",
     "total_steps",
     "elapsed_s",
@@ -119,6 +122,7 @@ const CSV_COLUMNS: [&str; 14] = [
     "mean_std",
     "mean_reward",
     "mean_episode_length",
+    "symmetry_loss",
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -184,6 +188,9 @@ impl TrainingLog {
         w.add_scalar("Loss/value_function", u.value_loss, it)?;
         w.add_scalar("Loss/surrogate", u.surrogate_loss, it)?;
         w.add_scalar("Loss/entropy", u.entropy, it)?;
+        if let Some(l) = u.symmetry_loss {
+            w.add_scalar("Loss/symmetry", l, it)?;
+        }
         w.add_scalar("Loss/learning_rate", u.learning_rate, it)?;
         w.add_scalar("Policy/mean_noise_std", u.mean_std, it)?;
         w.add_scalar("Policy/approx_kl", u.kl, it)?;
@@ -237,6 +244,7 @@ impl TrainingLog {
             format!("{}", u.mean_std),
             opt(r.mean_reward),
             opt(r.mean_episode_length),
+            opt(u.symmetry_loss),
         ];
         let terms = r.episode_terms.iter().map(|(_, v)| format!("{v}"));
         row.push_str(

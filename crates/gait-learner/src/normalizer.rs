@@ -53,6 +53,16 @@ impl Normalizer {
     }
 
     /// Normalises rows in place.
+    /// Raw observations from normalised ones: the inverse of `apply`.
+    pub fn invert(&self, x: &mut [f32]) {
+        let dim = self.mean.len();
+        for row in x.chunks_mut(dim) {
+            for k in 0..dim {
+                row[k] = (row[k] as f64 * (self.var[k].sqrt() + self.eps) + self.mean[k]) as f32;
+            }
+        }
+    }
+
     pub fn apply(&self, x: &mut [f32]) {
         let dim = self.mean.len();
         for row in x.chunks_mut(dim) {

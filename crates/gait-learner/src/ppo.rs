@@ -14,6 +14,7 @@ use crate::gae;
 use crate::gaussian::{self, HALF_LOG_2PI};
 use crate::nn::{Activation, Mlp, Tape};
 use crate::normalizer::Normalizer;
+use crate::symmetry::{Symmetry, SymmetryError};
 
 /// How the policy's standard deviation is parameterised.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -65,6 +66,10 @@ pub struct PpoConfig {
     pub seed: u64,
     /// Threads for the network math (0: every core).
     pub threads: usize,
+    /// Weight of the mirror loss (rsl_rl's `mirror_loss_coeff`, see
+    /// `symmetry`); 0 turns it off. The task supplies the mirror maps
+    /// through `Ppo::set_symmetry`.
+    pub symmetry_coef: f64,
 }
 
 impl Default for PpoConfig {
@@ -92,6 +97,7 @@ impl Default for PpoConfig {
             steps_per_env: 50,
             seed: 1,
             threads: 0,
+            symmetry_coef: 0.0,
         }
     }
 }
@@ -310,6 +316,8 @@ pub struct UpdateStats {
     pub kl: f64,
     pub learning_rate: f64,
     pub mean_std: f64,
+    /// The mirror loss, when one is trained.
+    pub symmetry_loss: Option<f64>,
 }
 
 /// The PPO learner: acts, stores transitions, updates.
@@ -345,6 +353,11 @@ pub struct Ppo {
     grad_v: Vec<f32>,
     mu: Vec<f32>,
     value_out: Vec<f32>,
+    /// The task's mirror maps, when the mirror loss is on.
+    symmetry: Option<Symmetry>,
+    mirror_obs: Vec<f32>,
+    mirror_target: Vec<f32>,
+    mirror_tape: Tape,
 }
 
 impl Ppo {
@@ -384,9 +397,69 @@ impl Ppo {
             grad_v: Vec::new(),
             mu: Vec::new(),
             value_out: Vec::new(),
+            symmetry: None,
+            mirror_obs: Vec::new(),
+            mirror_target: Vec::new(),
+            mirror_tape: Tape::default(),
             ac,
             cfg,
         }
+    }
+
+    /// The task's mirror maps, for the mirror loss (`cfg.symmetry_coef`).
+    pub fn set_symmetry(&mut self, symmetry: Symmetry) -> Result<(), SymmetryError> {
+        symmetry.check(self.ac.num_obs(), self.ac.num_actions())?;
+        self.symmetry = Some(symmetry);
+        Ok(())
+    }
+
+    /// Adds the mirror loss's gradient to the actor's part of `self.grads`
+    /// and returns the loss: `c · mean (μ(M_o o) − M_a μ(o))²` over the
+    /// mini-batch's rows and actions, the target `M_a μ(o)` held fixed (as
+    /// rsl_rl detaches it). `mu` is μ(o) of the rows of `obs`.
+    fn mirror_loss(&mut self, obs: &[f32], mu: &[f32], rows: usize) -> Option<f64> {
+        let coef = self.cfg.symmetry_coef;
+        let symmetry = self.symmetry.as_ref().filter(|_| coef > 0.0)?;
+        let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
+        self.mirror_obs.resize(rows * no, 0.0);
+        self.mirror_target.resize(rows * na, 0.0);
+        // Stored observations are normalised: mirror the raw ones.
+        match &self.ac.normalizer {
+            Some(norm) => {
+                let mut raw = obs.to_vec();
+                norm.invert(&mut raw);
+                symmetry.observation.apply_rows(&raw, &mut self.mirror_obs);
+                norm.apply(&mut self.mirror_obs);
+            }
+            None => symmetry.observation.apply_rows(obs, &mut self.mirror_obs),
+        }
+        symmetry.action.apply_rows(mu, &mut self.mirror_target);
+        let (a_end, _) = self.ac.split();
+        let params = &self.ac.params[..a_end];
+        self.ac.actor.forward(
+            params,
+            &self.mirror_obs,
+            rows,
+            &mut self.mirror_tape,
+            self.threads,
+        );
+        let scale = 1.0 / (rows * na) as f64;
+        let mut loss = 0.0;
+        // The target buffer becomes dL/dμ(M_o o).
+        for (target, &out) in self.mirror_target.iter_mut().zip(self.mirror_tape.output()) {
+            let d = (out - *target) as f64;
+            loss += d * d;
+            *target = (2.0 * coef * d * scale) as f32;
+        }
+        self.ac.actor.backward(
+            params,
+            &self.mirror_obs,
+            &mut self.mirror_tape,
+            &self.mirror_target,
+            &mut self.grads[..a_end],
+            self.threads,
+        );
+        Some(coef * loss * scale)
     }
 
     pub fn envs(&self) -> usize {
@@ -507,6 +580,9 @@ impl Ppo {
                 stats.surrogate_loss += s.surrogate_loss;
                 stats.entropy += s.entropy;
                 stats.kl += s.kl;
+                if let Some(l) = s.symmetry_loss {
+                    *stats.symmetry_loss.get_or_insert(0.0) += l;
+                }
                 updates += 1;
             }
         }
@@ -515,6 +591,9 @@ impl Ppo {
         stats.surrogate_loss /= k;
         stats.entropy /= k;
         stats.kl /= k;
+        if let Some(l) = &mut stats.symmetry_loss {
+            *l /= k;
+        }
         stats.learning_rate = self.learning_rate;
         self.minibatch = Some(mb);
         let sigma = self.ac.sigma();
@@ -628,9 +707,14 @@ impl Ppo {
                 StdType::Log => (grad_sigma[j] * sigma[j] as f64) as f32,
             };
         }
-        Adam::clip_grad_norm(&mut self.grads, cfg.max_grad_norm);
+        let max_grad_norm = cfg.max_grad_norm;
+        let symmetry_loss = self.mirror_loss(&mb.obs, &mu, b);
+        Adam::clip_grad_norm(&mut self.grads, max_grad_norm);
         self.adam
             .update(&mut self.ac.params, &self.grads, self.learning_rate);
+        // The scratch buffers go back for the next mini-batch.
+        (self.mu, self.value_out) = (mu, values);
+        (self.grad_mu, self.grad_v) = (grad_mu, grad_v);
         UpdateStats {
             value_loss,
             surrogate_loss: surrogate_total,
@@ -638,6 +722,7 @@ impl Ppo {
             kl: kl_mean,
             learning_rate: self.learning_rate,
             mean_std: 0.0,
+            symmetry_loss,
         }
     }
 
@@ -843,5 +928,100 @@ mod tests {
                 "{std_type:?}: worst relative gradient error {worst:e}"
             );
         }
+    }
+
+    /// The mirror loss's gradient against finite differences of
+    /// `c · mean (μ(M_o o) − T)²` with the target `T = M_a μ(o)` held at the
+    /// starting parameters; and the loss alone, descended, makes the actor
+    /// answer a mirrored observation with the mirrored action.
+    #[test]
+    fn the_mirror_loss_gradient_matches_finite_differences_and_descending_it_mirrors_the_actor() {
+        use crate::symmetry::SignedPermutation;
+        let cfg = PpoConfig {
+            actor_hidden: vec![8, 6],
+            critic_hidden: vec![4],
+            steps_per_env: 1,
+            threads: 1,
+            symmetry_coef: 0.5,
+            ..PpoConfig::default()
+        };
+        let (no, na, b) = (4, 2, 6);
+        let mut ppo = Ppo::new(no, na, b, cfg);
+        let wrong = Symmetry {
+            observation: SignedPermutation {
+                index: vec![1, 0, 2],
+                sign: vec![1.0; 3],
+            },
+            action: SignedPermutation {
+                index: vec![1, 0],
+                sign: vec![1.0; 2],
+            },
+        };
+        assert!(ppo.set_symmetry(wrong).is_err());
+        // Observations: 0 ↔ 1, 2 negated, 3 kept; actions: 0 ↔ 1.
+        let symmetry = Symmetry {
+            observation: SignedPermutation {
+                index: vec![1, 0, 2, 3],
+                sign: vec![1.0, 1.0, -1.0, 1.0],
+            },
+            action: SignedPermutation {
+                index: vec![1, 0],
+                sign: vec![1.0, 1.0],
+            },
+        };
+        ppo.set_symmetry(symmetry.clone()).unwrap();
+        let mut rng = Rng::new(9);
+        let obs: Vec<f32> = (0..b * no).map(|_| rng.normal() as f32).collect();
+        let mut mirrored = vec![0.0; b * no];
+        symmetry.observation.apply_rows(&obs, &mut mirrored);
+        let mean_action = |ppo: &Ppo, x: &[f32]| {
+            let mut tape = Tape::default();
+            ppo.ac
+                .actor
+                .forward(ppo.ac.actor_params(), x, b, &mut tape, 1);
+            tape.output().to_vec()
+        };
+        let mu = mean_action(&ppo, &obs);
+        let mut target = vec![0.0; b * na];
+        symmetry.action.apply_rows(&mu, &mut target);
+        let loss_at = |ppo: &Ppo| {
+            let out = mean_action(ppo, &mirrored);
+            let sq: f64 = out
+                .iter()
+                .zip(&target)
+                .map(|(o, t)| (*o as f64 - *t as f64).powi(2))
+                .sum();
+            0.5 * sq / (b * na) as f64
+        };
+        ppo.grads.iter_mut().for_each(|g| *g = 0.0);
+        let loss = ppo.mirror_loss(&obs, &mu, b).unwrap();
+        assert!((loss - loss_at(&ppo)).abs() < 1e-6 * (1.0 + loss));
+        let analytic = ppo.grads.clone();
+        let (a_end, _) = ppo.ac.split();
+        assert!(analytic[a_end..].iter().all(|&g| g == 0.0), "actor only");
+        let params = ppo.ac.params.clone();
+        let mut worst: f64 = 0.0;
+        for k in 0..a_end {
+            let h = 1e-3;
+            ppo.ac.params[k] = params[k] + h;
+            let up = loss_at(&ppo);
+            ppo.ac.params[k] = params[k] - h;
+            let down = loss_at(&ppo);
+            ppo.ac.params[k] = params[k];
+            let numeric = (up - down) / (2.0 * h as f64);
+            worst = worst.max((numeric - analytic[k] as f64).abs() / (1e-2 + numeric.abs()));
+        }
+        assert!(worst < 2e-2, "worst relative gradient error {worst:e}");
+
+        // Descent on the mirror loss alone.
+        for _ in 0..300 {
+            let mu = mean_action(&ppo, &obs);
+            ppo.grads.iter_mut().for_each(|g| *g = 0.0);
+            ppo.mirror_loss(&obs, &mu, b);
+            ppo.adam.update(&mut ppo.ac.params, &ppo.grads, 1e-2);
+        }
+        let mu = mean_action(&ppo, &obs);
+        let after = ppo.mirror_loss(&obs, &mu, b).unwrap();
+        assert!(after < loss / 20.0, "mirror loss {loss} → {after}");
     }
 }

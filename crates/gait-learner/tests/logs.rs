@@ -24,6 +24,7 @@ fn record(iteration: u64) -> IterationRecord {
             kl: 0.01,
             learning_rate: 1e-3,
             mean_std: 0.875,
+            symmetry_loss: Some(0.0625),
         },
         mean_reward: Some(iteration as f64 * 2.0),
         mean_episode_length: Some(100.0),
@@ -61,13 +62,14 @@ fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iter
     assert!(lines[0].starts_with("iteration,total_steps,"));
     assert!(lines[0].ends_with(",episode_tracking_lin_vel"));
     assert!(lines[4].starts_with("4,4000,3.000,1333.3,"), "{}", lines[4]);
-    assert!(lines[4].ends_with(",8,100,4.5"), "{}", lines[4]);
+    assert!(lines[4].ends_with(",8,100,0.0625,4.5"), "{}", lines[4]);
 
     let block = record(2).console_block(2);
     for text in [
         "Learning iteration 2/10",
         "Computation: 1333 steps/s (collection: 0.500s, learning 0.250s)",
         "Value function loss: 0.2500",
+        "Symmetry loss: 0.0625",
         "Mean episode tracking_lin_vel: 2.5000",
         "ETA: 6.0s",
     ] {
@@ -91,6 +93,7 @@ fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iter
         "Loss/value_function",
         "Loss/surrogate",
         "Loss/entropy",
+        "Loss/symmetry",
         "Loss/learning_rate",
         "Policy/mean_noise_std",
         "Perf/total_fps",

@@ -402,6 +402,22 @@ impl Trainer {
         total_steps: u64,
         elapsed_before: f64,
     ) -> Result<Self> {
+        let mut ppo = ppo;
+        if cfg.ppo.symmetry_coef > 0.0 {
+            let m = env
+                .mirror()
+                .context("ppo.symmetry_coef asks for a mirror loss, but the robot has no mirror")?;
+            ppo.set_symmetry(gait_learner::Symmetry {
+                observation: gait_learner::SignedPermutation {
+                    index: m.observation_index.clone(),
+                    sign: m.observation_sign.clone(),
+                },
+                action: gait_learner::SignedPermutation {
+                    index: m.action_index.clone(),
+                    sign: m.action_sign.clone(),
+                },
+            })?;
+        }
         env.reset_all();
         let log = TrainingLog::open(&run_dir)?;
         Ok(Self {

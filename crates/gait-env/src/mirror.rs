@@ -1,0 +1,141 @@
+//! The task's left–right mirror: reflecting the world in the robot's
+//! sagittal (x–z) plane, `S = diag(1, −1, 1)`, maps one valid situation of
+//! the task to another. The maps here say how the reflection moves and
+//! flips each observation and action, for the learner's mirror loss
+//! (`gait_learner::symmetry`).
+//!
+//! - vectors (gravity, commanded velocity) go to `S v`: y flips;
+//! - pseudovectors (angular velocity, yaw-rate command) go to `−S ω`: x and z flip;
+//! - each joint swaps with its mirror (`FL_` ↔ `FR_`, `RL_` ↔ `RR_`), and
+//!   its angle flips when the reflection turns its rotation around: a
+//!   rotation about axis `a` by θ becomes one about `S a` by −θ, so the sign
+//!   is `−(a′ · S a)` for the mirror joint's axis `a′` (both in the base
+//!   frame at the zero pose): −1 for the Go2's hips (x axes), +1 for thighs
+//!   and calves (y axes).
+
+use gait_model::Model;
+use glam::DVec3;
+
+/// Signed permutations `y[i] = sign[i] · x[index[i]]` of one observation
+/// row and one action row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mirror {
+    pub observation_index: Vec<usize>,
+    pub observation_sign: Vec<f32>,
+    pub action_index: Vec<usize>,
+    pub action_sign: Vec<f32>,
+}
+
+/// Why a robot has no mirror.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum MirrorError {
+    #[error("joint '{0}' has no left/right mirror joint (names like FL_… / FR_…)")]
+    NoPartner(String),
+    #[error("joints '{0}' and '{1}' do not turn about mirrored axes")]
+    Axes(String, String),
+    #[error("the default pose is not mirror-symmetric at '{0}' and '{1}'")]
+    DefaultPose(String, String),
+}
+
+/// The name of the joint on the other side: the side letter after the
+/// leg's front/rear letter swapped (`FL_hip_joint` ↔ `FR_hip_joint`).
+fn partner_name(name: &str) -> Option<String> {
+    let mut chars: Vec<char> = name.chars().collect();
+    if chars.len() < 3 || !matches!(chars[0], 'F' | 'R') || chars[2] != '_' {
+        return None;
+    }
+    chars[1] = match chars[1] {
+        'L' => 'R',
+        'R' => 'L',
+        _ => return None,
+    };
+    Some(chars.into_iter().collect())
+}
+
+/// Each joint's axis in the base frame at the zero pose, by joint name.
+fn base_frame_axes(model: &Model) -> Vec<(String, DVec3)> {
+    let mut rotation = vec![glam::DMat3::IDENTITY; model.bodies.len()];
+    let mut axes = Vec::new();
+    for (b, body) in model.bodies.iter().enumerate() {
+        if let (Some(parent), Some(joint)) = (body.parent, &body.joint) {
+            rotation[b] = rotation[parent] * joint.placement.rotation;
+            axes.push((joint.name.clone(), rotation[b] * joint.axis));
+        }
+    }
+    axes
+}
+
+/// The mirror of the 48-number observation (SPEC §4) and the action, for
+/// joints in `order` (the policy's) with `default_pose` in that order.
+pub fn mirror(
+    model: &Model,
+    order: &[String],
+    default_pose: &[f64],
+) -> Result<Mirror, MirrorError> {
+    let axes = base_frame_axes(model);
+    let axis_of = |name: &str| axes.iter().find(|(n, _)| n == name).map(|(_, a)| *a);
+    let reflect = |v: DVec3| DVec3::new(v.x, -v.y, v.z);
+    let nj = order.len();
+    let mut joint_index = vec![0; nj];
+    let mut joint_sign = vec![0.0f32; nj];
+    for (p, name) in order.iter().enumerate() {
+        let other = partner_name(name).ok_or_else(|| MirrorError::NoPartner(name.clone()))?;
+        let q = order
+            .iter()
+            .position(|n| *n == other)
+            .ok_or_else(|| MirrorError::NoPartner(name.clone()))?;
+        let (a, b) = (
+            axis_of(name).ok_or_else(|| MirrorError::NoPartner(name.clone()))?,
+            axis_of(&other).ok_or_else(|| MirrorError::NoPartner(other.clone()))?,
+        );
+        let dot = b.dot(reflect(a));
+        if (dot.abs() - 1.0).abs() > 1e-6 {
+            return Err(MirrorError::Axes(name.clone(), other));
+        }
+        let sign = -dot.signum();
+        if (default_pose[q] - sign * default_pose[p]).abs() > 1e-9 {
+            return Err(MirrorError::DefaultPose(name.clone(), other));
+        }
+        joint_index[p] = q;
+        joint_sign[p] = sign as f32;
+    }
+    // Angular velocity, gravity, commands (vx, vy, ωz, h, jump flag, phase).
+    let mut observation_index: Vec<usize> = (0..12).collect();
+    let mut observation_sign = vec![
+        -1.0, 1.0, -1.0, // ω: a pseudovector
+        1.0, -1.0, 1.0, // gravity: a vector
+        1.0, -1.0, -1.0, 1.0, 1.0, 1.0, // commands
+    ];
+    // Joint positions, joint velocities, previous actions.
+    for block in [12, 24, 36] {
+        for p in 0..nj {
+            observation_index.push(block + joint_index[p]);
+            observation_sign.push(joint_sign[p]);
+        }
+    }
+    Ok(Mirror {
+        observation_index,
+        observation_sign,
+        action_index: joint_index,
+        action_sign: joint_sign,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partners_swap_the_side_letter_only() {
+        assert_eq!(
+            partner_name("FL_hip_joint").as_deref(),
+            Some("FR_hip_joint")
+        );
+        assert_eq!(
+            partner_name("RR_calf_joint").as_deref(),
+            Some("RL_calf_joint")
+        );
+        assert_eq!(partner_name("FX_hip_joint"), None);
+        assert_eq!(partner_name("neck"), None);
+    }
+}
