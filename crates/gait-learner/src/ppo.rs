@@ -70,6 +70,11 @@ pub struct PpoConfig {
     /// `symmetry`); 0 turns it off. The task supplies the mirror maps
     /// through `Ppo::set_symmetry`.
     pub symmetry_coef: f64,
+    /// The share of mini-batch steps that add the mirror loss (evenly
+    /// spread: 0.25 is every fourth). The extra actor pass costs about half
+    /// a mini-batch step on a CPU, and it pays more to run it on a whole
+    /// mini-batch now and then than on a few rows of each.
+    pub symmetry_share: f64,
 }
 
 impl Default for PpoConfig {
@@ -98,6 +103,7 @@ impl Default for PpoConfig {
             seed: 1,
             threads: 0,
             symmetry_coef: 0.0,
+            symmetry_share: 1.0,
         }
     }
 }
@@ -560,6 +566,7 @@ impl Ppo {
         let mut order: Vec<usize> = (0..total).collect();
         let mut stats = UpdateStats::default();
         let mut updates = 0usize;
+        let mut mirrored = 0usize;
         let mut mb = match self.minibatch.take() {
             Some(mb) if mb.capacity >= mb_size => mb,
             _ => MiniBatch::new(mb_size, no, na),
@@ -575,13 +582,19 @@ impl Ppo {
                 if self.cfg.normalize_advantage_per_mini_batch {
                     normalize(&mut mb.advantages);
                 }
-                let s = self.minibatch_step(&mut mb);
+                // Every (1/share)-th step, by a running sum that hits each
+                // integer once per 1/share steps.
+                let share = self.cfg.symmetry_share.clamp(0.0, 1.0);
+                let with_mirror =
+                    ((updates + 1) as f64 * share).floor() > (updates as f64 * share).floor();
+                let s = self.minibatch_step(&mut mb, with_mirror);
                 stats.value_loss += s.value_loss;
                 stats.surrogate_loss += s.surrogate_loss;
                 stats.entropy += s.entropy;
                 stats.kl += s.kl;
                 if let Some(l) = s.symmetry_loss {
                     *stats.symmetry_loss.get_or_insert(0.0) += l;
+                    mirrored += 1;
                 }
                 updates += 1;
             }
@@ -592,7 +605,7 @@ impl Ppo {
         stats.entropy /= k;
         stats.kl /= k;
         if let Some(l) = &mut stats.symmetry_loss {
-            *l /= k;
+            *l /= mirrored.max(1) as f64;
         }
         stats.learning_rate = self.learning_rate;
         self.minibatch = Some(mb);
@@ -603,7 +616,7 @@ impl Ppo {
     }
 
     /// Losses and their gradients on one mini-batch, then an Adam step.
-    fn minibatch_step(&mut self, mb: &mut MiniBatch) -> UpdateStats {
+    fn minibatch_step(&mut self, mb: &mut MiniBatch, with_mirror: bool) -> UpdateStats {
         let cfg = &self.cfg;
         let (na, b) = (self.ac.num_actions(), mb.size);
         let (a_end, c_end) = self.ac.split();
@@ -708,7 +721,11 @@ impl Ppo {
             };
         }
         let max_grad_norm = cfg.max_grad_norm;
-        let symmetry_loss = self.mirror_loss(&mb.obs, &mu, b);
+        let symmetry_loss = if with_mirror {
+            self.mirror_loss(&mb.obs, &mu, b)
+        } else {
+            None
+        };
         Adam::clip_grad_norm(&mut self.grads, max_grad_norm);
         self.adam
             .update(&mut self.ac.params, &self.grads, self.learning_rate);
@@ -772,7 +789,7 @@ impl Ppo {
             self.cfg.max_grad_norm,
         );
         self.cfg.max_grad_norm = f64::INFINITY;
-        self.minibatch_step(&mut mb);
+        self.minibatch_step(&mut mb, false);
         let grads = self.grads.clone();
         self.ac.params = saved.0;
         self.adam = saved.1;

@@ -122,18 +122,35 @@ impl TrainConfig {
                 // Half rsl_rl's entropy bonus: with the full 0.01 the action
                 // noise grew instead of shrinking in the first runs.
                 c.ppo.entropy_coef = 0.005;
-                // Three stages, because one task with everything in it learned
-                // nothing well:
-                // 1. walking, no jumps: with the seed's jumps from the start
-                //    (take-off weight 500) the jump terms outweighed velocity
-                //    tracking and the policy learned neither in 120 iterations;
+                // The mirror loss (rsl_rl's symmetry extension): what the
+                // policy learns on one side it learns on the other. Without
+                // it, runs turned left at 1.0 rad/s and right at 0.5–0.6.
+                // On a quarter of each mini-batch: over every row it cost 60 %
+                // more learning time.
+                c.ppo.symmetry_coef = 0.5;
+                c.ppo.symmetry_share = 0.25;
+                // Stages, because one task with everything in it from the
+                // start learned nothing well:
+                // 1. walking, no jumps, commands at half range: with the full
+                //    range from the start, commands the robot cannot yet reach
+                //    (1.5 m/s) earn nothing and teach nothing, and forward
+                //    walking came last, after 400+ iterations. With the seed's
+                //    jumps from the start (take-off weight 500) the jump terms
+                //    outweighed velocity tracking and the policy learned
+                //    neither in 120 iterations.
+                c.env.commands.vx = [-0.5, 1.0];
+                c.env.commands.vy = [-0.4, 0.4];
+                c.env.commands.wz = [-0.75, 0.75];
                 c.env.commands.jump_rate = 0.0;
                 c.run.stages = vec![
-                    // 2. the seed's narrow kernel exp(−e²/σ²) once the robot
-                    //    walks: under the wide one, standing still when 0.5 m/s
-                    //    is asked still earns 37 % of the tracking reward, and
-                    //    the first runs never learned to walk slowly;
-                    Stage::new("sharp tracking", 300, r#"rewards.kernel = "sigma_squared""#),
+                    // 2. the seed's full command ranges;
+                    Stage::new(
+                        "full commands",
+                        150,
+                        "commands.vx = [-1.0, 2.0]\n\
+                         commands.vy = [-0.8, 0.8]\n\
+                         commands.wz = [-1.5, 1.5]",
+                    ),
                     // 3. jumps, fine-tuned into the walking policy: one every
                     //    4 s on average, the seed's jump terms at a fifth
                     //    (500/100/10 → 100/20/2, so a jump is worth a few
@@ -142,7 +159,7 @@ impl TrainConfig {
                     //    not end the episode.
                     Stage::new(
                         "jumps",
-                        550,
+                        450,
                         "commands.jump_rate = 0.25\n\
                          jump.height_weight = 100.0\n\
                          jump.velocity_weight = 20.0\n\
