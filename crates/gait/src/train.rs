@@ -124,26 +124,21 @@ impl TrainConfig {
                 c.ppo.entropy_coef = 0.005;
                 // The mirror loss (rsl_rl's symmetry extension): what the
                 // policy learns on one side it learns on the other. Without
-                // it, runs turned left at 1.0 rad/s and right at 0.5–0.6.
-                // On a quarter of each mini-batch: over every row it cost 60 %
-                // more learning time.
+                // it, runs turned left at 1.0 rad/s and right at 0.5–0.6. On
+                // every fourth mini-batch step: on every step it cost 60 % more
+                // learning time.
                 c.ppo.symmetry_coef = 0.5;
                 c.ppo.symmetry_share = 0.25;
-                // Stages, because one task with everything in it from the
-                // start learned nothing well:
-                // 1. walking, no jumps, commands at half range: with the full
-                //    range from the start, commands the robot cannot yet reach
-                //    (1.5 m/s) earn nothing and teach nothing, and forward
-                //    walking came last, after 400+ iterations. With the seed's
-                //    jumps from the start (take-off weight 500) the jump terms
-                //    outweighed velocity tracking and the policy learned
-                //    neither in 120 iterations.
+                // Walking first, in two stages:
+                // 1. commands at half range: with the full range from the
+                //    start, commands the robot cannot yet reach (1.5 m/s) earn
+                //    nothing and teach nothing, and forward walking came last,
+                //    after 400+ iterations;
                 c.env.commands.vx = [-0.5, 1.0];
                 c.env.commands.vy = [-0.4, 0.4];
                 c.env.commands.wz = [-0.75, 0.75];
-                c.env.commands.jump_rate = 0.0;
                 c.run.stages = vec![
-                    // 2. the seed's full command ranges;
+                    // 2. the seed's full command ranges.
                     Stage::new(
                         "full commands",
                         150,
@@ -151,24 +146,21 @@ impl TrainConfig {
                          commands.vy = [-0.8, 0.8]\n\
                          commands.wz = [-1.5, 1.5]",
                     ),
-                    // 3. jumps, fine-tuned into the walking policy: one every
-                    //    4 s on average, the seed's jump terms at a fifth
-                    //    (500/100/10 → 100/20/2, so a jump is worth a few
-                    //    seconds of tracking, not minutes of it), and 25° of
-                    //    tilt allowed while jumping so a landing's pitch does
-                    //    not end the episode.
-                    Stage::new(
-                        "jumps",
-                        450,
-                        "commands.jump_rate = 0.25\n\
-                         jump.height_weight = 100.0\n\
-                         jump.velocity_weight = 20.0\n\
-                         jump.landing_weight = 2.0\n\
-                         episode.jump_max_tilt_deg = 25.0",
-                    ),
                 ];
-                // About 26 minutes on a 2-core machine (~1.9 s an iteration).
-                c.run.iterations = 800;
+                // No jumps yet. With the seed's jumps from the start (take-off
+                // weight 500) the jump terms outweighed velocity tracking and
+                // the policy learned neither in 120 iterations. A jump stage
+                // fine-tuned into the walking policy (from iteration 450: one
+                // jump every 4 s, the seed's jump terms at a fifth, 25° of
+                // tilt allowed while jumping) raised the take-off reward
+                // sixfold but not the robot: it learned to stand tall through
+                // the take-off window (the window ends at the apex, so a real
+                // hop is paid for a shorter time than stretching the legs),
+                // apex 0.03 m, and tracking fell from 0.155 to 0.24 m/s error.
+                // The take-off reward needs a rework before jumps go in here.
+                c.env.commands.jump_rate = 0.0;
+                // About 27 minutes on a 2-core machine (~2.1 s an iteration).
+                c.run.iterations = 760;
                 c.run.save_interval = 50;
                 c.run.print_interval = 10;
                 c

@@ -188,6 +188,15 @@ fn bad_training_settings_are_named() {
     let out = run_ok(gait().args(["train", "--preset", "tiny", "--print-config"]));
     let parsed: toml::Value = toml::from_str(&out).unwrap();
     assert_eq!(parsed["env"]["num_envs"].as_integer(), Some(16));
+    // The default preset's stages read back as written.
+    let out = run_ok(gait().args(["train", "--print-config"]));
+    let parsed: toml::Value = toml::from_str(&out).unwrap();
+    let stages = parsed["run"]["stages"].as_array().unwrap();
+    assert_eq!(stages[0]["name"].as_str(), Some("full commands"));
+    assert_eq!(
+        stages[0]["env"]["commands"]["vx"].as_array().unwrap()[1].as_float(),
+        Some(2.0)
+    );
 }
 
 /// Stages change the task from their iteration on, over a resume too, and
