@@ -2,7 +2,8 @@
 //!
 //! ```text
 //!   Idle ──trigger──▶ Prepare ──prepare_s elapsed──▶ TakeOff
-//!   TakeOff ──apex: rose (v_z > rise_speed) and now v_z ≤ 0, or takeoff_s elapsed──▶ Landing
+//!   TakeOff ──touchdown: rose (v_z > rise_speed), now falling (v_z ≤ 0) with a foot down;
+//!             or takeoff_s elapsed without rising; or 2 × takeoff_s in all──▶ Landing
 //!   Landing ──≥ min_feet on the ground and speed < settle_speed for settle_s,
 //!             or landing_s elapsed──▶ Idle
 //! ```
@@ -13,6 +14,11 @@
 //! Prepare relaxes the pose and orientation penalties to 10 %; TakeOff adds
 //! `500 exp(−(h_jump − h)²/σ²) + 100 1[v_z > 0] v_z`; Landing adds
 //! `10 exp(−‖v‖²/0.5²)` and doubles the orientation penalty.
+//!
+//! Take-off lasts through the flight, to touchdown, not just to the apex:
+//! when it ended at the apex, a policy earned the height term longer by
+//! stretching its legs for the whole window than by hopping, and learned to
+//! stretch.
 
 use serde::{Deserialize, Serialize};
 
@@ -35,7 +41,8 @@ pub enum JumpPhase {
 pub struct JumpConfig {
     /// Time spent crouching after the trigger (s).
     pub prepare_s: f64,
-    /// Longest take-off before the machine gives up waiting for an apex (s).
+    /// Longest take-off without lifting off (s); twice this is the longest
+    /// take-off in all.
     pub takeoff_s: f64,
     /// Upward speed that counts as having left the ground (m/s).
     pub rise_speed: f64,
@@ -65,7 +72,7 @@ impl Default for JumpConfig {
     fn default() -> Self {
         Self {
             prepare_s: 0.3,
-            takeoff_s: 0.5,
+            takeoff_s: 0.3,
             rise_speed: 0.3,
             landing_s: 1.0,
             settle_s: 0.2,
@@ -154,7 +161,9 @@ pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) ->
         }
         JumpPhase::TakeOff => {
             s.rose |= inputs.vz > cfg.rise_speed;
-            if (s.rose && inputs.vz <= 0.0) || s.in_phase >= cfg.takeoff_s {
+            let touchdown = s.rose && inputs.vz <= 0.0 && inputs.feet_on_ground > 0;
+            let never_rose = !s.rose && s.in_phase >= cfg.takeoff_s;
+            if touchdown || never_rose || s.in_phase >= 2.0 * cfg.takeoff_s {
                 enter(&mut s, JumpPhase::Landing);
             }
         }
@@ -223,49 +232,53 @@ mod tests {
     }
 
     #[test]
-    fn the_apex_is_the_first_non_positive_vertical_speed_after_rising() {
+    fn take_off_lasts_through_the_flight_to_touchdown() {
         let cfg = JumpConfig::default();
         let mut s = JumpState {
             phase: JumpPhase::TakeOff,
             apex: 0.6,
             ..Default::default()
         };
-        let rising = JumpInputs {
-            vz: 1.0,
-            speed: 1.0,
-            feet_on_ground: 0,
+        let at = |vz: f64, feet: usize| JumpInputs {
+            vz,
+            speed: vz.abs(),
+            feet_on_ground: feet,
         };
-        s = step(s, &rising, &cfg, 0.02);
+        s = step(s, &at(1.0, 0), &cfg, 0.02);
         assert_eq!(s.phase, JumpPhase::TakeOff);
-        s = step(
-            s,
-            &JumpInputs {
-                vz: -0.01,
-                ..rising
-            },
-            &cfg,
-            0.02,
-        );
+        // Past the apex, still in the air: still taking off.
+        s = step(s, &at(-0.5, 0), &cfg, 0.02);
+        assert_eq!(s.phase, JumpPhase::TakeOff);
+        // A foot down while falling: touchdown.
+        s = step(s, &at(-1.0, 1), &cfg, 0.02);
         assert_eq!(s.phase, JumpPhase::Landing);
-        // Never rising: the take-off times out.
+        // Never rising: the take-off times out after takeoff_s.
         let mut s = JumpState {
             phase: JumpPhase::TakeOff,
             apex: 0.6,
             ..Default::default()
         };
-        for _ in 0..25 {
-            s = step(
-                s,
-                &JumpInputs {
-                    vz: 0.0,
-                    speed: 0.0,
-                    feet_on_ground: 4,
-                },
-                &cfg,
-                0.02,
-            );
-        }
-        assert_eq!(s.phase, JumpPhase::Landing);
+        // (Within a step: the phase clock sums 0.02 s steps in floating point.)
+        let steps = (cfg.takeoff_s / 0.02).round() as usize;
+        let first_landing = |s: &mut JumpState, inputs: JumpInputs| {
+            (1..=4 * steps).find(|_| {
+                *s = step(*s, &inputs, &cfg, 0.02);
+                s.phase == JumpPhase::Landing
+            })
+        };
+        let k = first_landing(&mut s, at(0.0, 4)).unwrap();
+        assert!(k == steps || k == steps + 1, "landing after {k} steps");
+        // Rising but never coming down (held up): 2 × takeoff_s at most.
+        let mut s = JumpState {
+            phase: JumpPhase::TakeOff,
+            apex: 0.6,
+            ..Default::default()
+        };
+        let k = first_landing(&mut s, at(0.5, 0)).unwrap();
+        assert!(
+            k == 2 * steps || k == 2 * steps + 1,
+            "landing after {k} steps"
+        );
     }
 
     #[test]

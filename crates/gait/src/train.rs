@@ -157,7 +157,9 @@ impl TrainConfig {
                 // the take-off window (the window ends at the apex, so a real
                 // hop is paid for a shorter time than stretching the legs),
                 // apex 0.03 m, and tracking fell from 0.155 to 0.24 m/s error.
-                // The take-off reward needs a rework before jumps go in here.
+                // Take-off now lasts to touchdown (`jump::step`); 140 iterations
+                // of the same stage on this preset's policy reached 0.06 m, still
+                // far from 0.15 and at a cost in tracking (0.19 m/s error).
                 c.env.commands.jump_rate = 0.0;
                 // About 27 minutes on a 2-core machine (~2.1 s an iteration).
                 c.run.iterations = 760;
