@@ -125,8 +125,8 @@ impl TrainConfig {
                 // The mirror loss (rsl_rl's symmetry extension): what the
                 // policy learns on one side it learns on the other. Without
                 // it, runs turned left at 1.0 rad/s and right at 0.5–0.6. On
-                // every fourth mini-batch step: on every step it cost 60 % more
-                // learning time.
+                // every fourth mini-batch step: on every step learning took
+                // 2.1–2.4 s an iteration instead of 1.4–1.7 s.
                 c.ppo.symmetry_coef = 0.5;
                 c.ppo.symmetry_share = 0.25;
                 // Walking first, in two stages:

@@ -259,58 +259,40 @@ fn training_stages_change_the_task_from_their_iteration() {
     assert_eq!(after.episode.jump_max_tilt_deg, 30.0);
     assert_eq!(after.sim, before.sim);
 
+    // A config refused when it is read: its error message.
+    let refused = |text: &str| {
+        std::fs::write(&config, text).unwrap();
+        let out = gait()
+            .args(["train", "--preset", "tiny", "--print-config", "--config"])
+            .arg(&config)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
     // A key the task does not have, named with its stage.
-    std::fs::write(
-        &config,
+    let err = refused(
         "[[run.stages]]\nname = \"jumps\"\nfrom_iteration = 2\n\
          [run.stages.env]\ncommands.jump_rat = 0.5\n",
-    )
-    .unwrap();
-    let out = gait()
-        .args(["train", "--preset", "tiny", "--print-config", "--config"])
-        .arg(&config)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    );
     assert!(
         err.contains("run.stages[0] ('jumps')") && err.contains("jump_rat"),
         "{err}"
     );
     // Stages out of iteration order.
-    std::fs::write(
-        &config,
+    let err = refused(
         "[[run.stages]]\nname = \"late\"\nfrom_iteration = 5\n[run.stages.env]\n\
          [[run.stages]]\nname = \"early\"\nfrom_iteration = 1\n[run.stages.env]\n",
-    )
-    .unwrap();
-    let out = gait()
-        .args(["train", "--preset", "tiny", "--print-config", "--config"])
-        .arg(&config)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    );
     assert!(
         err.contains("'early'") && err.contains("iteration order"),
         "{err}"
     );
-    // A stage may not rebuild the robot.
-    std::fs::write(
-        &config,
+    // A stage may not rebuild the robot: refused before any training.
+    let err = refused(
         "[[run.stages]]\nname = \"stiff\"\nfrom_iteration = 1\n\
          [run.stages.env]\nsim.kp = 40.0\n",
-    )
-    .unwrap();
-    let other = dir.join("stiff");
-    let out = gait()
-        .args(["train", "--preset", "tiny", "--iterations", "2", "--config"])
-        .arg(&config)
-        .arg("--run-dir")
-        .arg(&other)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    );
     assert!(err.contains("`sim`"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&config);
