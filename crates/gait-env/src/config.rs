@@ -260,6 +260,10 @@ pub struct EpisodeConfig {
     /// The same limit while a jump is active (SPEC §6: jumps may need
     /// more than walking's 10°: a landing pitches the base).
     pub jump_max_tilt_deg: f64,
+    /// How long after a jump ends its tilt limit still holds (s): the robot
+    /// may still be rocking when the landing counts as settled. Not in the
+    /// seed (0).
+    pub jump_recovery_s: f64,
     pub terminate_on_base_contact: bool,
     pub terminate_on_thigh_contact: bool,
     /// Initial base height (m), joint-angle noise (rad) and base-velocity noise (m/s, rad/s).
@@ -274,6 +278,7 @@ impl Default for EpisodeConfig {
             length_s: 20.0,
             max_tilt_deg: 10.0,
             jump_max_tilt_deg: 10.0,
+            jump_recovery_s: 0.0,
             terminate_on_base_contact: true,
             terminate_on_thigh_contact: true,
             init_height: 0.42,

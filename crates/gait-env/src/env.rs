@@ -40,6 +40,7 @@ pub const TERMS: [&str; 10] = [
     "jump_landing",
 ];
 const N_TERMS: usize = TERMS.len();
+const TAKEOFF_TERM: usize = 8;
 
 /// What an episode summed up to, reported when it ends.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,6 +62,8 @@ struct EnvState {
     /// vx, vy, ωz, height.
     command: [f64; 4],
     jump: JumpState,
+    /// Time since the last jump ended (s; large when none has).
+    since_jump: f64,
     command_timer: f64,
     push_timer: f64,
     steps: usize,
@@ -252,6 +255,7 @@ impl LocomotionEnv {
                 rng: Rng::new(cfg.seed, i as u64),
                 command: [0.0, 0.0, 0.0, cfg.commands.nominal_height],
                 jump: JumpState::default(),
+                since_jump: f64::INFINITY,
                 command_timer: 0.0,
                 push_timer: 0.0,
                 steps: 0,
@@ -608,10 +612,12 @@ impl LocomotionEnv {
                     // The jump machine advances first: its phase decides the terms.
                     let speed =
                         (world_v[0].powi(2) + world_v[1].powi(2) + world_v[2].powi(2)).sqrt();
+                    let before = e.jump;
                     e.jump = jump::step(
                         e.jump,
                         &JumpInputs {
                             vz: world_v[2],
+                            height,
                             speed,
                             feet_on_ground: feet_down,
                         },
@@ -664,6 +670,7 @@ impl LocomotionEnv {
                                 jc.height_sigma,
                                 jc.height_weight,
                                 jc.velocity_weight,
+                                jc.velocity_to_apex,
                             )
                         } else {
                             0.0
@@ -680,11 +687,25 @@ impl LocomotionEnv {
                         e.terms[k] += step_value;
                         total += step_value;
                     }
+                    // The apex bonus is paid once, not per second; it counts
+                    // as take-off reward.
+                    if jc.apex_weight != 0.0 && jump::took_off(&before, &e.jump) {
+                        let bonus =
+                            rewards::apex(e.jump.apex, e.jump.peak, jc.apex_sigma, jc.apex_weight);
+                        e.terms[TAKEOFF_TERM] += bonus;
+                        total += bonus;
+                    }
                     e.episode_return += total;
                     e.steps += 1;
 
                     let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
-                    let limit = if jumping { jump_max_tilt } else { max_tilt };
+                    e.since_jump = if jumping { 0.0 } else { e.since_jump + dt };
+                    let recovering = e.since_jump <= cfg.episode.jump_recovery_s;
+                    let limit = if jumping || recovering {
+                        jump_max_tilt
+                    } else {
+                        max_tilt
+                    };
                     let tilted = roll.abs() > limit || pitch.abs() > limit;
                     let base_down = cfg.episode.terminate_on_base_contact && touching(0);
                     let thigh_down = cfg.episode.terminate_on_thigh_contact
@@ -747,6 +768,7 @@ impl LocomotionEnv {
             self.sim.set_world_params(w, &params);
             e.friction = params.friction;
             e.jump = JumpState::default();
+            e.since_jump = f64::INFINITY;
             e.steps = 0;
             e.episode_return = 0.0;
             e.terms = [0.0; N_TERMS];

@@ -60,6 +60,19 @@ pub struct JumpConfig {
     pub height_weight: f64,
     pub height_sigma: f64,
     pub velocity_weight: f64,
+    /// Pay the upward-velocity term only while the base is below the
+    /// commanded apex. Its integral is then the rise up to the apex, which
+    /// a hop to the command maximises; uncapped (the seed), it pays for
+    /// any height, and policies trained with it jumped 0.3 m over the
+    /// command.
+    pub velocity_to_apex: bool,
+    /// Apex bonus, paid once when the take-off ends:
+    /// `apex_weight exp(−(h_jump − h_peak)²/apex_sigma²)`, with `h_peak` the
+    /// highest base height of the take-off. Not in the seed (0 there): the
+    /// per-second height kernel pays for time spent high, which standing
+    /// tall also earns; this pays for how high the jump went.
+    pub apex_weight: f64,
+    pub apex_sigma: f64,
     /// Landing: soft-landing weight (per second) and speed σ.
     pub landing_weight: f64,
     pub landing_sigma: f64,
@@ -82,6 +95,9 @@ impl Default for JumpConfig {
             height_weight: 500.0,
             height_sigma: 0.1,
             velocity_weight: 100.0,
+            velocity_to_apex: false,
+            apex_weight: 0.0,
+            apex_sigma: 0.1,
             landing_weight: 10.0,
             landing_sigma: 0.5,
             prepare_penalty_scale: 0.1,
@@ -104,12 +120,15 @@ pub struct JumpState {
     pub settled: f64,
     /// The commanded apex height (m).
     pub apex: f64,
+    /// The highest base height of this take-off so far (m).
+    pub peak: f64,
 }
 
 /// What the machine reads of the robot each step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JumpInputs {
     pub vz: f64,
+    pub height: f64,
     pub speed: f64,
     pub feet_on_ground: usize,
 }
@@ -140,6 +159,12 @@ impl JumpState {
     }
 }
 
+/// Whether the step from `before` to `after` ended a take-off (the moment
+/// the apex bonus is paid).
+pub fn took_off(before: &JumpState, after: &JumpState) -> bool {
+    before.phase == JumpPhase::TakeOff && after.phase != JumpPhase::TakeOff
+}
+
 /// Advances the machine by `dt` (pure).
 pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) -> JumpState {
     let mut s = state;
@@ -157,10 +182,12 @@ pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) ->
         JumpPhase::Prepare => {
             if s.in_phase >= cfg.prepare_s {
                 enter(&mut s, JumpPhase::TakeOff);
+                s.peak = inputs.height;
             }
         }
         JumpPhase::TakeOff => {
             s.rose |= inputs.vz > cfg.rise_speed;
+            s.peak = s.peak.max(inputs.height);
             let touchdown = s.rose && inputs.vz <= 0.0 && inputs.feet_on_ground > 0;
             let never_rose = !s.rose && s.in_phase >= cfg.takeoff_s;
             if touchdown || never_rose || s.in_phase >= 2.0 * cfg.takeoff_s {
@@ -209,6 +236,7 @@ mod tests {
                 s,
                 &JumpInputs {
                     vz,
+                    height: 0.3,
                     speed,
                     feet_on_ground: feet,
                 },
@@ -241,6 +269,7 @@ mod tests {
         };
         let at = |vz: f64, feet: usize| JumpInputs {
             vz,
+            height: 0.3,
             speed: vz.abs(),
             feet_on_ground: feet,
         };
@@ -281,6 +310,43 @@ mod tests {
         );
     }
 
+    /// The apex bonus is paid on the step that ends the take-off, for the
+    /// highest base height of the take-off.
+    #[test]
+    fn the_take_off_remembers_its_peak_and_says_when_it_ends() {
+        let cfg = JumpConfig::default();
+        let mut s = JumpState {
+            phase: JumpPhase::Prepare,
+            in_phase: cfg.prepare_s,
+            apex: 0.5,
+            ..Default::default()
+        };
+        let at = |vz: f64, height: f64, feet: usize| JumpInputs {
+            vz,
+            height,
+            speed: vz.abs(),
+            feet_on_ground: feet,
+        };
+        let mut ended = Vec::new();
+        // Crouched at 0.2 m when the take-off begins, up to 0.47, down to 0.3.
+        for (vz, h, feet) in [
+            (0.0, 0.2, 4),
+            (1.5, 0.3, 4),
+            (1.0, 0.42, 0),
+            (0.1, 0.47, 0),
+            (-0.8, 0.44, 0),
+            (-1.2, 0.3, 2),
+            (-0.2, 0.28, 4),
+        ] {
+            let before = s;
+            s = step(s, &at(vz, h, feet), &cfg, 0.02);
+            ended.push(took_off(&before, &s));
+        }
+        assert_eq!(ended, [false, false, false, false, false, true, false]);
+        assert_eq!(s.phase, JumpPhase::Landing);
+        assert_eq!(s.peak, 0.47);
+    }
+
     #[test]
     fn a_trigger_during_a_jump_is_ignored_and_the_phase_runs_to_one() {
         let cfg = JumpConfig::default();
@@ -290,6 +356,7 @@ mod tests {
             s,
             &JumpInputs {
                 vz: 0.0,
+                height: 0.3,
                 speed: 0.0,
                 feet_on_ground: 4,
             },

@@ -69,9 +69,28 @@ pub fn orientation(roll: f64, pitch: f64) -> f64 {
     roll * roll + pitch * pitch
 }
 
-/// Take-off reward: `w_h exp(−(h_jump − h)²/σ²) + w_v 1[v_z > 0] v_z`.
-pub fn takeoff(apex: f64, height: f64, vz: f64, sigma: f64, w_height: f64, w_vel: f64) -> f64 {
-    w_height * (-(apex - height).powi(2) / (sigma * sigma)).exp() + w_vel * vz.max(0.0)
+/// Take-off reward: `w_h exp(−(h_jump − h)²/σ²) + w_v 1[v_z > 0] v_z`;
+/// with `to_apex`, the velocity term only while `h < h_jump`.
+pub fn takeoff(
+    apex: f64,
+    height: f64,
+    vz: f64,
+    sigma: f64,
+    w_height: f64,
+    w_vel: f64,
+    to_apex: bool,
+) -> f64 {
+    let rising = if to_apex && height >= apex {
+        0.0
+    } else {
+        vz.max(0.0)
+    };
+    w_height * (-(apex - height).powi(2) / (sigma * sigma)).exp() + w_vel * rising
+}
+
+/// Apex bonus, once per jump: `w exp(−(h_jump − h_peak)²/σ²)`.
+pub fn apex(apex: f64, peak: f64, sigma: f64, weight: f64) -> f64 {
+    weight * (-(apex - peak).powi(2) / (sigma * sigma)).exp()
 }
 
 /// Landing reward: `w exp(−‖v_base‖²/σ²)`.
@@ -117,10 +136,16 @@ mod tests {
     #[test]
     fn jump_terms_match_hand_computed_values() {
         // At the apex: 500 + 100·0 (falling has no velocity reward).
-        assert_eq!(takeoff(0.6, 0.6, -0.1, 0.1, 500.0, 100.0), 500.0);
+        assert_eq!(takeoff(0.6, 0.6, -0.1, 0.1, 500.0, 100.0, false), 500.0);
         // σ below the apex while rising at 2 m/s: 500 e⁻¹ + 200.
-        let t = takeoff(0.6, 0.5, 2.0, 0.1, 500.0, 100.0);
+        let t = takeoff(0.6, 0.5, 2.0, 0.1, 500.0, 100.0, false);
         assert!((t - (500.0 * (-1.0_f64).exp() + 200.0)).abs() < 1e-9);
+        // Capped at the apex: the same below it, no velocity term above it.
+        assert_eq!(takeoff(0.6, 0.5, 2.0, 0.1, 500.0, 100.0, true), t);
+        let above = takeoff(0.6, 0.7, 2.0, 0.1, 500.0, 100.0, true);
+        assert!((above - 500.0 * (-1.0_f64).exp()).abs() < 1e-9);
+        // The apex bonus: 0.1 short of a 0.5 m apex with σ = 0.2: w e^(−1/4).
+        assert!((apex(0.5, 0.4, 0.2, 80.0) - 80.0 * (-0.25_f64).exp()).abs() < 1e-12);
         assert!((landing(0.25, 0.5, 10.0) - 10.0 * (-1.0_f64).exp()).abs() < 1e-12);
     }
 }

@@ -492,6 +492,94 @@ fn a_jump_has_its_own_tilt_limit_and_the_task_can_change_between_steps() {
         .contains("num_envs"));
 }
 
+/// A ballistic hop, scripted: once the take-off begins the base is thrown
+/// up at 1 m/s from 0.5 m, so its peak is 0.5 + 1²/(2g) = 0.551 m. The
+/// apex bonus is paid once, on the touchdown step, for that peak: the
+/// per-step rewards of a run with the bonus and one without differ there
+/// and nowhere else.
+#[test]
+fn the_apex_bonus_is_paid_once_at_touchdown_for_the_peak() {
+    let with_bonus = |weight: f64| {
+        let mut cfg = EnvConfig {
+            num_envs: 1,
+            threads: 1,
+            ..EnvConfig::preset("seed").unwrap()
+        };
+        cfg.commands.jump_rate = 0.0;
+        cfg.episode.jump_max_tilt_deg = 45.0;
+        cfg.jump.apex_weight = weight;
+        cfg.jump.apex_sigma = 0.1;
+        LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap()
+    };
+    let run = |e: &mut LocomotionEnv| {
+        e.reset_all();
+        e.set_state(0, &pitched(0.0), &[0.0; 18]);
+        e.trigger_jump(0, 0.6);
+        let mut rewards = Vec::new();
+        let mut thrown = false;
+        let mut landed_at = None;
+        for step in 0..60 {
+            if !thrown && e.jump_state(0).phase == JumpPhase::TakeOff {
+                let mut q = pitched(0.0);
+                q[2] = 0.5;
+                let mut v = [0.0f32; 18];
+                v[2] = 1.0;
+                e.set_state(0, &q, &v);
+                thrown = true;
+            }
+            e.step(&[0.0; 12]).unwrap();
+            assert!(!e.terminated()[0]);
+            rewards.push(e.rewards()[0]);
+            if landed_at.is_none() && thrown && e.jump_state(0).phase == JumpPhase::Landing {
+                landed_at = Some(step);
+            }
+        }
+        (rewards, landed_at.expect("the hop lands"), e.jump_state(0))
+    };
+    let (plain, landed, _) = run(&mut with_bonus(0.0));
+    let (paid, landed_too, state) = run(&mut with_bonus(50.0));
+    assert_eq!(landed, landed_too);
+    let peak = 0.5 + 1.0 / (2.0 * 9.81);
+    assert!((state.peak - peak).abs() < 0.005, "peak {}", state.peak);
+    let bonus = 50.0 * (-(0.6 - state.peak).powi(2) / 0.01).exp();
+    for (step, (a, b)) in paid.iter().zip(&plain).enumerate() {
+        let want = if step == landed { bonus } else { 0.0 };
+        assert!(
+            ((a - b) as f64 - want).abs() < 1e-3,
+            "step {step}: {a} − {b}, want {want}"
+        );
+    }
+}
+
+/// `jump_recovery_s` keeps the jump's tilt limit for a while after the
+/// jump ends; without it walking's limit applies at once.
+#[test]
+fn the_jump_tilt_limit_holds_through_the_recovery_time() {
+    let survives = |recovery_s: f64| {
+        let mut e = env(1);
+        let mut task = e.config().clone();
+        task.episode.jump_max_tilt_deg = 30.0;
+        task.episode.jump_recovery_s = recovery_s;
+        task.jump.landing_s = 0.1;
+        e.set_task(task).unwrap();
+        e.set_state(0, &pitched(0.0), &[0.0; 18]);
+        e.trigger_jump(0, 0.5);
+        // Prepare 0.3 s, take-off 0.3 s without rising, landing 0.1 s.
+        for _ in 0..40 {
+            e.step(&[0.0; 12]).unwrap();
+            if !e.jump_state(0).active() {
+                break;
+            }
+        }
+        assert!(!e.jump_state(0).active());
+        e.set_state(0, &pitched(20.0), &[0.0; 18]);
+        e.step(&[0.0; 12]).unwrap();
+        !e.terminated()[0]
+    };
+    assert!(survives(1.0), "20° just after a jump, 1 s of recovery");
+    assert!(!survives(0.0), "20° just after a jump, no recovery");
+}
+
 /// The Go2 reflected in its x–z plane, by hand: y, the quaternion's x and
 /// z, the base's lateral velocity and its roll and yaw rates flip; each
 /// joint takes its mirror joint's value, negated for the hips (x axes).

@@ -282,6 +282,18 @@ impl ActorCritic {
             .forward(&self.params[a..c], input, rows, critic_tape, threads);
     }
 
+    /// Lowers every action std above `max` to `max`.
+    pub fn clamp_std(&mut self, max: f32) {
+        let (_, c) = self.split();
+        let bound = match self.std_type {
+            StdType::Scalar => max,
+            StdType::Log => max.ln(),
+        };
+        for p in &mut self.params[c..] {
+            *p = p.min(bound);
+        }
+    }
+
     /// The standard deviation of each action.
     pub fn sigma(&self) -> Vec<f32> {
         let (_, c) = self.split();
@@ -332,6 +344,8 @@ pub struct Ppo {
     pub ac: ActorCritic,
     pub adam: Adam,
     pub learning_rate: f64,
+    /// Upper bound on the action std, applied after every optimiser step.
+    max_std: Option<f32>,
     pub rng: Rng,
     envs: usize,
     step: usize,
@@ -378,6 +392,7 @@ impl Ppo {
         };
         Self {
             adam: Adam::new(ac.params.len()),
+            max_std: None,
             learning_rate: cfg.learning_rate,
             rng,
             envs,
@@ -527,6 +542,19 @@ impl Ppo {
 
     /// Returns and advantages from the stored rollout and the observations
     /// after it, then `num_learning_epochs` × `num_mini_batches` gradient steps.
+    /// Keeps the action std at or below `max` from now on (and lowers it
+    /// now): a bound a training schedule can move between updates.
+    pub fn set_max_std(&mut self, max: f64) {
+        self.max_std = Some(max as f32);
+        self.clamp_std();
+    }
+
+    fn clamp_std(&mut self) {
+        if let Some(max) = self.max_std {
+            self.ac.clamp_std(max);
+        }
+    }
+
     pub fn update(&mut self, last_obs: &[f32]) -> UpdateStats {
         let (no, na, envs) = (self.ac.num_obs(), self.ac.num_actions(), self.envs);
         let steps = self.step;
@@ -729,6 +757,7 @@ impl Ppo {
         Adam::clip_grad_norm(&mut self.grads, max_grad_norm);
         self.adam
             .update(&mut self.ac.params, &self.grads, self.learning_rate);
+        self.clamp_std();
         // The scratch buffers go back for the next mini-batch.
         (self.mu, self.value_out) = (mu, values);
         (self.grad_mu, self.grad_v) = (grad_mu, grad_v);

@@ -45,3 +45,48 @@ fn ppo_drives_point_masses_to_the_goal() {
         "PPO should reach −10 within 60 iterations, got {last}"
     );
 }
+
+/// A strong entropy bonus pushes the action std up; `set_max_std` holds it
+/// at the bound through every update (and the same run without the bound
+/// shows the push is real).
+#[test]
+fn the_std_bound_holds_against_an_entropy_push() {
+    for std_type in [
+        gait_learner::ppo::StdType::Scalar,
+        gait_learner::ppo::StdType::Log,
+    ] {
+        let run = |bound: Option<f64>| {
+            let n = 256;
+            let cfg = PpoConfig {
+                actor_hidden: vec![16],
+                critic_hidden: vec![16],
+                steps_per_env: 40,
+                entropy_coef: 1.0,
+                std_type,
+                threads: 1,
+                ..PpoConfig::preset("rsl").unwrap()
+            };
+            let mut ppo = Ppo::new(4, 2, n, cfg);
+            if let Some(b) = bound {
+                ppo.set_max_std(b);
+            }
+            let mut env = PointMasses::new(n);
+            let mut highest = 0.0f32;
+            for _ in 0..5 {
+                iterate(&mut ppo, &mut env);
+                highest = ppo.ac.sigma().into_iter().fold(highest, f32::max);
+            }
+            highest
+        };
+        let free = run(None);
+        assert!(
+            free > 1.05,
+            "{std_type:?}: entropy alone took the std to {free}"
+        );
+        let bounded = run(Some(0.8));
+        assert!(
+            bounded <= 0.8 + 1e-6,
+            "{std_type:?}: bounded std reached {bounded}"
+        );
+    }
+}

@@ -289,6 +289,14 @@ pub fn evaluate(
                 }
             }
             let z = q[2] as f64;
+            if debug && list[s].kind == Kind::Jump && e % k == 0 && jump_window[e].is_some() {
+                eprintln!(
+                    "jump env {e} step {step} z {z:.3} vz {:.2} tilt {:.1} {:?}",
+                    v[2],
+                    tilt_deg(q),
+                    env.jump_state(e).phase
+                );
+            }
             if let Some((at, z0, apex)) = &mut jump_window[e] {
                 *apex = apex.max(z);
                 if step - *at >= (2.0 / dt) as usize {

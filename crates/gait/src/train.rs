@@ -34,6 +34,13 @@ pub struct RunConfig {
     pub print_interval: u64,
     /// Training stages, in order: each changes the task from an iteration on.
     pub stages: Vec<Stage>,
+    /// An upper bound on the policy's action noise, `[from, to]`: falling
+    /// linearly from `from` at iteration 0 to `to` at `max_std_iterations`,
+    /// then held (absent: none, as in rsl_rl). The std is one learned
+    /// vector for every state, and jump rewards pull it up while walking
+    /// needs it to fall.
+    pub max_std: Option<[f64; 2]>,
+    pub max_std_iterations: u64,
 }
 
 /// A training stage: from `from_iteration` on, the settings in `env` (a
@@ -74,16 +81,32 @@ impl Default for RunConfig {
             save_interval: 100,
             print_interval: 1,
             stages: Vec::new(),
+            max_std: None,
+            max_std_iterations: 0,
         }
     }
 }
 
-pub const PRESETS: [&str; 3] = ["cpu", "seed", "tiny"];
+pub const PRESETS: [&str; 4] = ["cpu", "cpu-jump", "seed", "tiny"];
+
+impl RunConfig {
+    /// The bound on the action noise at `iteration` (0-based), if any.
+    pub fn std_cap_at(&self, iteration: u64) -> Option<f64> {
+        let [from, to] = self.max_std?;
+        let t = if self.max_std_iterations == 0 {
+            1.0
+        } else {
+            (iteration as f64 / self.max_std_iterations as f64).min(1.0)
+        };
+        Some(from + (to - from) * t)
+    }
+}
 
 impl TrainConfig {
     /// `seed`: SPEC exactly (4096 environments × 50 steps, 1500 iterations,
     /// 512-256-128, the seed's rewards). `cpu` (the default): what reaches
-    /// the walking targets soonest on a 2-core CPU. `tiny`: a few seconds of
+    /// the walking targets soonest on a 2-core CPU. `cpu-jump`: `cpu` with
+    /// jumps learned from the start. `tiny`: a few seconds of
     /// everything, for smoke tests.
     pub fn preset(name: &str) -> Result<Self> {
         let seed = Self {
@@ -147,24 +170,51 @@ impl TrainConfig {
                          commands.wz = [-1.5, 1.5]",
                     ),
                 ];
-                // No jumps yet. With the seed's jumps from the start (take-off
-                // weight 500) the jump terms outweighed velocity tracking and
-                // the policy learned neither in 120 iterations. A jump stage
-                // fine-tuned into the walking policy (from iteration 450: one
-                // jump every 4 s, the seed's jump terms at a fifth, 25° of
-                // tilt allowed while jumping) raised the take-off reward
-                // sixfold but not the robot: it learned to stand tall through
-                // the take-off window (the window ends at the apex, so a real
-                // hop is paid for a shorter time than stretching the legs),
-                // apex 0.03 m, and tracking fell from 0.155 to 0.24 m/s error.
-                // Take-off now lasts to touchdown (`jump::step`); 140 iterations
-                // of the same stage on this preset's policy reached 0.06 m, still
-                // far from 0.15 and at a cost in tracking (0.19 m/s error).
+                // No jumps: see `cpu-jump`, which jumps and walks worse.
                 c.env.commands.jump_rate = 0.0;
                 // About 27 minutes on a 2-core machine (~2.1 s an iteration).
                 c.run.iterations = 760;
                 c.run.save_interval = 50;
                 c.run.print_interval = 10;
+                c
+            }
+            "cpu-jump" => {
+                let mut c = Self::preset("cpu")?;
+                // Jumps from the first iteration, while the policy still
+                // explores widely (std ≈ 1): a hop needs joint targets about
+                // 1 rad from the pose (Kp 20), eight standard deviations of a
+                // trained walking policy's noise, and stages that added jumps
+                // to a walking policy (from iteration 450 or 760, for 100–350
+                // iterations) never got past 0.06 m. The seed's per-second
+                // height kernel is off: it paid standing tall through the
+                // take-off, which those stages learned instead of hopping.
+                // What pays instead:
+                // - the upward velocity, only below the commanded apex (its
+                //   integral is the rise to the apex);
+                // - a bonus once per jump for the highest point reached;
+                // - one jump every 10 s, so walking keeps most of the time;
+                // - 40° of tilt while jumping and for 1 s after.
+                // The weights are small on purpose: at 6× these (60/15/3)
+                // the robot jumped 0.63 m and stopped walking (lin error
+                // 0.72 m/s at iteration 250).
+                c.env.commands.jump_rate = 0.1;
+                c.env.jump.height_weight = 0.0;
+                c.env.jump.velocity_weight = 10.0;
+                c.env.jump.velocity_to_apex = true;
+                c.env.jump.apex_weight = 10.0;
+                c.env.jump.apex_sigma = 0.1;
+                c.env.jump.landing_weight = 1.0;
+                c.env.episode.jump_max_tilt_deg = 40.0;
+                c.env.episode.jump_recovery_s = 1.0;
+                // The action noise is one learned vector for every state, and
+                // the jump rewards pull it up (a run with jumps went from std
+                // 0.88 to 1.45 and forgot how to walk) while walking needs it
+                // to fall (1.0 → 0.59 by iteration 400 without jumps): a
+                // bound falling from 1.0 to 0.5 over 400 iterations.
+                c.run.max_std = Some([1.0, 0.5]);
+                c.run.max_std_iterations = 400;
+                // About 28 minutes (~2.4 s an iteration).
+                c.run.iterations = 700;
                 c
             }
             "tiny" => {
@@ -450,6 +500,9 @@ impl Trainer {
     /// One iteration: a rollout of `steps_per_env` steps, then a PPO update.
     pub fn iterate(&mut self) -> Result<IterationRecord> {
         self.enter_stage()?;
+        if let Some(cap) = self.cfg.run.std_cap_at(self.iteration) {
+            self.ppo.set_max_std(cap);
+        }
         let steps = self.cfg.ppo.steps_per_env;
         let n = self.env.num_envs();
         let collect = Instant::now();
@@ -674,4 +727,30 @@ pub fn latest_run() -> Result<PathBuf> {
         .max_by_key(|e| e.metadata().and_then(|m| m.modified()).ok())
         .map(|e| e.path())
         .context("runs/ holds no run to resume")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_std_bound_falls_linearly_then_holds() {
+        let run = RunConfig {
+            max_std: Some([1.0, 0.5]),
+            max_std_iterations: 400,
+            ..RunConfig::default()
+        };
+        assert_eq!(run.std_cap_at(0), Some(1.0));
+        assert_eq!(run.std_cap_at(200), Some(0.75));
+        assert_eq!(run.std_cap_at(400), Some(0.5));
+        assert_eq!(run.std_cap_at(700), Some(0.5));
+        assert_eq!(RunConfig::default().std_cap_at(10), None);
+        // The jump preset is the walking preset with jumps and the bound.
+        let jump = TrainConfig::preset("cpu-jump").unwrap();
+        let walk = TrainConfig::preset("cpu").unwrap();
+        assert_eq!(jump.ppo, walk.ppo);
+        assert_eq!(jump.env.commands.jump_rate, 0.1);
+        assert_eq!(walk.env.commands.jump_rate, 0.0);
+        assert_eq!(jump.run.std_cap_at(0), Some(1.0));
+    }
 }
