@@ -57,8 +57,10 @@ enum Command {
 
 #[derive(Args)]
 struct TrainArgs {
-    /// `cpu` (the default: fastest to the targets on a 2-core CPU), `seed`
-    /// (SPEC exactly: 4096 environments, 1500 iterations) or `tiny` (a smoke test).
+    /// `cpu` (the default: fastest to the walking targets on a 2-core CPU),
+    /// `cpu-jump` (`cpu` with jumps learned from the start; walks worse),
+    /// `seed` (SPEC exactly: 4096 environments, 1500 iterations) or `tiny`
+    /// (a smoke test).
     #[arg(long, default_value = "cpu")]
     preset: String,
     /// A TOML file over the preset: sections [run], [env] and [ppo]
