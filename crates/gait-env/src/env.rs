@@ -40,7 +40,24 @@ pub const TERMS: [&str; 10] = [
     "jump_landing",
 ];
 const N_TERMS: usize = TERMS.len();
+/// Where `jump_takeoff` sits in `TERMS` (the apex bonus adds to it).
 const TAKEOFF_TERM: usize = 8;
+const _: () = assert!(same_name(TERMS[TAKEOFF_TERM], "jump_takeoff"));
+
+const fn same_name(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
 
 /// What an episode summed up to, reported when it ends.
 #[derive(Clone, Copy, Debug, PartialEq)]
