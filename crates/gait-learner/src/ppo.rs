@@ -540,8 +540,6 @@ impl Ppo {
         self.step += 1;
     }
 
-    /// Returns and advantages from the stored rollout and the observations
-    /// after it, then `num_learning_epochs` × `num_mini_batches` gradient steps.
     /// Keeps the action std at or below `max` from now on (and lowers it
     /// now): a bound a training schedule can move between updates.
     pub fn set_max_std(&mut self, max: f64) {
@@ -555,6 +553,8 @@ impl Ppo {
         }
     }
 
+    /// Returns and advantages from the stored rollout and the observations
+    /// after it, then `num_learning_epochs` × `num_mini_batches` gradient steps.
     pub fn update(&mut self, last_obs: &[f32]) -> UpdateStats {
         let (no, na, envs) = (self.ac.num_obs(), self.ac.num_actions(), self.envs);
         let steps = self.step;

@@ -194,8 +194,8 @@ impl TrainConfig {
                 // - a bonus once per jump for the highest point reached;
                 // - one jump every 10 s, so walking keeps most of the time;
                 // - 40° of tilt while jumping and for 1 s after.
-                // The weights are small on purpose: at 6× these (60/15/3)
-                // the robot jumped 0.63 m and stopped walking (lin error
+                // The weights are small on purpose: at 60/15/3 (velocity,
+                // apex, landing) the robot jumped 0.63 m and stopped walking (lin error
                 // 0.72 m/s at iteration 250).
                 c.env.commands.jump_rate = 0.1;
                 c.env.jump.height_weight = 0.0;
