@@ -57,8 +57,8 @@ enum Command {
 
 #[derive(Args)]
 struct TrainArgs {
-    /// `cpu` (the default: fastest to the walking targets on a 2-core CPU),
-    /// `cpu-jump` (`cpu` with jumps learned from the start; walks worse),
+    /// `cpu` (the default: walks, turns and jumps after ~30 min on a 2-core
+    /// CPU), `cpu-walk` (walking and turning only, with a bigger network),
     /// `seed` (SPEC exactly: 4096 environments, 1500 iterations) or `tiny`
     /// (a smoke test).
     #[arg(long, default_value = "cpu")]

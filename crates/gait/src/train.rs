@@ -87,7 +87,7 @@ impl Default for RunConfig {
     }
 }
 
-pub const PRESETS: [&str; 4] = ["cpu", "cpu-jump", "seed", "tiny"];
+pub const PRESETS: [&str; 4] = ["cpu", "cpu-walk", "seed", "tiny"];
 
 impl RunConfig {
     /// The bound on the action noise at `iteration` (0-based), if any.
@@ -104,10 +104,10 @@ impl RunConfig {
 
 impl TrainConfig {
     /// `seed`: SPEC exactly (4096 environments × 50 steps, 1500 iterations,
-    /// 512-256-128, the seed's rewards). `cpu` (the default): what reaches
-    /// the walking targets soonest on a 2-core CPU. `cpu-jump`: `cpu` with
-    /// jumps learned from the start. `tiny`: a few seconds of
-    /// everything, for smoke tests.
+    /// 512-256-128, the seed's rewards). `cpu` (the default): walking,
+    /// turning and jumping in 30 minutes on a 2-core CPU. `cpu-walk`: what
+    /// reaches the walking targets soonest, without jumps. `tiny`: a few
+    /// seconds of everything, for smoke tests.
     pub fn preset(name: &str) -> Result<Self> {
         let seed = Self {
             run: RunConfig::default(),
@@ -117,6 +117,72 @@ impl TrainConfig {
         Ok(match name {
             "seed" => seed,
             "cpu" => {
+                let mut c = Self::preset("cpu-walk")?;
+                // Half the network width: 128-64-32 for the actor and the
+                // critic. Learning is three quarters of an iteration on two
+                // cores, and this halves it (1.0 s instead of 2.0 s for
+                // 49,152 samples), so that the ~950 iterations that walking
+                // and jumping together need fit in 30 minutes. Walking,
+                // turning and jumping all fit in it (see the README's run).
+                c.ppo.actor_hidden = vec![128, 64, 32];
+                c.ppo.critic_hidden = vec![128, 64, 32];
+                // Jumps from iteration 100, while the policy still explores
+                // widely (std ≈ 0.9): a hop needs joint targets about 1 rad
+                // from the pose (Kp 20), eight standard deviations of a
+                // trained walking policy's noise, and stages that added jumps
+                // to a walking policy (from iteration 450 or 760, for 100–350
+                // iterations) never got past 0.06 m. Jumps from iteration 0
+                // cost the forward gait: a run so (otherwise the same) walked
+                // backward, sideways and turned, but reached 0.18 m/s for a
+                // 1.0 m/s forward command after 1000 iterations; the first
+                // 100 iterations without jumps find a forward gait first.
+                // The seed's per-second height kernel is off: it paid standing
+                // tall through the take-off, which those stages learned
+                // instead of hopping. What pays instead:
+                // - the upward velocity, only below the commanded apex (its
+                //   integral is the rise to the apex);
+                // - a bonus once per jump for the highest point reached;
+                // - one jump every 10 s, so walking keeps most of the time;
+                // - 40° of tilt while jumping and for 1 s after.
+                // The weights are small on purpose: at 60/15/3 (velocity,
+                // apex, landing) the robot jumped 0.63 m and stopped walking
+                // (lin error 0.72 m/s at iteration 250).
+                c.run
+                    .stages
+                    .insert(0, Stage::new("jumps", 100, "commands.jump_rate = 0.1"));
+                c.env.commands.jump_rate = 0.0;
+                // The seed's narrower tracking kernel exp(−e²/σ²) from
+                // iteration 500, once every gait is found: with Genesis' wide
+                // one to the end, a run overshot 1.0 and 1.5 m/s forward
+                // commands (1.34 and 1.75 m/s at iteration 950: the wide
+                // kernel still paid 63 % for 0.34 m/s off, the seed's 16 %).
+                c.run.stages.push(Stage::new(
+                    "seed kernel",
+                    500,
+                    "rewards.kernel = \"sigma_squared\"",
+                ));
+                c.env.jump.height_weight = 0.0;
+                c.env.jump.velocity_weight = 10.0;
+                c.env.jump.velocity_to_apex = true;
+                c.env.jump.apex_weight = 10.0;
+                c.env.jump.apex_sigma = 0.1;
+                c.env.jump.landing_weight = 1.0;
+                c.env.episode.jump_max_tilt_deg = 40.0;
+                c.env.episode.jump_recovery_s = 1.0;
+                // The action noise is one learned vector for every state, and
+                // the jump rewards pull it up (a run with jumps went from std
+                // 0.88 to 1.45 and forgot how to walk) while walking needs it
+                // to fall (1.0 → 0.59 by iteration 400 without jumps): a
+                // bound falling from 1.0 to 0.5 over 400 iterations.
+                c.run.max_std = Some([1.0, 0.5]);
+                c.run.max_std_iterations = 400;
+                // 950 iterations: 1,567 s (26 min) for the README's run, 1,836 s
+                // for one before it; this machine's speed drifts by a third
+                // from hour to hour (1.4–2.2 s an iteration).
+                c.run.iterations = 950;
+                c
+            }
+            "cpu-walk" => {
                 let mut c = seed;
                 // Joint armature 0.01 kg·m² (MuJoCo Menagerie's Go2, near the
                 // real motors' reflected inertia) instead of Genesis' 0.1: with
@@ -170,51 +236,12 @@ impl TrainConfig {
                          commands.wz = [-1.5, 1.5]",
                     ),
                 ];
-                // No jumps: see `cpu-jump`, which jumps and walks worse.
+                // No jumps (see `cpu`).
                 c.env.commands.jump_rate = 0.0;
                 // About 27 minutes on a 2-core machine (~2.1 s an iteration).
                 c.run.iterations = 760;
                 c.run.save_interval = 50;
                 c.run.print_interval = 10;
-                c
-            }
-            "cpu-jump" => {
-                let mut c = Self::preset("cpu")?;
-                // Jumps from the first iteration, while the policy still
-                // explores widely (std ≈ 1): a hop needs joint targets about
-                // 1 rad from the pose (Kp 20), eight standard deviations of a
-                // trained walking policy's noise, and stages that added jumps
-                // to a walking policy (from iteration 450 or 760, for 100–350
-                // iterations) never got past 0.06 m. The seed's per-second
-                // height kernel is off: it paid standing tall through the
-                // take-off, which those stages learned instead of hopping.
-                // What pays instead:
-                // - the upward velocity, only below the commanded apex (its
-                //   integral is the rise to the apex);
-                // - a bonus once per jump for the highest point reached;
-                // - one jump every 10 s, so walking keeps most of the time;
-                // - 40° of tilt while jumping and for 1 s after.
-                // The weights are small on purpose: at 60/15/3 (velocity,
-                // apex, landing) the robot jumped 0.63 m and stopped walking (lin error
-                // 0.72 m/s at iteration 250).
-                c.env.commands.jump_rate = 0.1;
-                c.env.jump.height_weight = 0.0;
-                c.env.jump.velocity_weight = 10.0;
-                c.env.jump.velocity_to_apex = true;
-                c.env.jump.apex_weight = 10.0;
-                c.env.jump.apex_sigma = 0.1;
-                c.env.jump.landing_weight = 1.0;
-                c.env.episode.jump_max_tilt_deg = 40.0;
-                c.env.episode.jump_recovery_s = 1.0;
-                // The action noise is one learned vector for every state, and
-                // the jump rewards pull it up (a run with jumps went from std
-                // 0.88 to 1.45 and forgot how to walk) while walking needs it
-                // to fall (1.0 → 0.59 by iteration 400 without jumps): a
-                // bound falling from 1.0 to 0.5 over 400 iterations.
-                c.run.max_std = Some([1.0, 0.5]);
-                c.run.max_std_iterations = 400;
-                // About 28 minutes (~2.4 s an iteration).
-                c.run.iterations = 700;
                 c
             }
             "tiny" => {
@@ -745,12 +772,18 @@ mod tests {
         assert_eq!(run.std_cap_at(400), Some(0.5));
         assert_eq!(run.std_cap_at(700), Some(0.5));
         assert_eq!(RunConfig::default().std_cap_at(10), None);
-        // The jump preset is the walking preset with jumps and the bound.
-        let jump = TrainConfig::preset("cpu-jump").unwrap();
-        let walk = TrainConfig::preset("cpu").unwrap();
-        assert_eq!(jump.ppo, walk.ppo);
-        assert_eq!(jump.env.commands.jump_rate, 0.1);
+        // The default preset is the walking preset with a smaller network,
+        // jumps from iteration 100 and the bound.
+        let cpu = TrainConfig::preset("cpu").unwrap();
+        let walk = TrainConfig::preset("cpu-walk").unwrap();
+        assert_eq!(cpu.ppo.num_learning_epochs, walk.ppo.num_learning_epochs);
+        assert_eq!(cpu.ppo.actor_hidden, [128, 64, 32]);
         assert_eq!(walk.env.commands.jump_rate, 0.0);
-        assert_eq!(jump.run.std_cap_at(0), Some(1.0));
+        assert_eq!(cpu.env_at(99).unwrap().commands.jump_rate, 0.0);
+        assert_eq!(cpu.env_at(100).unwrap().commands.jump_rate, 0.1);
+        assert_eq!(cpu.env_at(150).unwrap().commands.vx, [-1.0, 2.0]);
+        assert_eq!(cpu.env_at(150).unwrap().commands.jump_rate, 0.1);
+        assert_eq!(walk.env_at(1000).unwrap().commands.jump_rate, 0.0);
+        assert_eq!(cpu.run.std_cap_at(0), Some(1.0));
     }
 }

@@ -192,10 +192,19 @@ fn bad_training_settings_are_named() {
     let out = run_ok(gait().args(["train", "--print-config"]));
     let parsed: toml::Value = toml::from_str(&out).unwrap();
     let stages = parsed["run"]["stages"].as_array().unwrap();
-    assert_eq!(stages[0]["name"].as_str(), Some("full commands"));
+    let names: Vec<_> = stages.iter().map(|s| s["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["jumps", "full commands", "seed kernel"]);
     assert_eq!(
-        stages[0]["env"]["commands"]["vx"].as_array().unwrap()[1].as_float(),
+        stages[0]["env"]["commands"]["jump_rate"].as_float(),
+        Some(0.1)
+    );
+    assert_eq!(
+        stages[1]["env"]["commands"]["vx"].as_array().unwrap()[1].as_float(),
         Some(2.0)
+    );
+    assert_eq!(
+        stages[2]["env"]["rewards"]["kernel"].as_str(),
+        Some("sigma_squared")
     );
 }
 
