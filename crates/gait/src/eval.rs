@@ -161,6 +161,25 @@ fn tilt_deg(q: &[f32]) -> f64 {
         .to_degrees()
 }
 
+/// The task a checkpoint was trained on, as `gait train` records it
+/// (`None` for a checkpoint without one).
+pub fn trained_task(checkpoint: &Path) -> Result<Option<EnvConfig>> {
+    let (_, info) = ActorCritic::load(checkpoint)?;
+    recorded_task(info.extra.get("env_config"), checkpoint)
+}
+
+fn recorded_task(text: Option<&String>, checkpoint: &Path) -> Result<Option<EnvConfig>> {
+    text.map(|text| {
+        toml::from_str::<EnvConfig>(text).with_context(|| {
+            format!(
+                "{}: its env_config is not a task config",
+                checkpoint.display()
+            )
+        })
+    })
+    .transpose()
+}
+
 #[allow(clippy::needless_range_loop)]
 pub fn evaluate(
     model: &gait_model::Model,
@@ -169,13 +188,8 @@ pub fn evaluate(
     seed: u64,
 ) -> Result<EvalReport> {
     let (policy, info) = ActorCritic::load(checkpoint)?;
-    let env_cfg = match info.extra.get("env_config") {
-        Some(text) => toml::from_str::<EnvConfig>(text).with_context(|| {
-            format!(
-                "{}: its env_config is not a task config",
-                checkpoint.display()
-            )
-        })?,
+    let env_cfg = match recorded_task(info.extra.get("env_config"), checkpoint)? {
+        Some(task) => task,
         None => EnvConfig::preset("seed")?,
     };
     let nominal = env_cfg.commands.nominal_height;
@@ -628,4 +642,40 @@ pub fn velocity_plot(report: &EvalReport) -> Vec<u8> {
         canvas.line(&panel, series(comp + 3), BLUE);
     }
     canvas.to_png()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gait_learner::{Ppo, PpoConfig};
+    use std::collections::BTreeMap;
+
+    /// `gait play --checkpoint` runs the task the checkpoint records (the
+    /// `cpu` preset's armature 0.01, not the seed's 0.1).
+    #[test]
+    fn a_checkpoint_gives_back_the_task_it_was_trained_on() {
+        let dir = std::env::temp_dir().join(format!("gait-trained-task-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ppo = Ppo::new(48, 12, 4, PpoConfig::preset("seed").unwrap());
+        let mut task = EnvConfig::preset("seed").unwrap();
+        task.sim.armature = 0.01;
+        let with = dir.join("with.safetensors");
+        let extra = BTreeMap::from([("env_config".to_string(), task.to_toml())]);
+        ppo.save_checkpoint(&with, 3, &extra).unwrap();
+        let read = trained_task(&with).unwrap().expect("a recorded task");
+        assert_eq!(read.sim.armature, 0.01);
+        assert_eq!(read, task);
+        let without = dir.join("without.safetensors");
+        ppo.save_checkpoint(&without, 3, &BTreeMap::new()).unwrap();
+        assert!(trained_task(&without).unwrap().is_none());
+        let bad = dir.join("bad.safetensors");
+        let extra = BTreeMap::from([("env_config".to_string(), "sim = 3".to_string())]);
+        ppo.save_checkpoint(&bad, 3, &extra).unwrap();
+        let err = format!("{:#}", trained_task(&bad).unwrap_err());
+        assert!(
+            err.contains("bad.safetensors") && err.contains("env_config"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

@@ -150,9 +150,11 @@ struct ExportArgs {
 /// Which task configuration to use.
 #[derive(Args, Clone)]
 struct TaskArgs {
-    /// A built-in preset: `seed` (SPEC exactly) or `genesis`.
-    #[arg(long, default_value = "seed")]
-    preset: String,
+    /// A built-in preset: `seed` (SPEC exactly, the default) or `genesis`.
+    /// `gait play --checkpoint` without a preset, file or override runs the
+    /// task the checkpoint was trained on.
+    #[arg(long)]
+    preset: Option<String>,
     /// A TOML file over the preset.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
@@ -162,6 +164,11 @@ struct TaskArgs {
 }
 
 impl TaskArgs {
+    /// No preset, file or override given.
+    fn is_default(&self) -> bool {
+        self.preset.is_none() && self.config.is_none() && self.overrides.is_empty()
+    }
+
     fn load(&self) -> Result<gait_env::EnvConfig> {
         let text = match &self.config {
             Some(path) => Some(
@@ -176,7 +183,7 @@ impl TaskArgs {
             .map(|p| p.display().to_string())
             .unwrap_or_default();
         Ok(gait_env::EnvConfig::load(
-            &self.preset,
+            self.preset.as_deref().unwrap_or("seed"),
             text.as_deref().map(|t| (name.as_str(), t)),
             &self.overrides,
         )?)
@@ -418,7 +425,17 @@ fn play(args: &PlayArgs) -> Result<()> {
         Some(path) => Source::Replay(gait_viewer::Replay::open(path)?),
         None => {
             let model = args.robot.load()?;
-            let cfg = gait_viewer::play_config(args.task.load()?, args.envs.max(1));
+            // A policy runs in the task it learned (armature, gains, control
+            // rate), unless a task is asked for.
+            let trained = match &args.checkpoint {
+                Some(c) if args.task.is_default() => eval::trained_task(c)?,
+                _ => None,
+            };
+            let task = match trained {
+                Some(task) => task,
+                None => args.task.load()?,
+            };
+            let cfg = gait_viewer::play_config(task, args.envs.max(1));
             let policy = match (&args.checkpoint, &args.onnx) {
                 (Some(c), _) => Some(Policy::from_checkpoint(c)?),
                 (_, Some(o)) => Some(Policy::from_onnx(o)?),
