@@ -127,7 +127,7 @@ impl TrainConfig {
                 c.ppo.actor_hidden = vec![128, 64, 32];
                 c.ppo.critic_hidden = vec![128, 64, 32];
                 // Jumps from iteration 100, while the policy still explores
-                // widely (std ≈ 0.9): a hop needs joint targets about 1 rad
+                // widely (std 0.72 there in the README's run): a hop needs joint targets about 1 rad
                 // from the pose (Kp 20), eight standard deviations of a
                 // trained walking policy's noise, and stages that added jumps
                 // to a walking policy (from iteration 450 or 760, for 100–350
@@ -150,7 +150,6 @@ impl TrainConfig {
                 c.run
                     .stages
                     .insert(0, Stage::new("jumps", 100, "commands.jump_rate = 0.1"));
-                c.env.commands.jump_rate = 0.0;
                 // The seed's narrower tracking kernel exp(−e²/σ²) from
                 // iteration 500, once every gait is found: with Genesis' wide
                 // one to the end, a run overshot 1.0 and 1.5 m/s forward
