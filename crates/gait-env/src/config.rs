@@ -318,6 +318,17 @@ pub struct RandomizationConfig {
     /// Scales of Kp and Kd.
     pub kp_scale: Randomized,
     pub kd_scale: Randomized,
+    /// Joint damping (N·m·s/rad), friction loss (N·m) and armature
+    /// (kg·m²), one value for every joint of a world, drawn per episode:
+    /// the actuator is what differs most between simulators and robots.
+    pub damping: Randomized,
+    pub frictionloss: Randomized,
+    pub armature: Randomized,
+    /// Time from an observation to its action's PD target taking effect, in
+    /// policy steps (1: SPEC's one-step delay), drawn per episode. Each step
+    /// the switch falls on one of the two nearest substeps at random
+    /// (stochastic rounding): sub-step jitter around the episode's latency.
+    pub latency_steps: Randomized,
     /// Random base velocity impulses every `push_interval_s`, up to `push_velocity` (m/s) in xy.
     pub pushes: bool,
     pub push_interval_s: f64,
@@ -350,6 +361,22 @@ impl Default for RandomizationConfig {
             kd_scale: Randomized {
                 enabled: false,
                 range: [0.9, 1.1],
+            },
+            damping: Randomized {
+                enabled: false,
+                range: [0.0, 3.0],
+            },
+            frictionloss: Randomized {
+                enabled: false,
+                range: [0.0, 0.3],
+            },
+            armature: Randomized {
+                enabled: false,
+                range: [0.005, 0.025],
+            },
+            latency_steps: Randomized {
+                enabled: false,
+                range: [0.5, 1.5],
             },
             pushes: false,
             push_interval_s: 5.0,
@@ -408,6 +435,29 @@ impl EnvConfig {
         self.episode.length_s = 1e7;
         self.episode.max_tilt_deg = self.episode.max_tilt_deg.max(45.0);
         self.episode.jump_max_tilt_deg = self.episode.jump_max_tilt_deg.max(45.0);
+        self
+    }
+
+    /// The task at its nominal physics: every randomisation, push and
+    /// observation noise off (gait's own evaluation; `--set` puts back any).
+    pub fn nominal(mut self) -> Self {
+        let r = &mut self.randomization;
+        for x in [
+            &mut r.friction,
+            &mut r.added_base_mass,
+            &mut r.base_com_offset,
+            &mut r.motor_strength,
+            &mut r.kp_scale,
+            &mut r.kd_scale,
+            &mut r.damping,
+            &mut r.frictionloss,
+            &mut r.armature,
+            &mut r.latency_steps,
+        ] {
+            x.enabled = false;
+        }
+        r.pushes = false;
+        self.observation.noise = false;
         self
     }
 

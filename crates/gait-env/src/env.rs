@@ -86,9 +86,13 @@ struct EnvState {
     steps: usize,
     episode_return: f64,
     terms: [f64; N_TERMS],
-    /// a_t, the policy's latest output (policy order), and a_{t−1}, applied now.
+    /// a_t, the policy's latest output (policy order), a_{t−1}, applied now
+    /// (SPEC's one-step delay), and a_{t−2}, for latencies over one step.
     action: Vec<f32>,
     previous_action: Vec<f32>,
+    older_action: Vec<f32>,
+    /// This episode's latency from observation to PD target (policy steps).
+    latency: f64,
     friction: f64,
     done: bool,
     terminated: bool,
@@ -144,7 +148,10 @@ pub struct LocomotionEnv {
     v: Vec<f32>,
     tau: Vec<f32>,
     contacts: Vec<bool>,
+    /// PD targets (model order) before and after this step's switch substep.
     targets: Vec<f32>,
+    targets_after: Vec<f32>,
+    switch: Vec<u32>,
     envs: Vec<EnvState>,
     obs: Vec<f32>,
     privileged: Vec<f32>,
@@ -187,6 +194,40 @@ fn rotation(q: &[f32]) -> [[f64; 3]; 3] {
     ]
 }
 
+/// The torque limit of each joint (model order): the URDF's, the calves'
+/// from `sim.calf_effort`.
+pub fn effort_limits(model: &Model, cfg: &EnvConfig) -> Vec<f64> {
+    model
+        .joints()
+        .map(|j| {
+            if j.name.contains("calf") {
+                cfg.sim.calf_effort
+            } else {
+                j.limits.effort
+            }
+        })
+        .collect()
+}
+
+/// The foot frames whose bodies count as feet (FL, FR, RL, RR).
+pub const FOOT_FRAMES: [&str; 4] = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"];
+
+/// The bodies that carry the feet (FL, FR, RL, RR).
+pub fn foot_bodies(model: &Model) -> [usize; 4] {
+    FOOT_FRAMES.map(|f| model.frame_index(f).map_or(0, |f| model.frames[f].body))
+}
+
+/// The thighs, whose ground contact ends an episode.
+pub fn thigh_bodies(model: &Model) -> Vec<usize> {
+    model
+        .bodies
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.name.contains("thigh"))
+        .map(|(i, _)| i)
+        .collect()
+}
+
 impl LocomotionEnv {
     pub fn new(model: &Model, cfg: EnvConfig) -> Result<Self, EnvError> {
         let n = cfg.num_envs;
@@ -221,16 +262,7 @@ impl LocomotionEnv {
             "elliptic" => Cone::Elliptic,
             other => return Err(EnvError::Cone(other.to_string())),
         };
-        let effort: Vec<f64> = model
-            .joints()
-            .map(|j| {
-                if j.name.contains("calf") {
-                    cfg.sim.calf_effort
-                } else {
-                    j.limits.effort
-                }
-            })
-            .collect();
+        let effort = effort_limits(model, &cfg);
         let sim_cfg = SimConfig {
             dt: cfg.sim.dt,
             substeps: cfg.sim.substeps,
@@ -253,16 +285,8 @@ impl LocomotionEnv {
         for (p, &m) in policy_to_model.iter().enumerate() {
             init_q[7 + m] = default_pose[p] as f32;
         }
-        let body_of_frame = |name: &str| model.frame_index(name).map(|f| model.frames[f].body);
-        let feet =
-            ["FL_foot", "FR_foot", "RL_foot", "RR_foot"].map(|f| body_of_frame(f).unwrap_or(0));
-        let thighs = model
-            .bodies
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| b.name.contains("thigh"))
-            .map(|(i, _)| i)
-            .collect();
+        let feet = foot_bodies(model);
+        let thighs = thigh_bodies(model);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.threads)
             .build()
@@ -280,6 +304,8 @@ impl LocomotionEnv {
                 terms: [0.0; N_TERMS],
                 action: vec![0.0; nj],
                 previous_action: vec![0.0; nj],
+                older_action: vec![0.0; nj],
+                latency: 1.0,
                 friction: cfg.sim.friction,
                 done: false,
                 terminated: false,
@@ -311,6 +337,8 @@ impl LocomotionEnv {
             tau: vec![0.0; n * nj],
             contacts: vec![false; n * nb],
             targets: vec![0.0; n * nj],
+            targets_after: vec![0.0; n * nj],
+            switch: vec![0; n],
             envs,
             obs: vec![0.0; n * OBS_DIM],
             privileged: vec![0.0; n * PRIVILEGED_DIM],
@@ -466,9 +494,14 @@ impl LocomotionEnv {
         self.write_observations();
     }
 
-    /// The PD targets applied in the last step (model order).
+    /// The PD targets in effect at the end of the last step (model order).
     pub fn pd_targets(&self, env: usize) -> &[f32] {
-        &self.targets[env * self.nj..(env + 1) * self.nj]
+        let held = if (self.switch[env] as usize) < self.cfg.sim.substeps {
+            &self.targets_after
+        } else {
+            &self.targets
+        };
+        &held[env * self.nj..(env + 1) * self.nj]
     }
 
     /// The fraction of the velocity command ranges in use (1: all of them).
@@ -502,24 +535,8 @@ impl LocomotionEnv {
                 got: actions.len(),
             });
         }
-        // 1. Actions: clip, keep a_t, target from a_{t−1}.
-        let clip = self.cfg.control.clip_actions as f32;
-        let scale = self.cfg.control.action_scale;
-        let (p2m, default) = (&self.policy_to_model, &self.default_pose);
-        self.pool.install(|| {
-            self.envs
-                .par_iter_mut()
-                .zip(self.targets.par_chunks_mut(nj))
-                .zip(actions.par_chunks(nj))
-                .with_min_len(64)
-                .for_each(|((e, target), a)| {
-                    std::mem::swap(&mut e.previous_action, &mut e.action);
-                    for (p, &x) in a.iter().enumerate() {
-                        e.action[p] = x.clamp(-clip, clip);
-                        target[p2m[p]] = (default[p] + scale * e.previous_action[p] as f64) as f32;
-                    }
-                });
-        });
+        // 1. Actions: clip, keep a_t; the targets of the latency.
+        self.apply_actions(actions);
         // 2. Physics, with pushes.
         let dt = self.cfg.sim.dt;
         if self.cfg.randomization.pushes {
@@ -534,7 +551,8 @@ impl LocomotionEnv {
                 }
             }
         }
-        self.sim.set_all_targets(&self.targets);
+        self.sim
+            .set_all_targets_switching(&self.targets, &self.targets_after, &self.switch);
         self.sim.step();
         self.sim
             .export_state(&mut self.q, &mut self.v, &mut self.tau);
@@ -580,6 +598,52 @@ impl LocomotionEnv {
         // 5. Observations.
         self.write_observations();
         Ok(())
+    }
+
+    /// Clips the actions and sets this step's PD targets. With latency L
+    /// substeps (S a step; SPEC's one-step delay is L = S), a_t takes effect
+    /// L substeps after the observation it answers: for L ≤ S this step
+    /// holds a_{t−1} and switches to a_t at substep L; for L > S it holds
+    /// a_{t−2} and switches to a_{t−1} at substep L − S.
+    fn apply_actions(&mut self, actions: &[f32]) {
+        let nj = self.nj;
+        let clip = self.cfg.control.clip_actions as f32;
+        let scale = self.cfg.control.action_scale;
+        let substeps = self.cfg.sim.substeps as u32;
+        let jitter = self.cfg.randomization.latency_steps.enabled;
+        let (p2m, default) = (&self.policy_to_model, &self.default_pose);
+        self.pool.install(|| {
+            self.envs
+                .par_iter_mut()
+                .zip(self.targets.par_chunks_mut(nj))
+                .zip(self.targets_after.par_chunks_mut(nj))
+                .zip(self.switch.par_iter_mut())
+                .zip(actions.par_chunks(nj))
+                .with_min_len(64)
+                .for_each(|((((e, before), after), switch), a)| {
+                    std::mem::swap(&mut e.older_action, &mut e.previous_action);
+                    std::mem::swap(&mut e.previous_action, &mut e.action);
+                    for (p, &x) in a.iter().enumerate() {
+                        e.action[p] = x.clamp(-clip, clip);
+                    }
+                    let latency = if jitter {
+                        let exact = e.latency * substeps as f64;
+                        ((exact + e.rng.unit()).floor() as u32).min(2 * substeps)
+                    } else {
+                        substeps
+                    };
+                    let (first, then, at) = if latency <= substeps {
+                        (&e.previous_action, &e.action, latency)
+                    } else {
+                        (&e.older_action, &e.previous_action, latency - substeps)
+                    };
+                    for p in 0..nj {
+                        before[p2m[p]] = (default[p] + scale * first[p] as f64) as f32;
+                        after[p2m[p]] = (default[p] + scale * then[p] as f64) as f32;
+                    }
+                    *switch = at;
+                });
+        });
     }
 
     fn evaluate(&mut self) {
@@ -781,7 +845,11 @@ impl LocomotionEnv {
                     draw(&rz.base_com_offset, 0.0),
                     draw(&rz.base_com_offset, 0.0),
                 ],
+                damping: rz.damping.enabled.then(|| draw(&rz.damping, 0.0)),
+                frictionloss: rz.frictionloss.enabled.then(|| draw(&rz.frictionloss, 0.0)),
+                armature: rz.armature.enabled.then(|| draw(&rz.armature, 0.0)),
             };
+            e.latency = draw(&rz.latency_steps, 1.0);
             self.sim.set_world_params(w, &params);
             e.friction = params.friction;
             e.jump = JumpState::default();
@@ -791,6 +859,7 @@ impl LocomotionEnv {
             e.terms = [0.0; N_TERMS];
             e.action.iter_mut().for_each(|x| *x = 0.0);
             e.previous_action.iter_mut().for_each(|x| *x = 0.0);
+            e.older_action.iter_mut().for_each(|x| *x = 0.0);
             e.push_timer = 0.0;
             e.done = false;
             if !cfg.commands.held {

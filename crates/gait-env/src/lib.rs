@@ -8,6 +8,7 @@
 //! [`EnvConfig`]; the `seed` preset is SPEC exactly.
 
 pub mod config;
+pub mod deploy;
 pub mod env;
 pub mod jump;
 pub mod mirror;

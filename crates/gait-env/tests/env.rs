@@ -332,6 +332,96 @@ fn the_same_seed_gives_the_same_numbers_for_any_thread_count() {
     assert_eq!(a, b, "1 and 2 threads");
 }
 
+/// Latency L policy steps: the action answering an observation takes
+/// effect L steps later. 1 is SPEC's delay; 0 applies it at once; 2 holds
+/// the one before. Every step of a rollout agrees with that by hand.
+#[test]
+fn action_latency_picks_the_action_of_its_step() {
+    let go2 = gait_model::builtin::go2();
+    let seed = EnvConfig::preset("seed").unwrap();
+    let default: Vec<f32> = {
+        let mut d = vec![0.0f32; 12];
+        for name in &seed.control.policy_joint_order {
+            d[go2.joint_index(name).unwrap()] = seed.control.default_joint_angles[name] as f32;
+        }
+        d
+    };
+    let fr_hip = go2.joint_index("FR_hip_joint").unwrap();
+    let action = |k: usize| -> Vec<f32> {
+        let mut a = vec![0.0; 12];
+        a[0] = 0.1 * (k + 1) as f32;
+        a
+    };
+    for (latency, delay) in [
+        (None, 1usize),
+        (Some(1.0), 1),
+        (Some(0.0), 0),
+        (Some(2.0), 2),
+    ] {
+        let mut cfg = EnvConfig {
+            num_envs: 1,
+            threads: 1,
+            ..seed.clone()
+        };
+        if let Some(l) = latency {
+            cfg.randomization.latency_steps.enabled = true;
+            cfg.randomization.latency_steps.range = [l, l];
+        }
+        let mut e = LocomotionEnv::new(&go2, cfg).unwrap();
+        for k in 0..5 {
+            e.step(&action(k)).unwrap();
+            let mut want = default.clone();
+            if k >= delay {
+                want[fr_hip] += 0.25 * action(k - delay)[0];
+            }
+            assert_eq!(e.pd_targets(0), &want[..], "latency {latency:?}, step {k}");
+        }
+    }
+    // Half a step: the target switches at the middle substep, so after the
+    // step the new action's target holds.
+    let mut cfg = EnvConfig {
+        num_envs: 1,
+        threads: 1,
+        ..seed.clone()
+    };
+    cfg.randomization.latency_steps.enabled = true;
+    cfg.randomization.latency_steps.range = [0.5, 0.5];
+    let mut e = LocomotionEnv::new(&go2, cfg).unwrap();
+    e.step(&action(0)).unwrap();
+    assert!((e.pd_targets(0)[fr_hip] - (default[fr_hip] + 0.025)).abs() < 1e-7);
+}
+
+/// Actuator randomisation draws per environment within its range, and the
+/// eval task (`nominal`) switches every randomisation off.
+#[test]
+fn actuator_randomisation_and_the_nominal_task() {
+    let mut cfg = EnvConfig {
+        num_envs: 16,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    cfg.randomization.damping.enabled = true;
+    cfg.randomization.frictionloss.enabled = true;
+    cfg.randomization.armature.enabled = true;
+    cfg.randomization.latency_steps.enabled = true;
+    cfg.observation.noise = true;
+    cfg.randomization.pushes = true;
+    let go2 = gait_model::builtin::go2();
+    let mut e = LocomotionEnv::new(&go2, cfg.clone()).unwrap();
+    let stand = vec![0.0f32; 16 * 12];
+    for _ in 0..50 {
+        e.step(&stand).unwrap();
+    }
+    // Damped worlds (up to 3 N·m·s/rad) settle differently from each other.
+    let z: Vec<f32> = (0..16).map(|w| e.state(w).0[2]).collect();
+    assert!(z.iter().any(|&a| z.iter().any(|&b| (a - b).abs() > 1e-4)));
+    let nominal = cfg.nominal();
+    let r = &nominal.randomization;
+    assert!(!r.damping.enabled && !r.frictionloss.enabled && !r.armature.enabled);
+    assert!(!r.latency_steps.enabled && !r.friction.enabled && !r.pushes);
+    assert!(!nominal.observation.noise);
+}
+
 #[test]
 fn randomisation_and_privileged_observations() {
     let mut cfg = EnvConfig {

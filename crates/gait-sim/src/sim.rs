@@ -120,6 +120,13 @@ pub struct WorldParams {
     pub added_base_mass: f64,
     /// Shift of the base's centre of mass (m, base frame).
     pub base_com_offset: [f64; 3],
+    /// Joint damping (N·m·s/rad), friction loss (N·m) and armature (kg·m²)
+    /// of every joint of this world; `None` keeps the configured per-joint
+    /// values. What differs most between simulators and robots: a policy
+    /// trained on one actuator stands still on another.
+    pub damping: Option<f64>,
+    pub frictionloss: Option<f64>,
+    pub armature: Option<f64>,
 }
 
 /// Everything that is the same for every world, in the simulator's scalar.
@@ -132,8 +139,10 @@ struct Consts<S: Scalar> {
     slots: usize,
     h: f64,
     effort: Vec<f64>,
+    /// The configured per-joint values (the worlds' own are in their packs).
     damping: Vec<f64>,
     frictionloss: Vec<f64>,
+    armature: Vec<f64>,
     lower: Vec<f64>,
     upper: Vec<f64>,
     /// MuJoCo's `body_invweight0` (translation) and `dof_invweight0`.
@@ -224,7 +233,11 @@ impl<T: Real> Rows<T> {
 struct Pack<T: Real> {
     q: Vec<T>,
     v: Vec<T>,
+    /// PD targets before substep `switch` of the step, and from it on: a
+    /// new target takes effect part-way through a step (actuator latency).
     target: Vec<T>,
+    next_target: Vec<T>,
+    switch: T,
     torque: Vec<T>,
     /// Per body: force (3) and torque (3), world frame, at the body's centre of mass.
     external: Vec<T>,
@@ -237,6 +250,11 @@ struct Pack<T: Real> {
     body_contact: Vec<T>,
     /// Friction, kp, kd, motor strength per lane.
     params: [T; PARAMS],
+    /// Per joint and lane: damping, friction loss, and armature above the
+    /// configured one (added to the mass matrix's diagonal).
+    damping: Vec<T>,
+    frictionloss: Vec<T>,
+    armature_delta: Vec<T>,
     /// The base's mass properties per lane.
     base_inertia: crate::spatial::BodyInertia<T>,
     /// Contact slots left out by the `max_contacts` cap, summed over substeps.
@@ -372,7 +390,9 @@ impl<T: Real> Sim<T> {
             Some(e) => e.clone(),
             None => model.joints().map(|j| j.limits.effort).collect(),
         };
-        let tree = Tree::<T::Scalar>::new(&model);
+        let mut tree = Tree::<T::Scalar>::new(&model);
+        // The configured gravity (it was ignored: the tree's default held).
+        tree.gravity = config.gravity.map(T::Scalar::of);
         let tree64 = Tree::<f64>::new(&model);
         let (body_invweight, dof_invweight) = inverse_weights(&model, &tree64);
         let (geoms, slots) = collision::compile_geoms(&model);
@@ -390,6 +410,7 @@ impl<T: Real> Sim<T> {
             effort,
             damping: joints.iter().map(|j| j.dynamics.damping).collect(),
             frictionloss: joints.iter().map(|j| j.dynamics.friction).collect(),
+            armature: joints.iter().map(|j| j.dynamics.armature).collect(),
             lower: joints
                 .iter()
                 .map(|j| {
@@ -463,6 +484,8 @@ impl<T: Real> Sim<T> {
             q: vec![T::zero(); nq],
             v: vec![T::zero(); nv],
             target: vec![T::zero(); nj],
+            next_target: vec![T::zero(); nj],
+            switch: T::zero(),
             torque: vec![T::zero(); nj],
             external: vec![T::zero(); nb * 6],
             any_external: false,
@@ -470,6 +493,9 @@ impl<T: Real> Sim<T> {
             contacts: T::zero(),
             body_contact: vec![T::zero(); nb],
             params: [T::zero(); PARAMS],
+            damping: vec![T::zero(); nj],
+            frictionloss: vec![T::zero(); nj],
+            armature_delta: vec![T::zero(); nj],
             base_inertia: dynamics::body_inertia(&consts.tree, 0),
             dropped: 0,
         };
@@ -538,6 +564,9 @@ impl<T: Real> Sim<T> {
             motor_strength: 1.0,
             added_base_mass: 0.0,
             base_com_offset: [0.0; 3],
+            damping: None,
+            frictionloss: None,
+            armature: None,
         }
     }
 
@@ -551,6 +580,15 @@ impl<T: Real> Sim<T> {
             .zip([p.friction, p.kp, p.kd, p.motor_strength])
         {
             cell.set_lane(lane, T::Scalar::of(x));
+        }
+        let c = &self.consts;
+        for j in 0..c.effort.len() {
+            let d = p.damping.unwrap_or(c.damping[j]);
+            let f = p.frictionloss.unwrap_or(c.frictionloss[j]);
+            let a = p.armature.map_or(0.0, |a| a - c.armature[j]);
+            pk.damping[j].set_lane(lane, T::Scalar::of(d));
+            pk.frictionloss[j].set_lane(lane, T::Scalar::of(f));
+            pk.armature_delta[j].set_lane(lane, T::Scalar::of(a));
         }
         // The base's mass properties with the payload and the shifted centre
         // of mass, in the (m, m c, I about the origin) form of the dynamics.
@@ -595,7 +633,10 @@ impl<T: Real> Sim<T> {
     /// PD position targets of a world, one per joint in model order.
     pub fn set_targets(&mut self, world: usize, targets: &[T::Scalar]) {
         let (pack, lane) = Self::locate(world);
-        Self::put(&mut self.packs[pack].target, lane, targets);
+        let pk = &mut self.packs[pack];
+        Self::put(&mut pk.target, lane, targets);
+        Self::put(&mut pk.next_target, lane, targets);
+        pk.switch.set_lane(lane, T::Scalar::ZERO);
     }
 
     /// PD targets of every world at once: `worlds × joints` values, world by
@@ -609,9 +650,40 @@ impl<T: Real> Sim<T> {
         );
         for (w, t) in targets.chunks(nj.max(1)).enumerate() {
             let (pack, lane) = Self::locate(w);
-            for (cell, &x) in self.packs[pack].target.iter_mut().zip(t) {
-                cell.set_lane(lane, x);
+            let pk = &mut self.packs[pack];
+            for k in 0..nj {
+                pk.target[k].set_lane(lane, t[k]);
+                pk.next_target[k].set_lane(lane, t[k]);
             }
+            pk.switch.set_lane(lane, T::Scalar::ZERO);
+        }
+    }
+
+    /// PD targets that change part-way through the next step: world `w`
+    /// holds `before` for its first `switch[w]` substeps and `after` from
+    /// then on (`switch[w] ≥ substeps`: `before` all step). Actuator
+    /// latency below one policy step, and its jitter.
+    pub fn set_all_targets_switching(
+        &mut self,
+        before: &[T::Scalar],
+        after: &[T::Scalar],
+        switch: &[u32],
+    ) {
+        let nj = self.joint_count();
+        assert!(
+            before.len() == self.worlds * nj
+                && after.len() == self.worlds * nj
+                && switch.len() == self.worlds,
+            "expected worlds × joints targets and one switch per world"
+        );
+        for w in 0..self.worlds {
+            let (pack, lane) = Self::locate(w);
+            let pk = &mut self.packs[pack];
+            for k in 0..nj {
+                pk.target[k].set_lane(lane, before[w * nj + k]);
+                pk.next_target[k].set_lane(lane, after[w * nj + k]);
+            }
+            pk.switch.set_lane(lane, T::Scalar::of(switch[w] as f64));
         }
     }
 
@@ -660,6 +732,11 @@ impl<T: Real> Sim<T> {
             (p.q.len()
                 + p.v.len()
                 + p.target.len()
+                + p.next_target.len()
+                + p.damping.len()
+                + p.frictionloss.len()
+                + p.armature_delta.len()
+                + 1
                 + p.torque.len()
                 + p.external.len()
                 + p.warm.len()
@@ -761,8 +838,8 @@ impl<T: Real> Sim<T> {
             let thread = rayon::current_thread_index().unwrap_or(0);
             let mut s = scratch[thread].lock().expect("scratch lock");
             pack.body_contact.iter_mut().for_each(|x| *x = T::zero());
-            for _ in 0..substeps {
-                substep(c, &mut s, pack);
+            for i in 0..substeps {
+                substep(c, &mut s, pack, i);
             }
         };
         if self.pool.current_num_threads() == 1 || self.packs.len() <= 2 {
@@ -787,11 +864,13 @@ impl<T: Real> Sim<T> {
 
 /// One substep of one pack. Returns the number of active contacts per lane.
 #[allow(clippy::too_many_arguments)]
-fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T>) {
+fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T>, index: usize) {
     let Pack {
         q,
         v,
         target,
+        next_target,
+        switch,
         torque,
         external,
         any_external,
@@ -799,9 +878,14 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
         contacts,
         body_contact,
         params,
+        damping,
+        frictionloss,
+        armature_delta,
         base_inertia,
         dropped,
     } = pack;
+    // Lanes whose new target has taken effect by this substep.
+    let switched = (*switch - T::from_f64(index as f64 + 0.5)).negative_mask();
     let external = if *any_external {
         Some(&external[..])
     } else {
@@ -820,6 +904,10 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
     dynamics::world_poses(tree, &mut s.dynamics);
     dynamics::bias_forces(tree, v, &mut s.dynamics, &mut s.nle);
     dynamics::mass_matrix(tree, &mut s.dynamics, &mut s.m);
+    for (j, &da) in armature_delta.iter().enumerate() {
+        let k = base + j;
+        s.m[k * nv + k] += da;
+    }
     for b in 0..nb {
         let w = s.dynamics.world[b];
         if b == 0 {
@@ -841,7 +929,8 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
         let k = base + j;
         let qj = q[tree.q_index[j + 1]];
         // Motor strength scales the torque and its limit alike.
-        let raw = strength * (kp * (target[j] - qj) - kd * v[k]);
+        let goal = T::select(switched, next_target[j], target[j]);
+        let raw = strength * (kp * (goal - qj) - kd * v[k]);
         let e = T::from_f64(c.effort[j]) * strength;
         let tau = raw.max(-e).min(e);
         torque[j] = tau;
@@ -849,7 +938,7 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
         // (MuJoCo 4's implicitfast skips clamped actuators).
         let unsaturated = (raw.abs() - e).negative_mask();
         s.kv_eff[k] = strength * kd * unsaturated;
-        s.f_smooth[k] = tau - T::from_f64(c.damping[j]) * v[k] - s.nle[k];
+        s.f_smooth[k] = tau - damping[j] * v[k] - s.nle[k];
     }
     for k in 0..base {
         s.f_smooth[k] = -s.nle[k];
@@ -1031,7 +1120,8 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
             rows.warm[i] = slots4 + 2 * j + side;
             rows.n += 1;
         }
-        if c.frictionloss[j] > 0.0 && rows.n < rows.cap {
+        let floss = frictionloss[j];
+        if floss.any_positive() && rows.n < rows.cap {
             let i = rows.n;
             let row = &mut rows.j[i * nv..(i + 1) * nv];
             row.iter_mut().for_each(|x| *x = zero);
@@ -1044,8 +1134,9 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
             rows.aref[i] = -b_imp * v[k];
             rows.r[i] = ((one - d) / d * T::from_f64(c.dof_invweight[k])).max(T::from_f64(1e-15));
             rows.bound[i] = RowBound::Box;
-            rows.limit[i] = T::from_f64(c.frictionloss[j]);
-            rows.mask[i] = one;
+            rows.limit[i] = floss;
+            // Lanes without friction loss keep the row inert.
+            rows.mask[i] = (-floss).negative_mask();
             rows.warm[i] = slots4 + 2 * nj + j;
             rows.n += 1;
         }
@@ -1109,7 +1200,7 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
     }
     for j in 0..nj {
         let k = base + j;
-        s.m[k * nv + k] += h * (T::from_f64(c.damping[j]) + s.kv_eff[k]);
+        s.m[k * nv + k] += h * (damping[j] + s.kv_eff[k]);
     }
     dynamics::copy_pattern(tree, &s.m, &mut s.factor);
     dynamics::factor(tree, &mut s.factor, &mut s.inv_d);

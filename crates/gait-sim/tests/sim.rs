@@ -273,3 +273,155 @@ fn friction_is_a_per_world_setting() {
     // v²/(2μg): half the friction, twice the distance.
     assert!((b / a - 2.0).abs() < 0.05, "{a} {b}");
 }
+
+/// Go2s stepping in place (targets swinging about the pose) for `steps`.
+fn swinging(sim: &mut Sim<F64x4>, worlds: usize, pose: &[f64], steps: usize) {
+    // On the ground, or well above it without gravity.
+    let z = if sim.config().gravity[2] == 0.0 {
+        1.0
+    } else {
+        0.34
+    };
+    let mut q = vec![0.0, 0.0, z, 0.0, 0.0, 0.0, 1.0];
+    q.extend(pose);
+    for w in 0..worlds {
+        sim.set_state(w, &q, &[0.0; 18]);
+    }
+    for n in 0..steps {
+        let phase = n as f64 * 0.3;
+        let targets: Vec<f64> = (0..worlds)
+            .flat_map(|_| {
+                pose.iter()
+                    .enumerate()
+                    .map(move |(j, &p)| p + 0.4 * (phase + j as f64).sin())
+            })
+            .collect();
+        sim.set_all_targets(&targets);
+        sim.step();
+    }
+}
+
+/// Per-world damping, friction loss and armature (domain randomisation) act
+/// exactly as the same values configured for every world (the path the
+/// MuJoCo traces check), and only in their world.
+#[test]
+fn per_world_actuator_parameters_equal_the_configured_ones() {
+    use gait_sim::sim::WorldParams;
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let gap = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    let run = |base: &SimConfig, own: WorldParams, configured: SimConfig| {
+        let mut mixed = Sim::<F64x4>::new(&go2, base.clone(), 2, 1).unwrap();
+        let nominal = mixed.nominal_params();
+        mixed.set_world_params(
+            1,
+            &WorldParams {
+                damping: own.damping,
+                frictionloss: own.frictionloss,
+                armature: own.armature,
+                ..nominal
+            },
+        );
+        let mut plain = Sim::<F64x4>::new(&go2, base.clone(), 1, 1).unwrap();
+        let mut same = Sim::<F64x4>::new(&go2, configured, 1, 1).unwrap();
+        swinging(&mut mixed, 2, &pose, 60);
+        swinging(&mut plain, 1, &pose, 60);
+        swinging(&mut same, 1, &pose, 60);
+        assert_eq!(
+            mixed.q(0),
+            plain.q(0),
+            "world 0 keeps the configured values"
+        );
+        (gap(&mixed.q(1), &same.q(0)), gap(&mixed.q(1), &mixed.q(0)))
+    };
+    let base = SimConfig {
+        armature: Some(0.01),
+        damping: Some(0.0),
+        frictionloss: Some(0.0),
+        ..SimConfig::default()
+    };
+    let mut own = base.clone();
+    let nominal = Sim::<f64>::new(&go2, base.clone(), 1, 1)
+        .unwrap()
+        .nominal_params();
+    // Damping and friction loss, on the ground (contacts, limits, friction rows).
+    let (same, changed) = run(
+        &base,
+        WorldParams {
+            damping: Some(2.0),
+            frictionloss: Some(0.2),
+            ..nominal
+        },
+        SimConfig {
+            damping: Some(2.0),
+            frictionloss: Some(0.2),
+            ..base.clone()
+        },
+    );
+    assert!(same < 1e-12, "damping and friction loss: {same}");
+    assert!(changed > 1e-2, "they slow the legs: {changed}");
+    // Armature, in the air without gravity: a delta on the mass matrix's
+    // diagonal instead of the composite-rigid-body pass, equal to rounding.
+    // (On the ground the constraints' regularisation still uses the
+    // configured armature's inverse weights, as a compiled MuJoCo model would.)
+    own.gravity = [0.0; 3];
+    let (same, changed) = run(
+        &own,
+        WorldParams {
+            armature: Some(0.04),
+            ..nominal
+        },
+        SimConfig {
+            armature: Some(0.04),
+            ..own.clone()
+        },
+    );
+    assert!(same < 1e-9, "armature: {same}");
+    assert!(changed > 1e-3, "armature slows the legs: {changed}");
+}
+
+/// A new PD target takes effect at the substep the switch names: four
+/// substeps that switch at the second equal two substeps on the old target
+/// then two on the new, stepped one substep at a time.
+#[test]
+fn a_target_switch_takes_effect_at_its_substep() {
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let cfg = SimConfig {
+        armature: Some(0.01),
+        ..SimConfig::default()
+    };
+    let fine = SimConfig {
+        dt: cfg.dt / cfg.substeps as f64,
+        substeps: 1,
+        ..cfg.clone()
+    };
+    let mut q = vec![0.0, 0.0, 0.34, 0.0, 0.0, 0.0, 1.0];
+    q.extend(&pose);
+    let before: Vec<f64> = pose.iter().map(|p| p + 0.3).collect();
+    let after: Vec<f64> = pose.iter().map(|p| p - 0.3).collect();
+    for switch in [0u32, 2, 4] {
+        let mut a = Sim::<f64>::new(&go2, cfg.clone(), 1, 1).unwrap();
+        a.set_state(0, &q, &[0.0; 18]);
+        a.set_all_targets_switching(&before, &after, &[switch]);
+        a.step();
+        let mut b = Sim::<f64>::new(&go2, fine.clone(), 1, 1).unwrap();
+        b.set_state(0, &q, &[0.0; 18]);
+        for i in 0..4 {
+            b.set_all_targets(if i < switch { &before } else { &after });
+            b.step();
+        }
+        let d = a
+            .q(0)
+            .iter()
+            .zip(b.q(0))
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(d < 1e-12, "switch at {switch}: {d}");
+    }
+}

@@ -161,6 +161,23 @@ fn tilt_deg(q: &[f32]) -> f64 {
         .to_degrees()
 }
 
+/// Changes to the task an evaluation runs (a robustness sweep: damping,
+/// friction, mass, latency, gains): a TOML file, then `key=value`
+/// overrides, over the checkpoint's task at its nominal physics.
+#[derive(Clone, Debug, Default)]
+pub struct TaskChanges {
+    /// (origin for errors, TOML text).
+    pub file: Option<(String, String)>,
+    pub overrides: Vec<String>,
+}
+
+impl TaskChanges {
+    pub fn apply(&self, task: EnvConfig) -> Result<EnvConfig> {
+        let file = self.file.as_ref().map(|(o, t)| (o.as_str(), t.as_str()));
+        Ok(gait_env::config::layered(&task, file, &self.overrides)?)
+    }
+}
+
 /// The task a checkpoint was trained on, as `gait train` records it
 /// (`None` for a checkpoint without one).
 pub fn trained_task(checkpoint: &Path) -> Result<Option<EnvConfig>> {
@@ -186,12 +203,14 @@ pub fn evaluate(
     checkpoint: &Path,
     envs_per_scenario: usize,
     seed: u64,
+    changes: &TaskChanges,
 ) -> Result<EvalReport> {
     let (policy, info) = ActorCritic::load(checkpoint)?;
     let env_cfg = match recorded_task(info.extra.get("env_config"), checkpoint)? {
         Some(task) => task,
         None => EnvConfig::preset("seed")?,
     };
+    let env_cfg = changes.apply(env_cfg.nominal())?;
     let nominal = env_cfg.commands.nominal_height;
     let list = scenarios(env_cfg.commands.height);
     let k = envs_per_scenario.max(1);

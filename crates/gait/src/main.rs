@@ -105,6 +105,13 @@ struct EvalArgs {
     /// Print the JSON report instead of the table.
     #[arg(long)]
     json: bool,
+    /// A TOML file of task changes over the checkpoint's task (which runs
+    /// at its nominal physics: no randomisation, pushes or noise).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// `key.path=value` task changes, e.g. `--set sim.damping=2.0`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
 }
 
 #[derive(Args)]
@@ -397,9 +404,22 @@ fn main() -> Result<()> {
 
 fn export(args: &ExportArgs) -> Result<()> {
     let (policy, info) = gait_learner::ActorCritic::load(&args.checkpoint)?;
+    let task = match eval::trained_task(&args.checkpoint)? {
+        Some(task) => task,
+        None => gait_env::EnvConfig::preset("seed")?,
+    };
+    let robot = gait_model::builtin::go2();
+    let contract = gait_env::deploy::contract(
+        &robot,
+        &task,
+        "go2",
+        &sha256_hex(gait_model::builtin::GO2_URDF.as_bytes()),
+    );
+    let contract_json = serde_json::to_string_pretty(&contract)?;
     let mut metadata = vec![
         ("checkpoint", args.checkpoint.display().to_string()),
         ("iteration", info.iteration.to_string()),
+        (gait_env::deploy::METADATA_KEY, contract_json.clone()),
     ];
     // The trainer records the task's layout; pass it on to deployment.
     for (key, value) in &info.extra {
@@ -408,15 +428,32 @@ fn export(args: &ExportArgs) -> Result<()> {
     let model = gait_learner::onnx::export_policy(&policy, &metadata);
     gait_learner::checkpoint::write_atomic(&args.onnx, &model)
         .with_context(|| format!("cannot write {}", args.onnx.display()))?;
+    let contract_path = deploy_path(&args.onnx);
+    gait_learner::checkpoint::write_atomic(&contract_path, contract_json.as_bytes())
+        .with_context(|| format!("cannot write {}", contract_path.display()))?;
     println!(
-        "wrote {} ({} bytes): obs [batch, {}] -> actions [batch, {}], iteration {}",
+        "wrote {} ({} bytes): obs [batch, {}] -> actions [batch, {}], iteration {}; deploy contract {}",
         args.onnx.display(),
         model.len(),
         policy.num_obs(),
         policy.num_actions(),
-        info.iteration
+        info.iteration,
+        contract_path.display()
     );
     Ok(())
+}
+
+/// `policy.onnx` → `policy.deploy.json`, beside it.
+fn deploy_path(onnx: &std::path::Path) -> PathBuf {
+    onnx.with_extension("deploy.json")
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 fn play(args: &PlayArgs) -> Result<()> {
@@ -543,7 +580,19 @@ fn train_cmd(args: &TrainArgs) -> Result<()> {
 
 fn eval_cmd(args: &EvalArgs) -> Result<()> {
     let model = gait_model::builtin::go2();
-    let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed)?;
+    let file = match &args.config {
+        Some(path) => Some((
+            path.display().to_string(),
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+        )),
+        None => None,
+    };
+    let changes = eval::TaskChanges {
+        file,
+        overrides: args.overrides.clone(),
+    };
+    let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
     let out = args.out.clone().unwrap_or_else(|| {
         args.checkpoint
             .parent()

@@ -175,6 +175,13 @@ impl TrainConfig {
                 // bound falling from 1.0 to 0.5 over 400 iterations.
                 c.run.max_std = Some([1.0, 0.5]);
                 c.run.max_std_iterations = 400;
+                // Training for transfer: a policy must walk on actuators and
+                // ground it never saw exactly. Without this the policy
+                // learned gait's undamped joints and stood still on MuJoCo
+                // Menagerie's Go2 (damping 2, friction loss 0.2; 0.04 m/s for
+                // a 1.0 m/s command). Every range covers Menagerie's value
+                // with margin (the README's transfer table).
+                transfer_randomisation(&mut c.env);
                 // 950 iterations: 1,567 s (26 min) for the README's run, 1,836 s
                 // for one before it; this machine's speed drifts by a third
                 // from hour to hour (1.4–2.2 s an iteration).
@@ -391,6 +398,35 @@ pub struct Trainer {
 }
 
 /// The checkpoint file of iteration `it` in a run folder.
+/// What differs between simulators, and between a simulator and the robot,
+/// drawn per episode and per world (the `cpu` preset's; `seed` keeps SPEC's
+/// exact physics).
+pub fn transfer_randomisation(env: &mut EnvConfig) {
+    use gait_env::config::Randomized;
+    let on = |lo: f64, hi: f64| Randomized {
+        enabled: true,
+        range: [lo, hi],
+    };
+    let r = &mut env.randomization;
+    // Menagerie's Go2: damping 2, friction loss 0.2, armature 0.01.
+    r.damping = on(0.0, 2.5);
+    r.frictionloss = on(0.0, 0.3);
+    r.armature = on(0.005, 0.025);
+    r.kp_scale = on(0.85, 1.15);
+    r.kd_scale = on(0.8, 1.25);
+    r.motor_strength = on(0.9, 1.1);
+    // Menagerie: 0.6 on the body, 0.8 on the feet.
+    r.friction = on(0.4, 1.25);
+    r.added_base_mass = on(-1.0, 3.0);
+    r.base_com_offset = on(-0.03, 0.03);
+    // SPEC's one-step delay, ± half a step, with sub-step jitter.
+    r.latency_steps = on(0.5, 1.5);
+    r.pushes = true;
+    r.push_interval_s = 8.0;
+    r.push_velocity = 0.5;
+    env.observation.noise = true;
+}
+
 pub fn checkpoint_path(run_dir: &Path, it: u64) -> PathBuf {
     run_dir.join(format!("model_{it}.safetensors"))
 }

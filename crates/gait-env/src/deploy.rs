@@ -1,0 +1,289 @@
+//! The deploy contract: everything a program that runs an exported policy
+//! on another simulator or on the robot needs, and nothing it must guess.
+//! `gait export` writes it beside the ONNX (`*.deploy.json`) and into the
+//! ONNX's `metadata_props` (key [`METADATA_KEY`]); `tools/sim2sim_mujoco.py`
+//! runs a policy from it alone.
+//!
+//! The loop it describes, every `control.dt` seconds:
+//! 1. observe (the `observation` blocks, in order, each `(x − offset) · scale`);
+//! 2. `actions = policy(obs)`, clipped to `±control.clip_actions`;
+//! 3. the PD target of joint i is `default_angle_i + action_scale · action_i`,
+//!    taking effect `control.action_delay_steps` policy steps after the
+//!    observation (1: the action computed now is applied from the next step);
+//! 4. at every physics step, `τ_i = clamp(kp_i (q*_i − q_i) − kd_i q̇_i, ±effort_limit_i)`.
+
+use std::collections::BTreeMap;
+
+use gait_model::Model;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{EnvConfig, RandomizationConfig};
+use crate::env::{effort_limits, foot_bodies, thigh_bodies, FOOT_FRAMES, OBS_DIM};
+use crate::jump::JumpConfig;
+
+/// The ONNX metadata key that holds the contract's JSON.
+pub const METADATA_KEY: &str = "gait_deploy";
+/// This layout's name and version.
+pub const FORMAT: &str = "gait-deploy/1";
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeployContract {
+    pub format: String,
+    pub robot: RobotInfo,
+    pub policy: PolicyIo,
+    /// In the policy's order (actions and the per-joint observation blocks).
+    pub joints: Vec<JointSpec>,
+    pub control: Control,
+    pub observation: Vec<ObservationBlock>,
+    pub commands: Commands,
+    pub bodies: Bodies,
+    /// What the policy was trained on (for sim-to-sim set-ups and sweeps):
+    /// the nominal physics and the randomisation ranges around it.
+    pub training: Training,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotInfo {
+    pub name: String,
+    /// SHA-256 of the URDF text the policy was trained on.
+    pub urdf_sha256: String,
+    pub mass_kg: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PolicyIo {
+    pub input: String,
+    pub output: String,
+    pub obs_dim: usize,
+    pub action_dim: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointSpec {
+    pub name: String,
+    pub default_angle: f64,
+    pub kp: f64,
+    pub kd: f64,
+    pub effort_limit: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Control {
+    /// Policy period (s) and the physics steps in it during training.
+    pub dt: f64,
+    pub substeps: usize,
+    pub action_scale: f64,
+    pub clip_actions: f64,
+    /// Policy steps from an observation to its action's target taking effect.
+    pub action_delay_steps: f64,
+    /// Where PD runs: at every physics step, from the latest target.
+    pub pd: String,
+}
+
+/// `size` numbers from `start`: `(x − offset) · scale`, per element.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObservationBlock {
+    pub name: String,
+    pub start: usize,
+    pub size: usize,
+    pub scale: Vec<f64>,
+    pub description: String,
+    /// Half-width of the uniform noise training added (before scaling); 0: none.
+    pub training_noise: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Commands {
+    /// The `commands` observation block, element by element.
+    pub layout: Vec<String>,
+    pub scales: Vec<f64>,
+    /// Trained ranges (min, max) of vx, vy (m/s), wz (rad/s), height (m).
+    pub ranges: BTreeMap<String, [f64; 2]>,
+    /// The height command while standing or walking (m).
+    pub nominal_height: f64,
+    /// The jump command's apex range (m) and the state machine that turns a
+    /// trigger into the jump_active / jump_phase inputs.
+    pub jump_apex: [f64; 2],
+    pub jump: JumpConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Bodies {
+    /// The base (free-floating root) body.
+    pub base: String,
+    /// Bodies that carry the feet (FL, FR, RL, RR) and the foot frames.
+    pub feet: Vec<String>,
+    pub foot_frames: Vec<String>,
+    /// Bodies whose contact with the ground is a fall.
+    pub termination_contact: Vec<String>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Training {
+    /// Episodes start with the base this high (m), at the default angles.
+    pub init_height: f64,
+    pub friction: f64,
+    pub cone: String,
+    pub armature: f64,
+    pub damping: f64,
+    pub frictionloss: f64,
+    pub randomization: RandomizationConfig,
+}
+
+/// The contract of a policy trained on `cfg` with `model` (whose URDF text
+/// hashes to `urdf_sha256`).
+pub fn contract(
+    model: &Model,
+    cfg: &EnvConfig,
+    robot_name: &str,
+    urdf_sha256: &str,
+) -> DeployContract {
+    let order = &cfg.control.policy_joint_order;
+    let effort = effort_limits(model, cfg);
+    let joints = order
+        .iter()
+        .map(|name| JointSpec {
+            name: name.clone(),
+            default_angle: cfg
+                .control
+                .default_joint_angles
+                .get(name)
+                .copied()
+                .unwrap_or(0.0),
+            kp: cfg.sim.kp,
+            kd: cfg.sim.kd,
+            effort_limit: model.joint_index(name).map_or(f64::NAN, |j| effort[j]),
+        })
+        .collect::<Vec<_>>();
+    let nj = joints.len();
+    let o = &cfg.observation;
+    let noise = |x: f64| if o.noise { x } else { 0.0 };
+    let block =
+        |name: &str, start: usize, size: usize, scale: Vec<f64>, description: &str, n: f64| {
+            ObservationBlock {
+                name: name.into(),
+                start,
+                size,
+                scale,
+                description: description.into(),
+                training_noise: n,
+            }
+        };
+    let observation = vec![
+        block(
+            "base_ang_vel",
+            0,
+            3,
+            vec![o.ang_vel_scale; 3],
+            "base angular velocity, base frame (rad/s)",
+            noise(o.noise_ang_vel),
+        ),
+        block(
+            "projected_gravity",
+            3,
+            3,
+            vec![o.gravity_scale; 3],
+            "the unit gravity direction (0, 0, −1) in the base frame",
+            noise(o.noise_gravity),
+        ),
+        block(
+            "commands",
+            6,
+            6,
+            o.command_scales.to_vec(),
+            "the commands, in `commands.layout` order",
+            0.0,
+        ),
+        block(
+            "dof_pos",
+            12,
+            nj,
+            vec![o.dof_pos_scale; nj],
+            "joint angles minus default_angle, policy order (rad)",
+            noise(o.noise_dof_pos),
+        ),
+        block(
+            "dof_vel",
+            12 + nj,
+            nj,
+            vec![o.dof_vel_scale; nj],
+            "joint velocities, policy order (rad/s)",
+            noise(o.noise_dof_vel),
+        ),
+        block(
+            "last_action",
+            12 + 2 * nj,
+            nj,
+            vec![o.action_scale; nj],
+            "the policy's last output after clipping, policy order",
+            0.0,
+        ),
+    ];
+    let c = &cfg.commands;
+    let ranges = [
+        ("vx", c.vx),
+        ("vy", c.vy),
+        ("wz", c.wz),
+        ("height", c.height),
+    ]
+    .into_iter()
+    .map(|(k, r)| (k.to_string(), r))
+    .collect();
+    let body_name = |b: usize| model.bodies[b].name.clone();
+    let mut termination = Vec::new();
+    if cfg.episode.terminate_on_base_contact {
+        termination.push(body_name(0));
+    }
+    if cfg.episode.terminate_on_thigh_contact {
+        termination.extend(thigh_bodies(model).into_iter().map(body_name));
+    }
+    DeployContract {
+        format: FORMAT.into(),
+        robot: RobotInfo {
+            name: robot_name.into(),
+            urdf_sha256: urdf_sha256.into(),
+            mass_kg: model.bodies.iter().map(|b| b.inertia.mass).sum(),
+        },
+        policy: PolicyIo {
+            input: "obs".into(),
+            output: "actions".into(),
+            obs_dim: OBS_DIM.min(12 + 3 * nj),
+            action_dim: nj,
+        },
+        joints,
+        control: Control {
+            dt: cfg.sim.dt,
+            substeps: cfg.sim.substeps,
+            action_scale: cfg.control.action_scale,
+            clip_actions: cfg.control.clip_actions,
+            action_delay_steps: 1.0,
+            pd: "every physics step, from the latest target".into(),
+        },
+        observation,
+        commands: Commands {
+            layout: ["vx", "vy", "wz", "height", "jump_active", "jump_phase"]
+                .map(String::from)
+                .to_vec(),
+            scales: o.command_scales.to_vec(),
+            ranges,
+            nominal_height: c.nominal_height,
+            jump_apex: c.jump_apex,
+            jump: cfg.jump.clone(),
+        },
+        bodies: Bodies {
+            base: body_name(0),
+            feet: foot_bodies(model).into_iter().map(body_name).collect(),
+            foot_frames: FOOT_FRAMES.map(String::from).to_vec(),
+            termination_contact: termination,
+        },
+        training: Training {
+            init_height: cfg.episode.init_height,
+            friction: cfg.sim.friction,
+            cone: cfg.sim.cone.clone(),
+            armature: cfg.sim.armature,
+            damping: cfg.sim.damping,
+            frictionloss: cfg.sim.frictionloss,
+            randomization: cfg.randomization.clone(),
+        },
+    }
+}
