@@ -414,20 +414,20 @@ def tilt_deg(rot):
     return math.degrees(math.acos(max(-1.0, min(1.0, rot[2, 2]))))
 
 
-def evaluate(session, contract, robot, envs_per, seed, progress=True):
+def run_scenarios(session, contract, robot, k, seed, indices, progress=False):
+    """gait eval's loop over the scenarios `indices` (of `scenarios()`), `k`
+    environments each, indexed as gait indexes them (scenario × k + i)."""
     cmd = contract["commands"]
     nominal = cmd["nominal_height"]
     dt = contract["control"]["dt"]
     jump_cfg = cmd["jump"]
     listing = scenarios(cmd["ranges"]["height"])
-    k = max(1, envs_per)
     apex_command = 0.5 * (cmd["jump_apex"][0] + cmd["jump_apex"][1])
-
-    def command_of(s):
-        h = s["height"] if s["height"] is not None else nominal
-        return [s["command"][0], s["command"][1], s["command"][2], h]
-
-    envs = [Env(robot, contract, e, seed, command_of(listing[e // k])) for e in range(len(listing) * k)]
+    envs, owner = [], []
+    for s in indices:
+        for i in range(k):
+            envs.append(Env(robot, contract, s * k + i, seed, command_of(listing[s], nominal)))
+            owner.append(s)
     n = len(envs)
     steps = int(round(EPISODE_S / dt))
     event_steps = int(round(EVENT_EVERY_S / dt))
@@ -439,8 +439,10 @@ def evaluate(session, contract, robot, envs_per, seed, progress=True):
     pending_push = [None] * n
     jump_window = [None] * n
     jumps = []
-    traces = np.zeros((len(listing), steps, 6))
+    traces = {s: np.zeros((steps, 6)) for s in indices}
     stand_heights = []
+    # The push directions: one stream over the push scenario's environments
+    # in gait's order (only they draw from it).
     pusher = XorShift(seed)
     out_name = contract["policy"]["output"]
     in_name = contract["policy"]["input"]
@@ -448,7 +450,7 @@ def evaluate(session, contract, robot, envs_per, seed, progress=True):
     for step in range(steps):
         if step > 0 and step % event_steps == 0:
             for i, e in enumerate(envs):
-                kind = listing[i // k]["kind"]
+                kind = listing[owner[i]]["kind"]
                 if kind == "push":
                     angle = 2.0 * math.pi * pusher.unit()
                     e.d.qvel[robot.base_dadr : robot.base_dadr + 2] += [math.cos(angle), math.sin(angle)]
@@ -473,7 +475,7 @@ def evaluate(session, contract, robot, envs_per, seed, progress=True):
             limit = math.radians(FALL_TILT_DEG)
             finite = np.all(np.isfinite(e.d.qpos)) and np.all(np.isfinite(e.d.qvel))
             down = bool(touching & robot.fall_bodies)
-            s = i // k
+            s = owner[i]
             if not finite or down or abs(roll) > limit or abs(pitch) > limit:
                 fell[i] = True
                 since_reset[i] = 0
@@ -494,7 +496,7 @@ def evaluate(session, contract, robot, envs_per, seed, progress=True):
                     jumps.append((w[2] - w[1], tilt_deg(rot) < 30.0))
                     jump_window[i] = None
             c = e.command
-            traces[s, step] += np.array([c[0], c[1], c[2], v_base[0], v_base[1], omega[2]]) / k
+            traces[s][step] += np.array([c[0], c[1], c[2], v_base[0], v_base[1], omega[2]]) / k
             if since_reset[i] < settle_steps:
                 continue
             tau = e.d.qfrc_actuator[robot.dadr]
@@ -517,21 +519,73 @@ def evaluate(session, contract, robot, envs_per, seed, progress=True):
             print(f"\rmujoco: {step}/{steps} steps", end="", file=sys.stderr, flush=True)
     if progress:
         print("\r", end="", file=sys.stderr)
+    per = {}
+    for s in indices:
+        rows = [i for i in range(n) if owner[i] == s]
+        per[s] = {
+            "sums": sums[rows].sum(axis=0),
+            "falls": sum(1 for i in rows if fell[i]),
+            "survived": sum(pushes[i][0] for i in rows),
+            "given": sum(pushes[i][1] for i in rows),
+        }
+    return {"per": per, "jumps": jumps, "stand_heights": stand_heights, "traces": traces}
 
+
+def command_of(s, nominal):
+    h = s["height"] if s["height"] is not None else nominal
+    return [s["command"][0], s["command"][1], s["command"][2], h]
+
+
+def _worker(job):
+    onnx, mjcf, changes, k, seed, indices = job
+    session, contract = load_contract(onnx)
+    robot = Robot(mjcf, contract, changes_namespace(changes))
+    return run_scenarios(session, contract, robot, k, seed, indices)
+
+
+def changes_namespace(changes):
+    ns = argparse.Namespace(damping=None, frictionloss=None, friction=None, payload=0.0, cone=None, impratio=None)
+    for key, value in changes.items():
+        setattr(ns, key, value)
+    return ns
+
+
+def evaluate(onnx, mjcf, changes, envs_per, seed, jobs=1, progress=True):
+    """gait eval's report, in MuJoCo; the scenarios shared out over `jobs`
+    processes (they are independent: each has its own environments and
+    random streams)."""
+    session, contract = load_contract(onnx)
+    robot = Robot(mjcf, contract, changes_namespace(changes))
+    cmd = contract["commands"]
+    nominal = cmd["nominal_height"]
+    listing = scenarios(cmd["ranges"]["height"])
+    k = max(1, envs_per)
+    everything = list(range(len(listing)))
+    if jobs > 1:
+        import multiprocessing
+
+        groups = [everything[j::jobs] for j in range(jobs)]
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            parts = pool.map(_worker, [(onnx, mjcf, changes, k, seed, g) for g in groups])
+    else:
+        parts = [run_scenarios(session, contract, robot, k, seed, everything, progress)]
+    per, jumps, stand_heights = {}, [], []
+    traces = np.zeros((len(listing), int(round(EPISODE_S / contract["control"]["dt"])), 6))
+    for part in parts:
+        per.update(part["per"])
+        jumps += part["jumps"]
+        stand_heights += part["stand_heights"]
+        for s, t in part["traces"].items():
+            traces[s] = t
     results = []
     for s, sc in enumerate(listing):
-        rows = range(s * k, (s + 1) * k)
-        total = sums[list(rows)].sum(axis=0)
-        samples = max(total[7], 1.0)
-        mean = total / samples
-        falls = sum(1 for e in rows if fell[e])
-        survived = sum(pushes[e][0] for e in rows)
-        given = sum(pushes[e][1] for e in rows)
+        p = per[s]
+        mean = p["sums"] / max(p["sums"][7], 1.0)
         speed = math.hypot(mean[4], mean[5])
         results.append(
             {
                 "name": sc["name"],
-                "command": command_of(sc),
+                "command": command_of(sc, nominal),
                 "envs": k,
                 "lin_vel_error": mean[0],
                 "yaw_rate_error": mean[1],
@@ -539,12 +593,12 @@ def evaluate(session, contract, robot, envs_per, seed, progress=True):
                 "mean_vx": mean[4],
                 "mean_vy": mean[5],
                 "mean_wz": mean[6],
-                "fall_rate": falls / k,
+                "fall_rate": p["falls"] / k,
                 "mechanical_power_w": mean[3],
                 "cost_of_transport": (mean[3] / (robot.mass * 9.81 * speed))
                 if sc["kind"] == "track" and sc["command"][0] > 0 and speed > 0.05
                 else None,
-                "push_survival": survived / max(given, 1) if sc["kind"] == "push" else None,
+                "push_survival": p["survived"] / max(p["given"], 1) if sc["kind"] == "push" else None,
                 "jump_apex_m": None,
                 "upright_landings": None,
             }
@@ -571,7 +625,7 @@ def evaluate(session, contract, robot, envs_per, seed, progress=True):
         "mechanical_power_w": avg("mechanical_power_w", tracking),
         "scenarios": results,
     }
-    return report, traces, listing
+    return report, traces, listing, robot
 
 
 # --- report ----------------------------------------------------------------
@@ -646,39 +700,53 @@ def write_png(path, width, height, pixels):
     os.replace(tmp, path)
 
 
-def velocity_plot(path, listing, traces, gait_traces=None):
-    """Commanded (yellow) against actual velocity in MuJoCo (red), one panel
-    per tracking scenario (vx, vy or ωz as the scenario commands), grid every
-    0.5 from −1.25 to 2.5, 20 s across."""
+def velocity_plot(path, listing, traces, gait=None):
+    """Commanded (yellow) against actual velocity in MuJoCo (red) and, given
+    gait eval's report, in gait (blue): one panel per tracking scenario (vx,
+    vy or ωz, whichever the scenario commands), 20 s across, grid every 0.5
+    from −1.25 to 2.5 (m/s or rad/s)."""
     panels = [(s, sc) for s, sc in enumerate(listing) if sc["kind"] == "track" and any(sc["command"])]
     cols, pw, ph = 3, 300, 150
     rows = (len(panels) + cols - 1) // cols
     W, H = cols * pw, rows * ph
     px = bytearray([255] * (W * H * 3))
     lo, hi = -1.25, 2.5
+    gait_traces = {}
+    if gait and gait.get("velocity_traces"):
+        names = [sc["name"] for sc in gait["scenarios"]]
+        for s, sc in enumerate(listing):
+            if sc["name"] in names:
+                gait_traces[s] = np.array(gait["velocity_traces"][names.index(sc["name"])])
 
     def put(x, y, rgb):
         if 0 <= x < W and 0 <= y < H:
             px[(y * W + x) * 3 : (y * W + x) * 3 + 3] = bytes(rgb)
 
+    def line(ox, ys, series, color):
+        n, prev = len(series), None
+        for t in range(n):
+            x0 = ox + 4 + int(t / max(n - 1, 1) * (pw - 9))
+            y = ys(series[t])
+            if prev is not None:
+                px0, py0 = prev
+                for x in range(px0, x0 + 1):
+                    yy = py0 + (y - py0) * (x - px0) // max(x0 - px0, 1)
+                    for yv in range(min(yy, y if x == x0 else yy), max(yy, y if x == x0 else yy) + 1):
+                        put(x, yv, color)
+            put(x0, y, color)
+            prev = (x0, y)
+
     for p, (s, sc) in enumerate(panels):
         ox, oy = (p % cols) * pw, (p // cols) * ph
-        axis = [0, 1, 2][int(np.argmax(np.abs(sc["command"])))]
-        ys = lambda v: oy + ph - 6 - int((min(max(v, lo), hi) - lo) / (hi - lo) * (ph - 12))
+        axis = int(np.argmax(np.abs(sc["command"])))
+        ys = lambda v, oy=oy: oy + ph - 6 - int((min(max(v, lo), hi) - lo) / (hi - lo) * (ph - 12))
         for g in np.arange(lo, hi + 1e-9, 0.5):
             for x in range(ox + 4, ox + pw - 4):
                 put(x, ys(g), (225, 225, 225) if abs(g) > 1e-9 else (150, 150, 150))
-        n = traces.shape[1]
-        for series, color in [(traces[s, :, axis], (230, 180, 0)), (traces[s, :, 3 + axis], (200, 40, 40))]:
-            prev = None
-            for t in range(n):
-                x = ox + 4 + int(t / max(n - 1, 1) * (pw - 9))
-                y = ys(series[t])
-                if prev is not None:
-                    for yy in range(min(prev, y), max(prev, y) + 1):
-                        put(x, yy, color)
-                put(x, y, color)
-                prev = y
+        line(ox, ys, traces[s, :, axis], (230, 180, 0))
+        if s in gait_traces:
+            line(ox, ys, gait_traces[s][:, 3 + axis], (40, 90, 220))
+        line(ox, ys, traces[s, :, 3 + axis], (200, 40, 40))
     write_png(path, W, H, px)
 
 
@@ -698,6 +766,8 @@ def main(argv=None):
     ap.add_argument("--impratio", type=float, default=None)
     ap.add_argument("--plot", default=None, help="PNG of commanded against actual velocity")
     ap.add_argument("--out", default=None, help="write the JSON report here too")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                    help="processes to share the scenarios out over (default: every core)")
     args = ap.parse_args(argv)
     try:
         session, contract = load_contract(args.policy)
@@ -717,7 +787,9 @@ def main(argv=None):
         return 2
     changes = {k: getattr(args, k) for k in ["damping", "frictionloss", "friction", "payload", "cone", "impratio"]
                if getattr(args, k) not in (None, 0.0)}
-    report, traces, listing = evaluate(session, contract, robot, args.envs, args.seed, progress=not args.json)
+    report, traces, listing, robot = evaluate(
+        args.policy, mjcf, changes, args.envs, args.seed, jobs=args.jobs, progress=not args.json
+    )
     report["policy"] = args.policy
     report["mjcf"] = mjcf
     report["changes"] = changes
@@ -728,7 +800,7 @@ def main(argv=None):
     if gait is not None:
         report["gait"] = {k: gait[k] for k in ["lin_vel_error", "yaw_rate_error", "fall_rate", "push_survival"]}
     if args.plot:
-        velocity_plot(args.plot, listing, traces)
+        velocity_plot(args.plot, listing, traces, gait)
     if args.out:
         tmp = args.out + ".tmp"
         with open(tmp, "w") as f:

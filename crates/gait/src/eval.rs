@@ -134,6 +134,29 @@ pub struct EvalReport {
     /// Mean commanded and actual (vx, vy, ωz) over time, per scenario (for the plots).
     #[serde(skip)]
     pub traces: Vec<Vec<[f64; 6]>>,
+    /// The same every `trace_interval_s` (means over each interval), for
+    /// plots made elsewhere (the sim-to-sim tool draws gait's beside MuJoCo's).
+    pub trace_interval_s: f64,
+    pub velocity_traces: Vec<Vec<[f64; 6]>>,
+}
+
+/// The traces' resolution in the JSON report (s).
+const TRACE_INTERVAL_S: f64 = 0.2;
+
+/// Means over each `every` steps of a trace, to 4 decimals.
+fn coarse(trace: &[[f64; 6]], every: usize) -> Vec<[f64; 6]> {
+    trace
+        .chunks(every.max(1))
+        .map(|c| {
+            let mut m = [0.0; 6];
+            for row in c {
+                for (a, x) in m.iter_mut().zip(row) {
+                    *a += x / c.len() as f64;
+                }
+            }
+            m.map(|x| (x * 1e4).round() / 1e4)
+        })
+        .collect()
 }
 
 /// The evaluation configuration: the checkpoint's task driven from outside
@@ -480,6 +503,11 @@ pub fn evaluate(
         targets,
         meets_targets: false,
         scenarios: results,
+        trace_interval_s: TRACE_INTERVAL_S,
+        velocity_traces: traces
+            .iter()
+            .map(|t| coarse(t, (TRACE_INTERVAL_S / dt).round() as usize))
+            .collect(),
         traces,
     };
     report.meets_targets = report.checks().iter().all(Check::holds);

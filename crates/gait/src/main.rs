@@ -92,7 +92,8 @@ struct TrainArgs {
 
 #[derive(Args)]
 struct EvalArgs {
-    #[arg(long, value_name = "FILE")]
+    /// The checkpoint to test (default: the pretrained Go2 in policies/go2/).
+    #[arg(long, value_name = "FILE", default_value_os_t = pretrained())]
     checkpoint: PathBuf,
     /// Environments per scenario (14 scenarios).
     #[arg(long, default_value_t = 32)]
@@ -116,9 +117,13 @@ struct EvalArgs {
 
 #[derive(Args)]
 struct PlayArgs {
-    /// A checkpoint to drive the robot with (without one it stands under PD).
-    #[arg(long, value_name = "FILE", conflicts_with = "onnx")]
+    /// A checkpoint to drive the robot with (default: the pretrained Go2 in
+    /// policies/go2/, which walks).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["onnx", "stand"])]
     checkpoint: Option<PathBuf>,
+    /// No policy: the robot stands under PD.
+    #[arg(long, conflicts_with = "onnx")]
+    stand: bool,
     /// An ONNX policy (as `gait export` writes) instead of a checkpoint.
     #[arg(long, value_name = "FILE")]
     onnx: Option<PathBuf>,
@@ -146,8 +151,9 @@ struct PlayArgs {
 
 #[derive(Args)]
 struct ExportArgs {
-    /// A checkpoint written by training (`model_*.safetensors`).
-    #[arg(long, value_name = "FILE")]
+    /// A checkpoint written by training (`model_*.safetensors`; default: the
+    /// pretrained Go2 in policies/go2/).
+    #[arg(long, value_name = "FILE", default_value_os_t = pretrained())]
     checkpoint: PathBuf,
     /// Where to write the ONNX model.
     #[arg(long, value_name = "OUT.onnx")]
@@ -402,6 +408,15 @@ fn main() -> Result<()> {
     Ok(())
 }
 
+/// The pretrained Go2 policy committed in the repository (what `gait train`
+/// with the default preset produces).
+fn pretrained() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../policies/go2/model.safetensors"
+    ))
+}
+
 fn export(args: &ExportArgs) -> Result<()> {
     let (policy, info) = gait_learner::ActorCritic::load(&args.checkpoint)?;
     let task = match eval::trained_task(&args.checkpoint)? {
@@ -464,7 +479,12 @@ fn play(args: &PlayArgs) -> Result<()> {
             let model = args.robot.load()?;
             // A policy runs in the task it learned (armature, gains, control
             // rate), unless a task is asked for.
-            let trained = match &args.checkpoint {
+            let checkpoint = match (&args.checkpoint, &args.onnx, args.stand) {
+                (Some(c), _, _) => Some(c.clone()),
+                (None, None, false) => Some(pretrained()).filter(|p| p.is_file()),
+                _ => None,
+            };
+            let trained = match &checkpoint {
                 Some(c) if args.task.is_default() => eval::trained_task(c)?,
                 _ => None,
             };
@@ -473,7 +493,7 @@ fn play(args: &PlayArgs) -> Result<()> {
                 None => args.task.load()?,
             };
             let cfg = gait_viewer::play_config(task, args.envs.max(1));
-            let policy = match (&args.checkpoint, &args.onnx) {
+            let policy = match (&checkpoint, &args.onnx) {
                 (Some(c), _) => Some(Policy::from_checkpoint(c)?),
                 (_, Some(o)) => Some(Policy::from_onnx(o)?),
                 _ => None,
@@ -503,6 +523,8 @@ fn play(args: &PlayArgs) -> Result<()> {
         "replaying"
     } else if args.checkpoint.is_some() || args.onnx.is_some() {
         "policy loaded"
+    } else if !args.stand && pretrained().is_file() {
+        "the pretrained Go2 policy (policies/go2/)"
     } else {
         "no policy: the robot stands under PD"
     };

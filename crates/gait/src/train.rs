@@ -64,6 +64,24 @@ pub struct Stage {
 }
 
 impl Stage {
+    /// A built-in stage that changes `base` into `to`: the tables of `[env]`
+    /// that differ (randomisation, observation), whole.
+    fn from_env(name: &str, from_iteration: u64, to: &EnvConfig, base: &EnvConfig) -> Self {
+        let (to, base) = (
+            toml::Table::try_from(to).expect("a config is TOML"),
+            toml::Table::try_from(base).expect("a config is TOML"),
+        );
+        let env = to
+            .into_iter()
+            .filter(|(k, v)| base.get(k) != Some(v))
+            .collect();
+        Self {
+            name: name.into(),
+            from_iteration,
+            env,
+        }
+    }
+
     /// A built-in stage; `settings` is TOML in `[env]`'s layout (dotted keys).
     fn new(name: &str, from_iteration: u64, settings: &str) -> Self {
         Self {
@@ -181,7 +199,40 @@ impl TrainConfig {
                 // Menagerie's Go2 (damping 2, friction loss 0.2; 0.04 m/s for
                 // a 1.0 m/s command). Every range covers Menagerie's value
                 // with margin (the README's transfer table).
-                transfer_randomisation(&mut c.env);
+                // A gait first, then the randomisation, in stages: runs with
+                // it from the start never walked forward (0.0 m/s for every
+                // forward command at iteration 350, backward and turns
+                // learned), the same failure as jumps from the start had. The
+                // first 200 iterations are the untransferred preset's, which
+                // walks forward by iteration 200; then every randomisation
+                // but damping's full range and the pushes; then Menagerie's
+                // damping slows a leg Kp 20 drives (its time constant
+                // (2 + 0.5) / 20 = 0.125 s, against a 0.25 s trot
+                // half-period), so its range widens in two steps.
+                c.run.stages.push(Stage::from_env(
+                    "randomisation",
+                    200,
+                    &{
+                        let mut env = c.env.clone();
+                        transfer_randomisation(&mut env);
+                        env.randomization.damping.range = [0.0, 0.5];
+                        env.randomization.pushes = false;
+                        env
+                    },
+                    &c.env,
+                ));
+                c.run.stages.push(Stage::new(
+                    "damping to 1.5, pushes",
+                    300,
+                    "randomization.damping.range = [0.0, 1.5]\n\
+                     randomization.pushes = true",
+                ));
+                c.run.stages.push(Stage::new(
+                    "damping to 2.5",
+                    400,
+                    "randomization.damping.range = [0.0, 2.5]",
+                ));
+                c.run.stages.sort_by_key(|s| s.from_iteration);
                 // 950 iterations: 1,567 s (26 min) for the README's run, 1,836 s
                 // for one before it; this machine's speed drifts by a third
                 // from hour to hour (1.4–2.2 s an iteration).

@@ -1,0 +1,104 @@
+//! The pretrained Go2 in `policies/go2/` is what the README's main command
+//! (`gait train`, the default preset) produces: the same seed, config and
+//! thread count reproduce its run's first metrics rows, number for number.
+//! And `gait eval`, `gait export` and `gait play` pick it up by default.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The run that made the committed policy used this many threads (this
+/// project's 2-core machine; the thread count is part of the result).
+const THREADS: &str = "2";
+/// Rows compared (iterations 1..=ROWS).
+const ROWS: usize = 3;
+/// Wall-clock columns, which differ from run to run.
+const TIMING: [&str; 4] = ["elapsed_s", "steps_per_s", "collection_s", "learning_s"];
+
+fn policies() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/go2")
+}
+
+fn rows(text: &str) -> Vec<Vec<String>> {
+    text.lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+#[test]
+fn the_default_preset_reproduces_the_pretrained_runs_first_iterations() {
+    let committed = std::fs::read_to_string(policies().join("metrics.csv")).unwrap();
+    let committed = rows(&committed);
+    let dir = std::env::temp_dir().join(format!("gait-pretrained-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_gait"))
+        .env("RAYON_NUM_THREADS", THREADS)
+        .args(["train", "--iterations", &ROWS.to_string(), "--run-dir"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The default preset is the committed run's configuration.
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let committed_config = std::fs::read_to_string(policies().join("config.toml")).unwrap();
+    let strip = |t: &str| {
+        t.lines()
+            .filter(|l| !l.starts_with("iterations ="))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(strip(&config), strip(&committed_config));
+    let fresh = rows(&std::fs::read_to_string(dir.join("metrics.csv")).unwrap());
+    let header = &committed[0];
+    assert_eq!(&fresh[0], header);
+    for r in 1..=ROWS {
+        for (c, name) in header.iter().enumerate() {
+            if TIMING.contains(&name.as_str()) {
+                continue;
+            }
+            assert_eq!(fresh[r][c], committed[r][c], "iteration {r}, column {name}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn eval_and_export_take_the_pretrained_policy_by_default() {
+    let dir = std::env::temp_dir().join(format!("gait-pretrained-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let onnx = dir.join("policy.onnx");
+    let out = Command::new(env!("CARGO_BIN_EXE_gait"))
+        .args(["export", "--onnx"])
+        .arg(&onnx)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The committed ONNX and contract are this export of the committed checkpoint
+    // (but for the checkpoint's path, which the metadata records).
+    let contract = std::fs::read_to_string(dir.join("policy.deploy.json")).unwrap();
+    let committed = std::fs::read_to_string(policies().join("policy.deploy.json")).unwrap();
+    assert_eq!(contract, committed);
+    let out = Command::new(env!("CARGO_BIN_EXE_gait"))
+        .args(["eval", "--envs", "1", "--json", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(report["checkpoint"]
+        .as_str()
+        .unwrap()
+        .ends_with("policies/go2/model.safetensors"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
