@@ -642,7 +642,7 @@ def checks(mj, gait):
     if gait is not None:
         for key, label in [("lin_vel_error", "lin error / gait's"), ("yaw_rate_error", "yaw error / gait's")]:
             out.append((label, mj[key] / max(gait[key], 1e-9), t["ratio_to_gait_max"], True))
-    return [(label, value, bound, at_most, value <= bound if at_most else value >= bound)
+    return [(label, float(value), bound, at_most, bool(value <= bound if at_most else value >= bound))
             for label, value, bound, at_most in out]
 
 
@@ -750,6 +750,19 @@ def velocity_plot(path, listing, traces, gait=None):
     write_png(path, W, H, px)
 
 
+def plain(x):
+    """numpy scalars and arrays as JSON's numbers and lists."""
+    if isinstance(x, dict):
+        return {k: plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return plain(x.tolist())
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("policy", help="an ONNX policy written by `gait export`")
@@ -764,7 +777,9 @@ def main(argv=None):
     ap.add_argument("--payload", type=float, default=0.0, help="mass added to the base (kg)")
     ap.add_argument("--cone", choices=["pyramidal", "elliptic"], default=None)
     ap.add_argument("--impratio", type=float, default=None)
-    ap.add_argument("--plot", default=None, help="PNG of commanded against actual velocity")
+    ap.add_argument("--plot", default=None,
+                    help="PNG of commanded against actual velocity (default: POLICY_sim2sim.png beside the policy; "
+                    "'' for none)")
     ap.add_argument("--out", default=None, help="write the JSON report here too")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                     help="processes to share the scenarios out over (default: every core)")
@@ -786,7 +801,7 @@ def main(argv=None):
         print(f"sim2sim_mujoco: {e}", file=sys.stderr)
         return 2
     changes = {k: getattr(args, k) for k in ["damping", "frictionloss", "friction", "payload", "cone", "impratio"]
-               if getattr(args, k) not in (None, 0.0)}
+               if getattr(args, k) is not None and not (k == "payload" and getattr(args, k) == 0.0)}
     report, traces, listing, robot = evaluate(
         args.policy, mjcf, changes, args.envs, args.seed, jobs=args.jobs, progress=not args.json
     )
@@ -799,8 +814,11 @@ def main(argv=None):
     report["meets_targets"] = all(c["ok"] for c in report["checks"])
     if gait is not None:
         report["gait"] = {k: gait[k] for k in ["lin_vel_error", "yaw_rate_error", "fall_rate", "push_survival"]}
-    if args.plot:
-        velocity_plot(args.plot, listing, traces, gait)
+    plot = os.path.splitext(args.policy)[0] + "_sim2sim.png" if args.plot is None else args.plot
+    if plot:
+        velocity_plot(plot, listing, traces, gait)
+        report["plot"] = plot
+    report = plain(report)
     if args.out:
         tmp = args.out + ".tmp"
         with open(tmp, "w") as f:
@@ -816,6 +834,8 @@ def main(argv=None):
             f"PD at every {robot.m.opt.timestep * 1000:g} ms step"
         )
         print(table(report, gait, header))
+        if plot:
+            print(f"wrote {plot} (commanded yellow, gait blue, MuJoCo red)")
     return 0 if report["meets_targets"] else 1
 
 

@@ -489,7 +489,8 @@ fn play(args: &PlayArgs) -> Result<()> {
                 _ => None,
             };
             let task = match trained {
-                Some(task) => task,
+                // At its nominal physics: the randomisation is for training.
+                Some(task) => task.nominal(),
                 None => args.task.load()?,
             };
             let cfg = gait_viewer::play_config(task, args.envs.max(1));

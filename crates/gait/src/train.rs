@@ -190,8 +190,9 @@ impl TrainConfig {
                 // the jump rewards pull it up (a run with jumps went from std
                 // 0.88 to 1.45 and forgot how to walk) while walking needs it
                 // to fall (1.0 → 0.59 by iteration 400 without jumps): a
-                // bound falling from 1.0 to 0.5 over 400 iterations.
-                c.run.max_std = Some([1.0, 0.5]);
+                // bound falling over 400 iterations (from 1.0 to 0.5 at Kp 20
+                // and scale 0.25; from 0.3 to 0.15 here, see below).
+                c.run.max_std = Some([0.3, 0.15]);
                 c.run.max_std_iterations = 400;
                 // Training for transfer: a policy must walk on actuators and
                 // ground it never saw exactly. Without this the policy
@@ -199,6 +200,25 @@ impl TrainConfig {
                 // Menagerie's Go2 (damping 2, friction loss 0.2; 0.04 m/s for
                 // a 1.0 m/s command). Every range covers Menagerie's value
                 // with margin (the README's transfer table).
+                // Stiffer joints and a wider action: Kp 35, action scale 0.5
+                // (MuJoCo Playground's Go2 joystick), not SPEC's 20 and 0.25.
+                // Menagerie's joint damping of 2 N·m·s/rad against Kp 20 lags a
+                // leg by (2 + 0.5) / 20 = 0.125 s, half a trot's step, and a
+                // swing at 8 rad/s spends 16 of the thigh's 23.7 N·m on it: a
+                // run at Kp 20 that met damping up to 2.5 (from iteration
+                // 400) stopped walking forward in gait too (0.18 m/s for a
+                // 1.0 m/s command at iteration 450) and stood in MuJoCo. At
+                // Kp 35 the lag is 0.07 s, and half an action unit moves a
+                // target as far as a whole one did. The deploy contract
+                // carries the gains and the scale.
+                c.env.sim.kp = 35.0;
+                c.env.control.action_scale = 0.5;
+                // The same torque noise as at Kp 20 and scale 0.25 (std 1.0
+                // there: 5 N·m): std 0.3, its bound falling to 0.15. With
+                // std 1.0 here (17.5 N·m of noise) a run learned to walk by
+                // shaking: it tracked in training and stood frozen under
+                // its mean action (iteration 250: 0.00 m/s for every command).
+                c.ppo.init_noise_std = 0.3;
                 // A gait first, then the randomisation, in stages: runs with
                 // it from the start never walked forward (0.0 m/s for every
                 // forward command at iteration 350, backward and turns
@@ -870,6 +890,28 @@ mod tests {
         assert_eq!(cpu.env_at(150).unwrap().commands.vx, [-1.0, 2.0]);
         assert_eq!(cpu.env_at(150).unwrap().commands.jump_rate, 0.1);
         assert_eq!(walk.env_at(1000).unwrap().commands.jump_rate, 0.0);
-        assert_eq!(cpu.run.std_cap_at(0), Some(1.0));
+        assert_eq!(cpu.run.std_cap_at(0), Some(0.3));
+        // Training for transfer: none before iteration 200, then every
+        // randomisation with damping's range widening to 2.5 by 400; the
+        // eval task is the nominal physics.
+        let r = |it| cpu.env_at(it).unwrap().randomization;
+        assert!(!r(199).damping.enabled && !r(199).latency_steps.enabled);
+        assert!(!cpu.env_at(199).unwrap().observation.noise);
+        assert!(r(200).damping.enabled && r(200).latency_steps.enabled && r(200).friction.enabled);
+        assert!(cpu.env_at(200).unwrap().observation.noise);
+        assert_eq!(r(200).damping.range, [0.0, 0.5]);
+        assert!(!r(299).pushes && r(300).pushes);
+        assert_eq!(r(300).damping.range, [0.0, 1.5]);
+        assert_eq!(r(400).damping.range, [0.0, 2.5]);
+        assert_eq!(r(950).frictionloss.range, [0.0, 0.3]);
+        let nominal = cpu.env_at(950).unwrap().nominal();
+        assert!(!nominal.randomization.damping.enabled && !nominal.observation.noise);
+        // The seed preset stays SPEC's exact physics.
+        let seed = TrainConfig::preset("seed").unwrap();
+        assert!(seed.run.stages.is_empty() && !seed.env.randomization.damping.enabled);
+        assert_eq!(
+            (seed.env.sim.kp, seed.env.control.action_scale),
+            (20.0, 0.25)
+        );
     }
 }

@@ -102,3 +102,41 @@ fn eval_and_export_take_the_pretrained_policy_by_default() {
         .ends_with("policies/go2/model.safetensors"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `gait eval --set` changes the checkpoint's task: without PD stiffness the
+/// robot cannot stand; an unknown key is named.
+#[test]
+fn eval_changes_apply_over_the_checkpoints_task() {
+    let dir = std::env::temp_dir().join(format!("gait-pretrained-set-{}", std::process::id()));
+    let eval = |sets: &[&str]| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_gait"));
+        cmd.args(["eval", "--envs", "1", "--json", "--out"])
+            .arg(&dir);
+        for s in sets {
+            cmd.args(["--set", s]);
+        }
+        cmd.output().unwrap()
+    };
+    let out = eval(&["sim.kp=0.0", "sim.kd=0.0"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let limp: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stand = limp["scenarios"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "stand")
+        .unwrap();
+    assert_eq!(stand["fall_rate"], 1.0, "no PD, no standing: {stand}");
+    let out = eval(&["sim.dampng=1.0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("sim.dampng") && err.contains("dampng"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
