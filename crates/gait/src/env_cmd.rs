@@ -129,6 +129,39 @@ pub fn describe(cfg: &EnvConfig) -> String {
         "\nepisodes: {} s; terminate beyond {}° roll or pitch, base contact {}, thigh contact {}, non-finite state",
         e.length_s, e.max_tilt_deg, e.terminate_on_base_contact, e.terminate_on_thigh_contact
     );
+    let r = &cfg.randomization;
+    let _ = writeln!(s, "\nrandomisation (per episode and world; off: nominal):");
+    for (name, x, unit) in [
+        ("joint damping", r.damping, "N·m·s/rad"),
+        ("joint friction loss", r.frictionloss, "N·m"),
+        ("joint armature", r.armature, "kg·m²"),
+        ("latency", r.latency_steps, "policy steps"),
+        ("Kp scale", r.kp_scale, ""),
+        ("Kd scale", r.kd_scale, ""),
+        ("motor strength", r.motor_strength, ""),
+        ("ground friction", r.friction, ""),
+        ("added base mass", r.added_base_mass, "kg"),
+        ("base centre of mass", r.base_com_offset, "m per axis"),
+    ] {
+        let range = if x.enabled {
+            format!("{:?} {unit}", x.range)
+        } else {
+            "off".into()
+        };
+        let _ = writeln!(s, "  {name:<20} {range}");
+    }
+    let _ = writeln!(
+        s,
+        "  pushes               {}",
+        if r.pushes {
+            format!(
+                "up to {} m/s every {} s",
+                r.push_velocity, r.push_interval_s
+            )
+        } else {
+            "off".into()
+        }
+    );
     s
 }
 

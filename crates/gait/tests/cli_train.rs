@@ -193,7 +193,17 @@ fn bad_training_settings_are_named() {
     let parsed: toml::Value = toml::from_str(&out).unwrap();
     let stages = parsed["run"]["stages"].as_array().unwrap();
     let names: Vec<_> = stages.iter().map(|s| s["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["jumps", "full commands", "seed kernel"]);
+    assert_eq!(
+        names,
+        [
+            "jumps",
+            "full commands",
+            "randomisation",
+            "damping to 1.5, pushes",
+            "damping to 2.5",
+            "seed kernel"
+        ]
+    );
     assert_eq!(
         stages[0]["env"]["commands"]["jump_rate"].as_float(),
         Some(0.1)
@@ -203,7 +213,14 @@ fn bad_training_settings_are_named() {
         Some(2.0)
     );
     assert_eq!(
-        stages[2]["env"]["rewards"]["kernel"].as_str(),
+        stages[2]["env"]["randomization"]["damping"]["range"]
+            .as_array()
+            .unwrap()[1]
+            .as_float(),
+        Some(0.5)
+    );
+    assert_eq!(
+        stages[5]["env"]["rewards"]["kernel"].as_str(),
         Some("sigma_squared")
     );
 }
