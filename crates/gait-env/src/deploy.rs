@@ -247,7 +247,7 @@ pub fn contract(
         policy: PolicyIo {
             input: "obs".into(),
             output: "actions".into(),
-            obs_dim: OBS_DIM.min(12 + 3 * nj),
+            obs_dim: OBS_DIM,
             action_dim: nj,
         },
         joints,

@@ -24,6 +24,18 @@ fn rows(text: &str) -> Vec<Vec<String>> {
         .collect()
 }
 
+/// `gait eval` of the pretrained policy, one environment per scenario, JSON
+/// on stdout, with task changes.
+fn eval(out: &Path, sets: &[&str]) -> std::process::Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gait"));
+    cmd.args(["eval", "--envs", "1", "--json", "--out"])
+        .arg(out);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    cmd.output().unwrap()
+}
+
 #[test]
 fn the_default_preset_reproduces_the_pretrained_runs_first_iterations() {
     let committed = std::fs::read_to_string(policies().join("metrics.csv")).unwrap();
@@ -85,11 +97,7 @@ fn eval_and_export_take_the_pretrained_policy_by_default() {
     let contract = std::fs::read_to_string(dir.join("policy.deploy.json")).unwrap();
     let committed = std::fs::read_to_string(policies().join("policy.deploy.json")).unwrap();
     assert_eq!(contract, committed);
-    let out = Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(["eval", "--envs", "1", "--json", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let out = eval(&dir, &[]);
     assert!(
         out.status.success(),
         "{}",
@@ -108,16 +116,7 @@ fn eval_and_export_take_the_pretrained_policy_by_default() {
 #[test]
 fn eval_changes_apply_over_the_checkpoints_task() {
     let dir = std::env::temp_dir().join(format!("gait-pretrained-set-{}", std::process::id()));
-    let eval = |sets: &[&str]| {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_gait"));
-        cmd.args(["eval", "--envs", "1", "--json", "--out"])
-            .arg(&dir);
-        for s in sets {
-            cmd.args(["--set", s]);
-        }
-        cmd.output().unwrap()
-    };
-    let out = eval(&["sim.kp=0.0", "sim.kd=0.0"]);
+    let out = eval(&dir, &["sim.kp=0.0", "sim.kd=0.0"]);
     assert!(
         out.status.success(),
         "{}",
@@ -131,7 +130,7 @@ fn eval_changes_apply_over_the_checkpoints_task() {
         .find(|s| s["name"] == "stand")
         .unwrap();
     assert_eq!(stand["fall_rate"], 1.0, "no PD, no standing: {stand}");
-    let out = eval(&["sim.dampng=1.0"]);
+    let out = eval(&dir, &["sim.dampng=1.0"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
