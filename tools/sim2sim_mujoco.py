@@ -356,6 +356,9 @@ class Env:
         d.qvel[r.base_dadr : r.base_dadr + 6] = v0
         self.action = np.zeros(r.nj)
         self.previous = np.zeros(r.nj)
+        # Past observations, newest first (the contract's `steps_ago` blocks);
+        # empty after a reset, when those blocks hold the present values.
+        self.history = []
         self.jump.reset()
         d.ctrl[r.act] = self.default
         mujoco.mj_forward(r.m, d)
@@ -386,11 +389,18 @@ class Env:
             "last_action": self.action,
         }
         obs = np.zeros(c["policy"]["obs_dim"], dtype=np.float32)
+        depth = 0
         for block in c["observation"]:
             if block["name"] not in parts:
                 raise InputError(f"the contract's observation block '{block['name']}' is unknown to this tool")
-            x = np.asarray(parts[block["name"]], dtype=np.float64)
+            ago = block.get("steps_ago", 0)
+            depth = max(depth, ago)
+            # Before k steps have passed, gait repeats the oldest it has: the present after a reset.
+            seen = self.history[min(ago, len(self.history)) - 1] if ago > 0 and self.history else parts
+            x = np.asarray(seen[block["name"]], dtype=np.float64)
             obs[block["start"] : block["start"] + block["size"]] = x * np.asarray(block["scale"])
+        if depth > 0:
+            self.history = [{k: np.array(v, dtype=np.float64) for k, v in parts.items()}] + self.history[: depth - 1]
         return obs
 
     def act(self, raw):

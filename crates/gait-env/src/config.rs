@@ -137,9 +137,17 @@ pub struct ObservationConfig {
     pub noise_gravity: f64,
     pub noise_dof_pos: f64,
     pub noise_dof_vel: f64,
-    /// Privileged observations for the critic: base linear velocity (3),
-    /// foot contacts (4), ground friction (1).
+    /// Privileged observations for an asymmetric critic
+    /// (`gait_env::PRIVILEGED_LAYOUT`): the true base velocity and height,
+    /// foot contacts, and the episode's randomised physics.
     pub privileged: bool,
+    /// Past frames the policy sees after SPEC's 48 numbers: for each of the
+    /// last `history_steps` steps, newest first, the angular velocity,
+    /// gravity, joint angles, joint velocities and last action as they were
+    /// observed then (6 + 3 · joints numbers each). With one, the policy
+    /// sees how its joints answered the target it last applied, which is
+    /// how it can tell a damped actuator from a free one. 0: SPEC.
+    pub history_steps: usize,
 }
 
 impl Default for ObservationConfig {
@@ -157,6 +165,7 @@ impl Default for ObservationConfig {
             noise_dof_pos: 0.01,
             noise_dof_vel: 1.5,
             privileged: false,
+            history_steps: 0,
         }
     }
 }
@@ -475,6 +484,10 @@ impl EnvConfig {
             (
                 "observation.privileged",
                 self.observation.privileged == other.observation.privileged,
+            ),
+            (
+                "observation.history_steps",
+                self.observation.history_steps == other.observation.history_steps,
             ),
         ]
         .into_iter()

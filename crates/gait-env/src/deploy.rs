@@ -5,7 +5,9 @@
 //! runs a policy from it alone.
 //!
 //! The loop it describes, every `control.dt` seconds:
-//! 1. observe (the `observation` blocks, in order, each `(x − offset) · scale`);
+//! 1. observe (the `observation` blocks, in order, each `(x − offset) · scale`;
+//!    a block with `steps_ago` k > 0 holds that quantity as observed k policy
+//!    steps before, and right after a reset the present value);
 //! 2. `actions = policy(obs)`, clipped to `±control.clip_actions`;
 //! 3. the PD target of joint i is `default_angle_i + action_scale · action_i`,
 //!    taking effect `control.action_delay_steps` policy steps after the
@@ -90,6 +92,10 @@ pub struct ObservationBlock {
     pub description: String,
     /// Half-width of the uniform noise training added (before scaling); 0: none.
     pub training_noise: f64,
+    /// 0: the present value; k: the value observed k policy steps before
+    /// (the history frames, `observation.history_steps`).
+    #[serde(default)]
+    pub steps_ago: usize,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -167,9 +173,10 @@ pub fn contract(
                 scale,
                 description: description.into(),
                 training_noise: n,
+                steps_ago: 0,
             }
         };
-    let observation = vec![
+    let mut observation = vec![
         block(
             "base_ang_vel",
             0,
@@ -219,6 +226,22 @@ pub fn contract(
             0.0,
         ),
     ];
+    // History frames: the same blocks but the commands, k steps back.
+    let (frame, present) = (crate::env::history_frame_len(nj), observation.len());
+    for k in 1..=o.history_steps {
+        let mut start = OBS_DIM + (k - 1) * frame;
+        for b in 0..present {
+            if observation[b].name == "commands" {
+                continue;
+            }
+            let mut past = observation[b].clone();
+            past.start = start;
+            past.steps_ago = k;
+            past.description = format!("{}, {k} policy step(s) before", past.description);
+            start += past.size;
+            observation.push(past);
+        }
+    }
     let c = &cfg.commands;
     let ranges = [
         ("vx", c.vx),
@@ -247,7 +270,7 @@ pub fn contract(
         policy: PolicyIo {
             input: "obs".into(),
             output: "actions".into(),
-            obs_dim: OBS_DIM,
+            obs_dim: OBS_DIM + o.history_steps * frame,
             action_dim: nj,
         },
         joints,

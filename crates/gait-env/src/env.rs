@@ -22,10 +22,44 @@ use crate::jump::{self, JumpInputs, JumpPhase, JumpState};
 use crate::rewards;
 use crate::rng::Rng;
 
-/// Observation length (SPEC §4).
+/// Observation length (SPEC §4), before any history frames
+/// (`observation.history_steps`; [`LocomotionEnv::obs_dim`] counts them).
 pub const OBS_DIM: usize = 48;
-/// Privileged observation length: base linear velocity, foot contacts, friction.
-pub const PRIVILEGED_DIM: usize = 8;
+
+/// Numbers in one history frame: angular velocity, gravity, and the joint
+/// angles, velocities and last action of `joints` joints.
+pub const fn history_frame_len(joints: usize) -> usize {
+    6 + 3 * joints
+}
+/// The privileged observation: what the simulator knows and the robot's
+/// sensors do not, for an asymmetric critic (`observation.privileged`).
+/// Each number is scaled to order one by a fixed rule, given here (the
+/// learner does not normalise it). Randomised quantities are the episode's
+/// draw; a nominal value when their randomisation is off.
+pub const PRIVILEGED_LAYOUT: [(&str, &str); 20] = [
+    ("base_lin_vel_x", "m/s in the base frame, × 2"),
+    ("base_lin_vel_y", "m/s in the base frame, × 2"),
+    ("base_lin_vel_z", "m/s in the base frame, × 2"),
+    ("base_height", "(z − commands.nominal_height) m × 4"),
+    ("contact_FL", "1 when the foot touches the ground"),
+    ("contact_FR", "1 when the foot touches the ground"),
+    ("contact_RL", "1 when the foot touches the ground"),
+    ("contact_RR", "1 when the foot touches the ground"),
+    ("friction", "(μ − 0.8) / 0.4"),
+    ("kp_scale", "(s − 1) / 0.2"),
+    ("kd_scale", "(s − 1) / 0.2"),
+    ("motor_strength", "(s − 1) / 0.2"),
+    ("added_base_mass", "kg / 2"),
+    ("base_com_offset_x", "m / 0.05"),
+    ("base_com_offset_y", "m / 0.05"),
+    ("base_com_offset_z", "m / 0.05"),
+    ("damping", "N·m·s/rad / 1.5"),
+    ("frictionloss", "N·m / 0.3"),
+    ("armature", "(kg·m² − 0.01) / 0.01"),
+    ("latency", "policy steps − 1"),
+];
+/// Privileged observation length.
+pub const PRIVILEGED_DIM: usize = PRIVILEGED_LAYOUT.len();
 /// The reward terms, in the order of [`EpisodeInfo::terms`].
 pub const TERMS: [&str; 10] = [
     "lin_vel",
@@ -93,7 +127,11 @@ struct EnvState {
     older_action: Vec<f32>,
     /// This episode's latency from observation to PD target (policy steps).
     latency: f64,
-    friction: f64,
+    /// This episode's physics, as drawn (`None`: the configured value).
+    params: WorldParams,
+    /// The history frames must start afresh from the next observation
+    /// (after a reset or a teleport: a robot with no past).
+    history_fresh: bool,
     done: bool,
     terminated: bool,
     nonfinite: bool,
@@ -133,6 +171,8 @@ pub struct LocomotionEnv {
     nv: usize,
     nj: usize,
     nb: usize,
+    /// Observation length: SPEC's 48, then the history frames.
+    obs_dim: usize,
     /// Policy joint p is model joint `policy_to_model[p]`.
     policy_to_model: Vec<usize>,
     /// The default pose in policy order.
@@ -306,7 +346,8 @@ impl LocomotionEnv {
                 previous_action: vec![0.0; nj],
                 older_action: vec![0.0; nj],
                 latency: 1.0,
-                friction: cfg.sim.friction,
+                params: sim.nominal_params(),
+                history_fresh: true,
                 done: false,
                 terminated: false,
                 nonfinite: false,
@@ -318,15 +359,22 @@ impl LocomotionEnv {
         } else {
             1.0
         };
+        let obs_dim = OBS_DIM + cfg.observation.history_steps * history_frame_len(nj);
         let mut env = Self {
             sim,
+            obs_dim,
             n,
             nq,
             nv,
             nj,
             nb,
             policy_to_model,
-            mirror: crate::mirror::mirror(model, &cfg.control.policy_joint_order, &default_pose),
+            mirror: crate::mirror::mirror(
+                model,
+                &cfg.control.policy_joint_order,
+                &default_pose,
+                cfg.observation.history_steps,
+            ),
             default_pose,
             init_q,
             feet,
@@ -340,7 +388,7 @@ impl LocomotionEnv {
             targets_after: vec![0.0; n * nj],
             switch: vec![0; n],
             envs,
-            obs: vec![0.0; n * OBS_DIM],
+            obs: vec![0.0; n * obs_dim],
             privileged: vec![0.0; n * PRIVILEGED_DIM],
             rewards: vec![0.0; n],
             terminated: vec![false; n],
@@ -360,6 +408,10 @@ impl LocomotionEnv {
 
     pub fn num_envs(&self) -> usize {
         self.n
+    }
+    /// Observation length: SPEC's 48, then `observation.history_steps` frames.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
     }
     pub fn num_actions(&self) -> usize {
         self.nj
@@ -480,7 +532,8 @@ impl LocomotionEnv {
         self.sim.set_state(env, q, v);
         self.sim
             .export_state(&mut self.q, &mut self.v, &mut self.tau);
-        self.write_observations();
+        self.envs[env].history_fresh = true;
+        self.write_observations(false);
     }
 
     /// Sets the policy's latest action of an environment (policy order), as
@@ -490,8 +543,10 @@ impl LocomotionEnv {
         self.envs[env].action.copy_from_slice(action);
     }
 
+    /// Recomputes the observations of the present state (the history frames
+    /// stay: no step has passed).
     pub fn refresh_observations(&mut self) {
-        self.write_observations();
+        self.write_observations(false);
     }
 
     /// The PD targets in effect at the end of the last step (model order).
@@ -521,7 +576,7 @@ impl LocomotionEnv {
         self.apply_resets();
         self.sim
             .export_state(&mut self.q, &mut self.v, &mut self.tau);
-        self.write_observations();
+        self.write_observations(false);
     }
 
     /// One policy step. `actions`: `num_envs × num_actions`, policy order.
@@ -596,7 +651,7 @@ impl LocomotionEnv {
                 .export_state(&mut self.q, &mut self.v, &mut self.tau);
         }
         // 5. Observations.
-        self.write_observations();
+        self.write_observations(true);
         Ok(())
     }
 
@@ -851,7 +906,7 @@ impl LocomotionEnv {
             };
             e.latency = draw(&rz.latency_steps, 1.0);
             self.sim.set_world_params(w, &params);
-            e.friction = params.friction;
+            e.params = params;
             e.jump = JumpState::default();
             e.since_jump = f64::INFINITY;
             e.steps = 0;
@@ -860,6 +915,7 @@ impl LocomotionEnv {
             e.action.iter_mut().for_each(|x| *x = 0.0);
             e.previous_action.iter_mut().for_each(|x| *x = 0.0);
             e.older_action.iter_mut().for_each(|x| *x = 0.0);
+            e.history_fresh = true;
             e.push_timer = 0.0;
             e.done = false;
             if !cfg.commands.held {
@@ -868,21 +924,32 @@ impl LocomotionEnv {
         }
     }
 
-    fn write_observations(&mut self) {
+    /// The observations of the present state. `advance`: a step has passed
+    /// since the last ones, so the history moves back one frame first.
+    fn write_observations(&mut self, advance: bool) {
         let cfg = &self.cfg.observation;
+        let (obs_dim, history) = (self.obs_dim, cfg.history_steps);
         let (nq, nv, nj, nb) = (self.nq, self.nv, self.nj, self.nb);
         let (q, v, contacts) = (&self.q, &self.v, &self.contacts);
         let (p2m, default, feet) = (&self.policy_to_model, &self.default_pose, &self.feet);
         let jc = &self.cfg.jump;
         let privileged = cfg.privileged;
+        let (nominal_height, sim) = (self.cfg.commands.nominal_height, &self.cfg.sim);
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
-                .zip(self.obs.par_chunks_mut(OBS_DIM))
+                .zip(self.obs.par_chunks_mut(obs_dim))
                 .zip(self.privileged.par_chunks_mut(PRIVILEGED_DIM))
                 .enumerate()
                 .with_min_len(64)
                 .for_each(|(w, ((e, o), pr))| {
+                    let (o, past) = o.split_at_mut(OBS_DIM);
+                    if advance && !e.history_fresh && history > 0 {
+                        // The frame observed last becomes one step old.
+                        let f = history_frame_len(nj);
+                        past.copy_within(..(history - 1) * f, f);
+                        write_history_frame(o, nj, &mut past[..f]);
+                    }
                     let (qw, vw) = (&q[w * nq..(w + 1) * nq], &v[w * nv..(w + 1) * nv]);
                     let r = rotation(qw);
                     let mut noise = |level: f64| {
@@ -920,15 +987,73 @@ impl LocomotionEnv {
                             * cfg.dof_vel_scale) as f32;
                         o[36 + p] = (e.action[p] as f64 * cfg.action_scale) as f32;
                     }
-                    if privileged {
-                        pr[..3].copy_from_slice(&vw[..3]);
-                        for (k, &b) in feet.iter().enumerate() {
-                            pr[3 + k] = f32::from(u8::from(contacts[w * nb + b]));
+                    if e.history_fresh {
+                        // No past yet: every history frame is the present one.
+                        for frame in past.chunks_exact_mut(history_frame_len(nj)) {
+                            write_history_frame(o, nj, frame);
                         }
-                        pr[7] = e.friction as f32;
+                        e.history_fresh = false;
+                    }
+                    if privileged {
+                        write_privileged(pr, e, vw, qw[2] as f64 - nominal_height, sim, |k| {
+                            contacts[w * nb + feet[k]]
+                        });
                     }
                 });
         });
+    }
+}
+
+/// The history frame of an observation `o` (SPEC's layout): angular
+/// velocity, gravity, joint angles, joint velocities, last action.
+fn write_history_frame(o: &[f32], nj: usize, frame: &mut [f32]) {
+    frame[..6].copy_from_slice(&o[..6]);
+    frame[6..].copy_from_slice(&o[12..12 + 3 * nj]);
+}
+
+/// One environment's privileged observation (`PRIVILEGED_LAYOUT`).
+fn write_privileged(
+    pr: &mut [f32],
+    e: &EnvState,
+    v: &[f32],
+    height: f64,
+    sim: &crate::config::SimSettings,
+    contact: impl Fn(usize) -> bool,
+) {
+    let p = &e.params;
+    let values = [
+        2.0 * v[0] as f64,
+        2.0 * v[1] as f64,
+        2.0 * v[2] as f64,
+        4.0 * height,
+        f64::from(u8::from(contact(0))),
+        f64::from(u8::from(contact(1))),
+        f64::from(u8::from(contact(2))),
+        f64::from(u8::from(contact(3))),
+        (p.friction - 0.8) / 0.4,
+        (ratio(p.kp, sim.kp) - 1.0) / 0.2,
+        (ratio(p.kd, sim.kd) - 1.0) / 0.2,
+        (p.motor_strength - 1.0) / 0.2,
+        p.added_base_mass / 2.0,
+        p.base_com_offset[0] / 0.05,
+        p.base_com_offset[1] / 0.05,
+        p.base_com_offset[2] / 0.05,
+        p.damping.unwrap_or(sim.damping) / 1.5,
+        p.frictionloss.unwrap_or(sim.frictionloss) / 0.3,
+        (p.armature.unwrap_or(sim.armature) - 0.01) / 0.01,
+        e.latency - 1.0,
+    ];
+    for (out, x) in pr.iter_mut().zip(values) {
+        *out = x as f32;
+    }
+}
+
+/// `a / b`, 1 when `b` is 0 (a gain that is off is at its nominal value).
+fn ratio(a: f64, b: f64) -> f64 {
+    if b == 0.0 {
+        1.0
+    } else {
+        a / b
     }
 }
 

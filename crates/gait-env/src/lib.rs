@@ -16,4 +16,6 @@ pub mod rewards;
 mod rng;
 
 pub use config::{ConfigError, EnvConfig};
-pub use env::{EnvError, EpisodeInfo, LocomotionEnv, OBS_DIM, PRIVILEGED_DIM, TERMS};
+pub use env::{
+    EnvError, EpisodeInfo, LocomotionEnv, OBS_DIM, PRIVILEGED_DIM, PRIVILEGED_LAYOUT, TERMS,
+};

@@ -65,12 +65,14 @@ fn base_frame_axes(model: &Model) -> Vec<(String, DVec3)> {
     axes
 }
 
-/// The mirror of the 48-number observation (SPEC §4) and the action, for
-/// joints in `order` (the policy's) with `default_pose` in that order.
+/// The mirror of the 48-number observation (SPEC §4), its `history` frames
+/// (each mirrored as the blocks it copies), and the action, for joints in
+/// `order` (the policy's) with `default_pose` in that order.
 pub fn mirror(
     model: &Model,
     order: &[String],
     default_pose: &[f64],
+    history: usize,
 ) -> Result<Mirror, MirrorError> {
     let axes = base_frame_axes(model);
     let axis_of = |name: &str| axes.iter().find(|(n, _)| n == name).map(|(_, a)| *a);
@@ -107,10 +109,27 @@ pub fn mirror(
         1.0, -1.0, -1.0, 1.0, 1.0, 1.0, // commands
     ];
     // Joint positions, joint velocities, previous actions.
-    for block in [12, 24, 36] {
+    for block in [12, 12 + nj, 12 + 2 * nj] {
         for p in 0..nj {
             observation_index.push(block + joint_index[p]);
             observation_sign.push(joint_sign[p]);
+        }
+    }
+    // History frames: angular velocity and gravity as above, then the three
+    // joint blocks.
+    let base = observation_index.len();
+    let frame = crate::env::history_frame_len(nj);
+    for k in 0..history {
+        let start = base + k * frame;
+        for i in 0..6 {
+            observation_index.push(start + i);
+            observation_sign.push(observation_sign[i]);
+        }
+        for block in 0..3 {
+            for p in 0..nj {
+                observation_index.push(start + 6 + block * nj + joint_index[p]);
+                observation_sign.push(joint_sign[p]);
+            }
         }
     }
     Ok(Mirror {

@@ -432,21 +432,53 @@ fn randomisation_and_privileged_observations() {
     cfg.observation.privileged = true;
     cfg.randomization.friction.enabled = true;
     cfg.randomization.friction.range = [0.4, 1.2];
+    cfg.randomization.damping.enabled = true;
+    cfg.randomization.damping.range = [0.5, 2.5];
+    cfg.randomization.latency_steps.enabled = true;
+    cfg.randomization.latency_steps.range = [0.5, 1.5];
+    let (init, nominal) = (cfg.episode.init_height, cfg.commands.nominal_height);
     let e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
-    let frictions: Vec<f32> = e
-        .privileged()
-        .chunks(gait_env::PRIVILEGED_DIM)
-        .map(|p| p[7])
-        .collect();
-    assert!(frictions.iter().all(|&f| (0.4..=1.2).contains(&f)));
-    let spread = frictions.iter().fold(0.0f32, |m, &f| m.max(f))
-        - frictions.iter().fold(9.0f32, |m, &f| m.min(f));
+    let column = |k: usize| -> Vec<f32> {
+        e.privileged()
+            .chunks(gait_env::PRIVILEGED_DIM)
+            .map(|p| p[k])
+            .collect()
+    };
+    let name = |k: usize| gait_env::PRIVILEGED_LAYOUT[k].0;
+    let spread = |x: &[f32]| {
+        x.iter().fold(f32::MIN, |m, &f| m.max(f)) - x.iter().fold(f32::MAX, |m, &f| m.min(f))
+    };
+    // Friction (μ − 0.8) / 0.4, damping d / 1.5, latency L − 1: each the
+    // episode's own draw, inside the configured range.
+    assert_eq!(name(8), "friction");
+    let frictions: Vec<f32> = column(8).iter().map(|x| 0.8 + 0.4 * x).collect();
+    assert!(frictions
+        .iter()
+        .all(|&f| (0.4 - 1e-6..=1.2 + 1e-6).contains(&f)));
     assert!(
-        spread > 0.5,
-        "friction is drawn per environment: {frictions:?}"
+        spread(&frictions) > 0.5,
+        "friction per environment: {frictions:?}"
     );
-    // The robot starts in the air: no foot contacts yet, zero base velocity.
-    assert!(e.privileged()[..7].iter().all(|&x| x == 0.0));
+    assert_eq!(name(16), "damping");
+    let damping: Vec<f32> = column(16).iter().map(|x| 1.5 * x).collect();
+    assert!(damping
+        .iter()
+        .all(|&d| (0.5 - 1e-6..=2.5 + 1e-6).contains(&d)));
+    assert!(
+        spread(&damping) > 1.2,
+        "damping per environment: {damping:?}"
+    );
+    assert_eq!(name(19), "latency");
+    assert!(column(19).iter().all(|&l| (-0.5..=0.5).contains(&l)));
+    // Unrandomised: nominal gains, no added mass, SPEC's armature 0.1 kg·m².
+    assert!(column(9).iter().chain(&column(12)).all(|&x| x.abs() < 1e-6));
+    assert!(column(18).iter().all(|&a| (a - 9.0).abs() < 1e-5));
+    // The robot starts in the air at rest: no foot contacts, zero base
+    // velocity, the base (init − nominal) × 4 above the nominal height.
+    for p in e.privileged().chunks(gait_env::PRIVILEGED_DIM) {
+        assert!(p[..3].iter().chain(&p[4..8]).all(|&x| x == 0.0), "{p:?}");
+        assert!((p[3] as f64 - 4.0 * (init - nominal)).abs() < 1e-5, "{p:?}");
+    }
 }
 
 /// Each environment's action moves that environment's robot and no other,
@@ -706,8 +738,24 @@ fn apply(index: &[usize], sign: &[f32], x: &[f32]) -> Vec<f32> {
 
 #[test]
 fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_robot() {
+    for history in [0, 2] {
+        mirror_check(history);
+    }
+}
+
+/// With `history` frames: the mirror map of the whole observation, history
+/// frames included, against the observation of a mirrored robot.
+fn mirror_check(history: usize) {
     let go2 = gait_model::builtin::go2();
-    let mut e = env(2);
+    let mut cfg = EnvConfig {
+        num_envs: 2,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    cfg.observation.history_steps = history;
+    let mut e = LocomotionEnv::new(&go2, cfg).unwrap();
+    let d = e.obs_dim();
+    assert_eq!(d, 48 + history * 42);
     let mirror = e.mirror().unwrap().clone();
     // A tilted, turning, moving robot with bent legs, in the air.
     let default = gait_model::builtin::go2_default_pose(&go2);
@@ -737,13 +785,13 @@ fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_robot() {
     let expected = apply(
         &mirror.observation_index,
         &mirror.observation_sign,
-        &obs[..48],
+        &obs[..d],
     );
-    for k in 0..48 {
+    for k in 0..d {
         assert!(
-            (obs[48 + k] - expected[k]).abs() < 1e-5,
+            (obs[d + k] - expected[k]).abs() < 1e-5,
             "observation {k}: {} against the mirror's {}",
-            obs[48 + k],
+            obs[d + k],
             expected[k]
         );
     }
@@ -768,11 +816,115 @@ fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_robot() {
         let expected = apply(
             &mirror.observation_index,
             &mirror.observation_sign,
-            &obs[..48],
+            &obs[..d],
         );
-        for k in 0..36 {
-            worst = worst.max((obs[48 + k] - expected[k]).abs());
+        for k in 0..d {
+            worst = worst.max((obs[d + k] - expected[k]).abs());
         }
     }
-    assert!(worst < 1e-2, "the mirrored robot drifted apart by {worst}");
+    assert!(
+        worst < 1e-2,
+        "history {history}: the mirrored robot drifted apart by {worst}"
+    );
+}
+
+/// History frames: after a reset every frame is the present one; after a
+/// step the newest frame is the last observation's, and the older ones move
+/// back one place. A refresh without a step leaves them where they are.
+#[test]
+fn history_frames_hold_the_observations_of_past_steps() {
+    let mut cfg = EnvConfig {
+        num_envs: 2,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    cfg.observation.history_steps = 3;
+    let mut e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
+    let (d, f) = (e.obs_dim(), 42);
+    assert_eq!(d, 48 + 3 * f);
+    // A frame: angular velocity, gravity, joint angles, velocities, action.
+    let frame = |o: &[f32]| -> Vec<f32> { o[..6].iter().chain(&o[12..48]).copied().collect() };
+    let first = e.observations()[..d].to_vec();
+    for k in 0..3 {
+        assert_eq!(
+            first[48 + k * f..48 + (k + 1) * f],
+            frame(&first)[..],
+            "frame {k} after reset"
+        );
+    }
+    let mut seen = vec![first];
+    for step in 0..4 {
+        let a: Vec<f32> = (0..24).map(|k| 0.3 * ((step + k) as f32).sin()).collect();
+        e.step(&a).unwrap();
+        let o = e.observations()[..d].to_vec();
+        assert_ne!(o[..48], seen[seen.len() - 1][..48], "the robot moved");
+        for k in 0..3 {
+            // Frame k is the observation k + 1 steps back (the first one
+            // repeated before there were that many).
+            let back = &seen[seen.len().saturating_sub(k + 1)];
+            assert_eq!(
+                o[48 + k * f..48 + (k + 1) * f],
+                frame(back)[..],
+                "step {step}, frame {k}"
+            );
+        }
+        seen.push(o);
+    }
+    e.refresh_observations();
+    assert_eq!(e.observations()[48..d], seen[seen.len() - 1][48..]);
+}
+
+/// The deploy contract of a task with history frames: every number of the
+/// observation belongs to exactly one block, the present blocks come first
+/// (SPEC's 48), and each history frame repeats them, but the commands, at
+/// 48 + 42 (k − 1) with `steps_ago` k.
+#[test]
+fn the_deploy_contract_lays_out_history_frames() {
+    let mut cfg = EnvConfig::preset("seed").unwrap();
+    cfg.observation.history_steps = 2;
+    let go2 = gait_model::builtin::go2();
+    let c = gait_env::deploy::contract(&go2, &cfg, "go2", "0");
+    assert_eq!(c.policy.obs_dim, 48 + 2 * 42);
+    let mut owner = vec![None; c.policy.obs_dim];
+    for (b, block) in c.observation.iter().enumerate() {
+        assert_eq!(block.scale.len(), block.size, "{}", block.name);
+        for slot in &mut owner[block.start..block.start + block.size] {
+            assert!(slot.replace(b).is_none(), "{} overlaps", block.name);
+        }
+    }
+    assert!(
+        owner.iter().all(Option::is_some),
+        "every number has a block"
+    );
+    let names = |k: usize| -> Vec<(&str, usize)> {
+        c.observation
+            .iter()
+            .filter(|b| b.steps_ago == k)
+            .map(|b| (b.name.as_str(), b.start))
+            .collect()
+    };
+    assert_eq!(
+        names(0),
+        [
+            ("base_ang_vel", 0),
+            ("projected_gravity", 3),
+            ("commands", 6),
+            ("dof_pos", 12),
+            ("dof_vel", 24),
+            ("last_action", 36)
+        ]
+    );
+    for k in 1..=2 {
+        let at = 48 + 42 * (k - 1);
+        assert_eq!(
+            names(k),
+            [
+                ("base_ang_vel", at),
+                ("projected_gravity", at + 3),
+                ("dof_pos", at + 6),
+                ("dof_vel", at + 18),
+                ("last_action", at + 30)
+            ]
+        );
+    }
 }

@@ -38,6 +38,7 @@ fn an_environment_step_allocates_nothing() {
     cfg.randomization.friction.enabled = true;
     cfg.observation.noise = true;
     cfg.observation.privileged = true;
+    cfg.observation.history_steps = 2;
     cfg.episode.length_s = 0.1;
     let mut env = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
     let actions = vec![0.3f32; 256 * 12];

@@ -7,7 +7,9 @@
 //! `log_std`. Beside them: Adam's moments (`optimizer.exp_avg`,
 //! `optimizer.exp_avg_sq`, flat in parameter order) and the observation
 //! normaliser (`normalizer.mean`, `normalizer.var`, f64). The header's
-//! metadata holds the rest as text: the PPO config (JSON), the iteration, the
+//! metadata holds the rest as text: the PPO config (JSON), the observation
+//! and action sizes (and `critic_extra_dim`, the privileged inputs of an
+//! asymmetric critic, when there are any), the iteration, the
 //! learning rate, Adam's step, the random stream, and whatever strings the
 //! caller adds under `extra.` (the trainer stores its environment config).
 //!
@@ -169,6 +171,9 @@ impl Ppo {
         );
         meta.insert("obs_dim".into(), ac.num_obs().to_string());
         meta.insert("action_dim".into(), ac.num_actions().to_string());
+        if ac.critic_extra() > 0 {
+            meta.insert("critic_extra_dim".into(), ac.critic_extra().to_string());
+        }
         meta.insert("iteration".into(), iteration.to_string());
         // `{:?}` prints the shortest text that parses back to the same f64.
         meta.insert("learning_rate".into(), format!("{:?}", self.learning_rate));
@@ -207,7 +212,7 @@ impl Ppo {
         let file = CheckpointFile::read(path)?;
         let cfg: PpoConfig = file.json("ppo_config")?;
         let (obs, actions) = (file.number("obs_dim")?, file.number("action_dim")?);
-        let mut ppo = Ppo::new(obs, actions, envs, cfg);
+        let mut ppo = Ppo::asymmetric(obs, file.critic_extra()?, actions, envs, cfg);
         file.fill_actor_critic(&mut ppo.ac)?;
         let p = ppo.ac.params.len();
         ppo.adam = Adam {
@@ -228,7 +233,8 @@ impl ActorCritic {
         let file = CheckpointFile::read(path)?;
         let cfg: PpoConfig = file.json("ppo_config")?;
         let (obs, actions) = (file.number("obs_dim")?, file.number("action_dim")?);
-        let mut ac = ActorCritic::new(obs, actions, &cfg, &mut Rng::new(0));
+        let extra = file.critic_extra()?;
+        let mut ac = ActorCritic::asymmetric(obs, extra, actions, &cfg, &mut Rng::new(0));
         file.fill_actor_critic(&mut ac)?;
         Ok((ac, file.info()?))
     }
@@ -286,6 +292,14 @@ impl CheckpointFile {
         let text = self.text(key)?;
         text.parse()
             .map_err(|e| self.error(format!("metadata entry `{key}` = {text:?}: {e}")))
+    }
+
+    /// The critic's privileged inputs; files without the entry are symmetric.
+    fn critic_extra(&self) -> Result<usize, CheckpointError> {
+        match self.meta.contains_key("critic_extra_dim") {
+            true => self.number("critic_extra_dim"),
+            false => Ok(0),
+        }
     }
 
     fn json<T: serde::de::DeserializeOwned>(&self, key: &str) -> Result<T, CheckpointError> {

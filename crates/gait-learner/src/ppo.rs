@@ -207,6 +207,13 @@ impl Rng {
 
 /// The actor (policy mean), the critic (value) and the standard deviation,
 /// with one flat parameter vector: actor | critic | std.
+///
+/// The critic may see more than the actor (an asymmetric actor-critic): its
+/// input is the actor's observation followed by `critic_extra()` privileged
+/// numbers that only the simulator knows (true velocity, contacts, the
+/// episode's physics). The value function then need not guess what the
+/// policy cannot observe; the policy, which is what gets deployed, still
+/// reads the observation alone.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActorCritic {
     pub actor: Mlp,
@@ -218,14 +225,28 @@ pub struct ActorCritic {
 
 impl ActorCritic {
     pub fn new(obs: usize, actions: usize, cfg: &PpoConfig, rng: &mut Rng) -> Self {
-        let sizes = |hidden: &[usize], out: usize| {
-            std::iter::once(obs)
+        Self::asymmetric(obs, 0, actions, cfg, rng)
+    }
+
+    /// An actor on `obs` numbers and a critic on `obs + critic_extra`.
+    pub fn asymmetric(
+        obs: usize,
+        critic_extra: usize,
+        actions: usize,
+        cfg: &PpoConfig,
+        rng: &mut Rng,
+    ) -> Self {
+        let sizes = |inputs: usize, hidden: &[usize], out: usize| {
+            std::iter::once(inputs)
                 .chain(hidden.iter().copied())
                 .chain([out])
                 .collect()
         };
-        let actor = Mlp::new(sizes(&cfg.actor_hidden, actions), cfg.activation);
-        let critic = Mlp::new(sizes(&cfg.critic_hidden, 1), cfg.activation);
+        let actor = Mlp::new(sizes(obs, &cfg.actor_hidden, actions), cfg.activation);
+        let critic = Mlp::new(
+            sizes(obs + critic_extra, &cfg.critic_hidden, 1),
+            cfg.activation,
+        );
         let (na, nc) = (actor.parameter_count(), critic.parameter_count());
         let mut params = vec![0.0; na + nc + actions];
         actor.init(&mut params[..na], || rng.unit() as f32);
@@ -253,6 +274,10 @@ impl ActorCritic {
     pub fn num_actions(&self) -> usize {
         self.actor.outputs()
     }
+    /// Privileged numbers the critic reads after the observation (0: symmetric).
+    pub fn critic_extra(&self) -> usize {
+        self.critic.inputs() - self.actor.inputs()
+    }
     fn split(&self) -> (usize, usize) {
         let na = self.actor.parameter_count();
         (na, na + self.critic.parameter_count())
@@ -265,11 +290,13 @@ impl ActorCritic {
         &self.params[a..c]
     }
 
-    /// Actor and critic forward passes over the same `rows` (already
-    /// normalised) observations, into their tapes.
+    /// Actor and critic forward passes over `rows` (already normalised)
+    /// observations and the critic's rows (the same observations, then the
+    /// privileged numbers), into their tapes.
     pub fn forward(
         &self,
-        input: &[f32],
+        actor_input: &[f32],
+        critic_input: &[f32],
         rows: usize,
         actor_tape: &mut Tape,
         critic_tape: &mut Tape,
@@ -277,9 +304,9 @@ impl ActorCritic {
     ) {
         let (a, c) = self.split();
         self.actor
-            .forward(&self.params[..a], input, rows, actor_tape, threads);
+            .forward(&self.params[..a], actor_input, rows, actor_tape, threads);
         self.critic
-            .forward(&self.params[a..c], input, rows, critic_tape, threads);
+            .forward(&self.params[a..c], critic_input, rows, critic_tape, threads);
     }
 
     /// Lowers every action std above `max` to `max`.
@@ -352,6 +379,8 @@ pub struct Ppo {
     threads: usize,
     // Rollout storage, step-major (step × env × dim).
     obs: Vec<f32>,
+    /// The critic's privileged numbers (empty when it is symmetric).
+    critic_extra: Vec<f32>,
     actions: Vec<f32>,
     rewards: Vec<f32>,
     dones: Vec<bool>,
@@ -367,6 +396,8 @@ pub struct Ppo {
     critic_tape: Tape,
     grads: Vec<f32>,
     action_out: Vec<f32>,
+    /// The critic's input rows of one step (observation, then privileged).
+    critic_input: Vec<f32>,
     /// Mini-batch scratch, kept between updates.
     minibatch: Option<MiniBatch>,
     grad_mu: Vec<f32>,
@@ -382,8 +413,20 @@ pub struct Ppo {
 
 impl Ppo {
     pub fn new(obs: usize, actions: usize, envs: usize, cfg: PpoConfig) -> Self {
+        Self::asymmetric(obs, 0, actions, envs, cfg)
+    }
+
+    /// A learner whose critic also reads `critic_extra` privileged numbers
+    /// per environment (`act_asymmetric`, `update_asymmetric`).
+    pub fn asymmetric(
+        obs: usize,
+        critic_extra: usize,
+        actions: usize,
+        envs: usize,
+        cfg: PpoConfig,
+    ) -> Self {
         let mut rng = Rng::new(cfg.seed);
-        let ac = ActorCritic::new(obs, actions, &cfg, &mut rng);
+        let ac = ActorCritic::asymmetric(obs, critic_extra, actions, &cfg, &mut rng);
         let n = cfg.steps_per_env * envs;
         let threads = if cfg.threads == 0 {
             rayon::current_num_threads()
@@ -399,6 +442,7 @@ impl Ppo {
             step: 0,
             threads,
             obs: vec![0.0; n * obs],
+            critic_extra: vec![0.0; n * critic_extra],
             actions: vec![0.0; n * actions],
             rewards: vec![0.0; n],
             dones: vec![false; n],
@@ -413,6 +457,7 @@ impl Ppo {
             critic_tape: Tape::default(),
             grads: vec![0.0; ac.params.len()],
             action_out: vec![0.0; envs * actions],
+            critic_input: Vec::new(),
             minibatch: None,
             grad_mu: Vec::new(),
             grad_v: Vec::new(),
@@ -490,8 +535,15 @@ impl Ppo {
     /// Samples actions for the `envs` observations of this step and stores
     /// the transition's first half. Returns the actions (`envs × actions`).
     pub fn act(&mut self, obs: &[f32]) -> &[f32] {
+        self.act_asymmetric(obs, &[])
+    }
+
+    /// `act`, with the critic's privileged numbers (`envs × critic_extra`).
+    pub fn act_asymmetric(&mut self, obs: &[f32], privileged: &[f32]) -> &[f32] {
         let (no, na, n) = (self.ac.num_obs(), self.ac.num_actions(), self.envs);
+        let ce = self.ac.critic_extra();
         assert_eq!(obs.len(), n * no, "observations: envs × obs");
+        assert_eq!(privileged.len(), n * ce, "privileged: envs × critic_extra");
         assert!(
             self.step < self.cfg.steps_per_env,
             "storage full: call update()"
@@ -503,9 +555,12 @@ impl Ppo {
             norm.update(obs, n);
             norm.apply(stored);
         }
+        self.critic_extra[base * ce..(base + n) * ce].copy_from_slice(privileged);
+        let critic_input = critic_rows(stored, privileged, n, &mut self.critic_input);
         let sigma = self.ac.sigma();
         self.ac.forward(
             stored,
+            critic_input,
             n,
             &mut self.actor_tape,
             &mut self.critic_tape,
@@ -556,7 +611,17 @@ impl Ppo {
     /// Returns and advantages from the stored rollout and the observations
     /// after it, then `num_learning_epochs` × `num_mini_batches` gradient steps.
     pub fn update(&mut self, last_obs: &[f32]) -> UpdateStats {
+        self.update_asymmetric(last_obs, &[])
+    }
+
+    /// `update`, with the critic's privileged numbers after the rollout.
+    pub fn update_asymmetric(&mut self, last_obs: &[f32], last_privileged: &[f32]) -> UpdateStats {
         let (no, na, envs) = (self.ac.num_obs(), self.ac.num_actions(), self.envs);
+        assert_eq!(
+            last_privileged.len(),
+            envs * self.ac.critic_extra(),
+            "privileged: envs × critic_extra"
+        );
         let steps = self.step;
         let total = steps * envs;
         // Values after the rollout.
@@ -564,10 +629,11 @@ impl Ppo {
         if let Some(norm) = &self.ac.normalizer {
             norm.apply(&mut last);
         }
+        let last = critic_rows(&last, last_privileged, envs, &mut self.critic_input);
         let (a_end, c_end) = self.ac.split();
         self.ac.critic.forward(
             &self.ac.params[a_end..c_end],
-            &last,
+            last,
             envs,
             &mut self.critic_tape,
             self.threads,
@@ -597,7 +663,7 @@ impl Ppo {
         let mut mirrored = 0usize;
         let mut mb = match self.minibatch.take() {
             Some(mb) if mb.capacity >= mb_size => mb,
-            _ => MiniBatch::new(mb_size, no, na),
+            _ => MiniBatch::new(mb_size, no, self.ac.critic_extra(), na),
         };
         for _ in 0..self.cfg.num_learning_epochs {
             // Fisher–Yates shuffle, every epoch.
@@ -651,6 +717,7 @@ impl Ppo {
         let sigma = self.ac.sigma();
         self.ac.forward(
             &mb.obs,
+            mb.critic_input(),
             b,
             &mut self.actor_tape,
             &mut self.critic_tape,
@@ -729,7 +796,7 @@ impl Ppo {
         );
         self.ac.critic.backward(
             &self.ac.params[a_end..c_end],
-            &mb.obs,
+            mb.critic_input(),
             &mut self.critic_tape,
             &grad_v,
             gc,
@@ -777,11 +844,12 @@ impl Ppo {
     #[cfg(test)]
     fn loss_of_stored(&mut self, indices: &[usize]) -> f64 {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
-        let mut mb = MiniBatch::new(indices.len(), no, na);
+        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_extra(), na);
         mb.gather(self, indices);
         let sigma = self.ac.sigma();
         self.ac.forward(
             &mb.obs,
+            mb.critic_input(),
             mb.size,
             &mut self.actor_tape,
             &mut self.critic_tape,
@@ -809,7 +877,7 @@ impl Ppo {
     #[cfg(test)]
     fn gradient_of_stored(&mut self, indices: &[usize]) -> Vec<f32> {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
-        let mut mb = MiniBatch::new(indices.len(), no, na);
+        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_extra(), na);
         mb.gather(self, indices);
         let saved = (
             self.ac.params.clone(),
@@ -839,11 +907,33 @@ fn normalize(x: &mut [f32]) {
     }
 }
 
+/// The critic's input rows: each observation row followed by its
+/// privileged numbers; the observations themselves when there are none.
+fn critic_rows<'a>(
+    obs: &'a [f32],
+    privileged: &[f32],
+    rows: usize,
+    out: &'a mut Vec<f32>,
+) -> &'a [f32] {
+    if privileged.is_empty() {
+        return obs;
+    }
+    let (no, ce) = (obs.len() / rows, privileged.len() / rows);
+    out.clear();
+    for (o, p) in obs.chunks_exact(no).zip(privileged.chunks_exact(ce)) {
+        out.extend_from_slice(o);
+        out.extend_from_slice(p);
+    }
+    out
+}
+
 /// One mini-batch gathered from the storage.
 struct MiniBatch {
     size: usize,
     capacity: usize,
     obs: Vec<f32>,
+    /// The critic's rows when it reads privileged numbers (else empty).
+    critic_obs: Vec<f32>,
     actions: Vec<f32>,
     log_probs: Vec<f32>,
     values: Vec<f32>,
@@ -854,11 +944,12 @@ struct MiniBatch {
 }
 
 impl MiniBatch {
-    fn new(size: usize, no: usize, na: usize) -> Self {
+    fn new(size: usize, no: usize, ce: usize, na: usize) -> Self {
         Self {
             size,
             capacity: size,
             obs: vec![0.0; size * no],
+            critic_obs: vec![0.0; if ce > 0 { size * (no + ce) } else { 0 }],
             actions: vec![0.0; size * na],
             log_probs: vec![0.0; size],
             values: vec![0.0; size],
@@ -869,11 +960,25 @@ impl MiniBatch {
         }
     }
 
+    /// The critic's input: its own rows, or the observations.
+    fn critic_input(&self) -> &[f32] {
+        if self.critic_obs.is_empty() {
+            &self.obs
+        } else {
+            &self.critic_obs
+        }
+    }
+
     fn gather(&mut self, p: &Ppo, indices: &[usize]) {
-        let (no, na) = (p.ac.num_obs(), p.ac.num_actions());
+        let (no, na, ce) = (p.ac.num_obs(), p.ac.num_actions(), p.ac.critic_extra());
         self.size = indices.len();
         for (k, &i) in indices.iter().enumerate() {
             self.obs[k * no..(k + 1) * no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
+            if ce > 0 {
+                let row = &mut self.critic_obs[k * (no + ce)..(k + 1) * (no + ce)];
+                row[..no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
+                row[no..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
+            }
             self.actions[k * na..(k + 1) * na].copy_from_slice(&p.actions[i * na..(i + 1) * na]);
             self.mus[k * na..(k + 1) * na].copy_from_slice(&p.mus[i * na..(i + 1) * na]);
             self.sigmas[k * na..(k + 1) * na].copy_from_slice(&p.sigmas[i * na..(i + 1) * na]);
@@ -928,10 +1033,15 @@ mod tests {
     }
 
     /// The hand-written gradient of the whole PPO loss (actor, critic,
-    /// standard deviation) against central finite differences.
+    /// standard deviation) against central finite differences, with a
+    /// symmetric critic and one that reads two privileged numbers.
     #[test]
     fn the_ppo_gradient_matches_finite_differences() {
-        for std_type in [StdType::Scalar, StdType::Log] {
+        for (std_type, ce) in [
+            (StdType::Scalar, 0),
+            (StdType::Log, 0),
+            (StdType::Scalar, 2),
+        ] {
             let cfg = PpoConfig {
                 actor_hidden: vec![8, 6],
                 critic_hidden: vec![7],
@@ -942,10 +1052,11 @@ mod tests {
                 ..PpoConfig::default()
             };
             let (no, na, b) = (3, 2, 6);
-            let mut ppo = Ppo::new(no, na, b, cfg);
+            let mut ppo = Ppo::asymmetric(no, ce, na, b, cfg);
             let mut rng = Rng::new(5);
             let obs: Vec<f32> = (0..b * no).map(|_| rng.normal() as f32).collect();
-            ppo.act(&obs);
+            let privileged: Vec<f32> = (0..b * ce).map(|_| rng.normal() as f32).collect();
+            ppo.act_asymmetric(&obs, &privileged);
             ppo.process_step(&vec![0.0; b], &vec![false; b], &vec![false; b]);
             // Advantages and returns by hand; old values a little off the current
             // ones (inside the value clip), old log-probs a little off (inside the ratio clip).
@@ -971,9 +1082,52 @@ mod tests {
             }
             assert!(
                 worst < 2e-2,
-                "{std_type:?}: worst relative gradient error {worst:e}"
+                "{std_type:?}, {ce} privileged: worst relative gradient error {worst:e}"
             );
         }
+    }
+
+    /// A one-step task whose reward is a number only the critic is shown:
+    /// the asymmetric critic learns the value (the reward itself, episodes
+    /// end every step), the symmetric one can do no better than its mean,
+    /// the variance of a uniform ±1 (1/3); the actor reads no more than it did.
+    #[test]
+    fn an_asymmetric_critic_learns_a_value_only_privileged_numbers_reveal() {
+        let cfg = PpoConfig {
+            actor_hidden: vec![8],
+            critic_hidden: vec![16],
+            steps_per_env: 8,
+            num_mini_batches: 4,
+            learning_rate: 3e-3,
+            use_clipped_value_loss: false,
+            threads: 1,
+            ..PpoConfig::default()
+        };
+        let (envs, no) = (64, 2);
+        let value_error = |ce: usize| {
+            let mut ppo = Ppo::asymmetric(no, ce, 1, envs, cfg.clone());
+            assert_eq!(ppo.ac.num_obs(), no);
+            let mut rng = Rng::new(3);
+            let obs = vec![0.5f32; envs * no];
+            let mut hidden = vec![0.0f32; envs];
+            let mut last = 0.0;
+            for _ in 0..60 {
+                for _ in 0..cfg.steps_per_env {
+                    hidden
+                        .iter_mut()
+                        .for_each(|h| *h = (2.0 * rng.unit() - 1.0) as f32);
+                    let privileged = if ce > 0 { hidden.clone() } else { Vec::new() };
+                    ppo.act_asymmetric(&obs, &privileged);
+                    ppo.process_step(&hidden, &vec![true; envs], &vec![false; envs]);
+                }
+                let privileged = if ce > 0 { vec![0.0; envs] } else { Vec::new() };
+                last = ppo.update_asymmetric(&obs, &privileged).value_loss;
+            }
+            last
+        };
+        let (symmetric, asymmetric) = (value_error(0), value_error(1));
+        assert!(symmetric > 0.25, "symmetric value loss {symmetric}");
+        assert!(asymmetric < 0.03, "asymmetric value loss {asymmetric}");
     }
 
     /// The mirror loss's gradient against finite differences of

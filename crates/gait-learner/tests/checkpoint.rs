@@ -110,6 +110,34 @@ fn a_policy_loads_with_rsl_rl_names_and_acts_as_saved() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// An asymmetric learner (its critic reads privileged numbers) comes back
+/// from its checkpoint with the same shapes, weights and values.
+#[test]
+fn an_asymmetric_critic_survives_its_checkpoint() {
+    let dir = scratch("asymmetric");
+    let path = dir.join("asymmetric.safetensors");
+    let (n, extra) = (16, 3);
+    let mut ppo = Ppo::asymmetric(4, extra, 2, n, config());
+    let obs: Vec<f32> = (0..n * 4).map(|i| (i as f32 * 0.37).sin()).collect();
+    let privileged: Vec<f32> = (0..n * extra).map(|i| (i as f32 * 0.11).cos()).collect();
+    for _ in 0..config().steps_per_env {
+        ppo.act_asymmetric(&obs, &privileged);
+        ppo.process_step(&vec![1.0; n], &vec![false; n], &vec![false; n]);
+    }
+    ppo.update_asymmetric(&obs, &privileged);
+    ppo.save_checkpoint(&path, 1, &BTreeMap::new()).unwrap();
+    let (mut resumed, _) = Ppo::load_checkpoint(&path, n).unwrap();
+    assert_eq!(resumed.ac.critic_extra(), extra);
+    assert_eq!(resumed.ac.critic.sizes[0], 4 + extra);
+    assert_eq!(resumed.ac.params, ppo.ac.params);
+    let (ac, _) = ActorCritic::load(&path).unwrap();
+    assert_eq!(ac.critic_extra(), extra);
+    // The same next step: equal actions from equal streams, equal values stored.
+    let a = ppo.act_asymmetric(&obs, &privileged).to_vec();
+    assert_eq!(resumed.act_asymmetric(&obs, &privileged), &a[..]);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn bad_checkpoints_are_refused_with_the_file_and_entry_named() {
     let dir = scratch("bad");

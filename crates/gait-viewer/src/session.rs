@@ -110,12 +110,12 @@ impl Session {
         let mut env = LocomotionEnv::new(&model, cfg)?;
         if let Some(p) = &policy {
             let (obs, actions) = p.shape();
-            if (obs, actions) != (gait_env::OBS_DIM, env.num_actions()) {
+            if (obs, actions) != (env.obs_dim(), env.num_actions()) {
                 return Err(SessionError::PolicyShape {
                     what: "the policy".into(),
                     got: obs,
                     actions,
-                    want_obs: gait_env::OBS_DIM,
+                    want_obs: env.obs_dim(),
                     want_actions: env.num_actions(),
                 });
             }

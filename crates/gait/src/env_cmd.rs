@@ -10,9 +10,12 @@ use serde::Serialize;
 pub fn describe(cfg: &EnvConfig) -> String {
     let mut s = String::new();
     let o = &cfg.observation;
+    let nj = cfg.control.policy_joint_order.len();
+    let frame = gait_env::env::history_frame_len(nj);
     let _ = writeln!(
         s,
-        "observation ({OBS_DIM} numbers, joints in policy order):"
+        "observation ({} numbers, joints in policy order):",
+        OBS_DIM + o.history_steps * frame
     );
     let joints = cfg.control.policy_joint_order.join(", ");
     let rows = [
@@ -50,12 +53,32 @@ pub fn describe(cfg: &EnvConfig) -> String {
     for (slice, what, scale) in rows {
         let _ = writeln!(s, "  {slice:<7} {what:<52} × {scale}");
     }
+    for k in 1..=o.history_steps {
+        let start = OBS_DIM + (k - 1) * frame;
+        let _ = writeln!(
+            s,
+            "  {:<7} {:<52} × the same",
+            format!("{start}..{}", start + frame),
+            format!("{k} step(s) before: ang. velocity, gravity, joints, action")
+        );
+    }
     let _ = writeln!(s, "  joints: {joints}");
-    let _ = writeln!(
-        s,
-        "  noise: {}; privileged critic observations: {}",
-        o.noise, o.privileged
-    );
+    let _ = writeln!(s, "  noise: {}", o.noise);
+    if o.privileged {
+        let _ = writeln!(
+            s,
+            "privileged observation (the critic's, after the policy's; {} numbers):",
+            gait_env::PRIVILEGED_DIM
+        );
+        for (name, unit) in gait_env::PRIVILEGED_LAYOUT {
+            let _ = writeln!(s, "  {name:<18} {unit}");
+        }
+    } else {
+        let _ = writeln!(
+            s,
+            "  the critic reads the policy's observation (no privileged one)"
+        );
+    }
     let r = &cfg.rewards;
     let _ = writeln!(
         s,

@@ -242,6 +242,14 @@ pub fn evaluate(
     let dt = cfg.sim.dt;
     let apex_command = 0.5 * (cfg.commands.jump_apex[0] + cfg.commands.jump_apex[1]);
     let mut env = LocomotionEnv::new(model, cfg)?;
+    if policy.num_obs() != env.obs_dim() {
+        anyhow::bail!(
+            "{}: the policy reads {} observations, its task gives {} (observation.history_steps?)",
+            checkpoint.display(),
+            policy.num_obs(),
+            env.obs_dim()
+        );
+    }
     env.set_command_scale(1.0);
     env.reset_all();
     let scenario_of = |e: usize| e / k;

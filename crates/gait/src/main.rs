@@ -430,6 +430,14 @@ fn export(args: &ExportArgs) -> Result<()> {
         "go2",
         &sha256_hex(gait_model::builtin::GO2_URDF.as_bytes()),
     );
+    if contract.policy.obs_dim != policy.num_obs() {
+        anyhow::bail!(
+            "{}: the policy reads {} observations, its task gives {}",
+            args.checkpoint.display(),
+            policy.num_obs(),
+            contract.policy.obs_dim
+        );
+    }
     let contract_json = serde_json::to_string_pretty(&contract)?;
     let mut metadata = vec![
         ("checkpoint", args.checkpoint.display().to_string()),

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use gait_env::{EnvConfig, LocomotionEnv, OBS_DIM, TERMS};
+use gait_env::{EnvConfig, LocomotionEnv, TERMS};
 use gait_learner::{IterationRecord, Ppo, PpoConfig, TrainingLog};
 use gait_model::Model;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -468,7 +468,16 @@ pub struct Trainer {
     nonfinite_reported: usize,
 }
 
-/// The checkpoint file of iteration `it` in a run folder.
+/// The privileged numbers the learner's critic reads (none when it reads
+/// the observation alone).
+fn critic_inputs(env: &LocomotionEnv, asymmetric: bool) -> &[f32] {
+    if asymmetric {
+        env.privileged()
+    } else {
+        &[]
+    }
+}
+
 /// What differs between simulators, and between a simulator and the robot,
 /// drawn per episode and per world (the `cpu` preset's; `seed` keeps SPEC's
 /// exact physics).
@@ -539,7 +548,20 @@ impl Trainer {
         )
         .with_context(|| format!("cannot write {}/config.toml", run_dir.display()))?;
         let env = LocomotionEnv::new(model, cfg.env.clone())?;
-        let ppo = Ppo::new(OBS_DIM, env.num_actions(), env.num_envs(), cfg.ppo.clone());
+        // `observation.privileged`: an asymmetric critic that also reads the
+        // episode's physics, which the policy has to infer from what it sees.
+        let privileged = if cfg.env.observation.privileged {
+            gait_env::PRIVILEGED_DIM
+        } else {
+            0
+        };
+        let ppo = Ppo::asymmetric(
+            env.obs_dim(),
+            privileged,
+            env.num_actions(),
+            env.num_envs(),
+            cfg.ppo.clone(),
+        );
         Self::assemble(cfg, env, ppo, run_dir, 0, 0, 0.0)
     }
 
@@ -638,12 +660,16 @@ impl Trainer {
         }
         let steps = self.cfg.ppo.steps_per_env;
         let n = self.env.num_envs();
+        let asymmetric = self.ppo.ac.critic_extra() > 0;
         let collect = Instant::now();
         let mut dones = vec![false; n];
         let mut timeouts = vec![false; n];
         for _ in 0..steps {
             // The learner's action buffer, borrowed straight into the env (no copy).
-            let actions = self.ppo.act(self.env.observations());
+            let actions = self.ppo.act_asymmetric(
+                self.env.observations(),
+                critic_inputs(&self.env, asymmetric),
+            );
             self.env.step(actions)?;
             for e in 0..n {
                 let (term, trunc) = (self.env.terminated()[e], self.env.truncated()[e]);
@@ -658,7 +684,10 @@ impl Trainer {
         }
         let collection_s = collect.elapsed().as_secs_f64();
         let learn = Instant::now();
-        let update = self.ppo.update(self.env.observations());
+        let update = self.ppo.update_asymmetric(
+            self.env.observations(),
+            critic_inputs(&self.env, asymmetric),
+        );
         let learning_s = learn.elapsed().as_secs_f64();
         if !(update.value_loss.is_finite() && update.surrogate_loss.is_finite()) {
             bail!(

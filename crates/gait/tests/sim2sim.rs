@@ -37,7 +37,9 @@ fn mujoco_available() -> bool {
     ok
 }
 
-/// A policy whose actions are all zero (zero weights): PD holds the default pose.
+/// A policy whose actions are all zero (zero weights): PD holds the default
+/// pose. Its task (the seed's) has one history frame, so the contract's
+/// `steps_ago` blocks go through the tool too.
 fn standing_policy(dir: &Path) -> PathBuf {
     let checkpoint = dir.join("model_1.safetensors");
     let cfg = PpoConfig {
@@ -45,10 +47,12 @@ fn standing_policy(dir: &Path) -> PathBuf {
         critic_hidden: vec![8],
         ..PpoConfig::default()
     };
-    let mut ppo = Ppo::new(48, 12, 1, cfg);
+    let mut task = gait_env::EnvConfig::preset("seed").unwrap();
+    task.observation.history_steps = 1;
+    let mut ppo = Ppo::new(48 + 42, 12, 1, cfg);
     ppo.ac.params.iter_mut().for_each(|p| *p = 0.0);
-    ppo.save_checkpoint(&checkpoint, 1, &Default::default())
-        .unwrap();
+    let extra = [("env_config".to_string(), task.to_toml())].into();
+    ppo.save_checkpoint(&checkpoint, 1, &extra).unwrap();
     let onnx = dir.join("stand.onnx");
     let out = Command::new(env!("CARGO_BIN_EXE_gait"))
         .args(["export", "--checkpoint"])
