@@ -862,8 +862,9 @@ impl<T: Real> Sim<T> {
     }
 }
 
-/// One substep of one pack. Returns the number of active contacts per lane.
-#[allow(clippy::too_many_arguments)]
+/// One substep of one pack, in MuJoCo's order (`mj_step`): what depends on
+/// position, then on velocity, the actuators' and passive forces, collision,
+/// the constraint rows and their solve, then the semi-implicit integration.
 fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T>, index: usize) {
     let Pack {
         q,
@@ -886,23 +887,53 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
     } = pack;
     // Lanes whose new target has taken effect by this substep.
     let switched = (*switch - T::from_f64(index as f64 + 0.5)).negative_mask();
-    let external = if *any_external {
-        Some(&external[..])
-    } else {
-        None
-    };
     let [mu, kp, kd, strength] = *params;
     s.dynamics.base_inertia = *base_inertia;
+    let actuators = Actuators {
+        target,
+        next_target,
+        switched,
+        kp,
+        kd,
+        strength,
+        damping,
+    };
+
+    fwd_position(c, s, q, armature_delta);
+    fwd_velocity(c, s, v);
+    fwd_actuation(c, s, q, v, &actuators, torque);
+    if *any_external {
+        apply_external_wrenches(c, s, external);
+    }
+    smooth_acceleration(c, s);
+    find_contacts(c, s);
+    s.rows.n = 0;
+    *contacts = contact_rows(c, s, v, mu, body_contact);
+    joint_rows(c, s, q, v, frictionloss);
+    solve_constraints(c, s, warm);
+    integrate(c, s, q, v, damping);
+    *dropped += s.dropped;
+}
+
+/// What the actuation stage reads of a pack: the PD targets before and after
+/// this step's switch, the lanes past it, the gains and the joint damping.
+struct Actuators<'a, T> {
+    target: &'a [T],
+    next_target: &'a [T],
+    switched: T,
+    kp: T,
+    kd: T,
+    strength: T,
+    damping: &'a [T],
+}
+
+/// Kinematics, the mass matrix (with the per-lane armature) and every dof's
+/// world-frame axis and origin, for the Jacobians.
+fn fwd_position<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, q: &[T], armature_delta: &[T]) {
     let tree = &c.tree;
     let (nv, nb, base) = (tree.nv, tree.body_count(), c.base_dofs);
-    let h = T::from_f64(c.h);
-    let zero = T::zero();
-    let one = T::from_f64(1.0);
-
-    // 1. Kinematics and dynamics.
     dynamics::joint_transforms(tree, q, &mut s.dynamics);
     dynamics::world_poses(tree, &mut s.dynamics);
-    dynamics::bias_forces(tree, v, &mut s.dynamics, &mut s.nle);
     dynamics::mass_matrix(tree, &mut s.dynamics, &mut s.m);
     for (j, &da) in armature_delta.iter().enumerate() {
         let k = base + j;
@@ -923,55 +954,86 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
         s.dof_origin[k] = w.pos;
         s.dof_rotational[k] = tree.motion[b] != JointMotion::Prismatic;
     }
+}
 
-    // 2. Actuation, passive forces, external wrenches: the smooth force.
+/// The bias forces (Coriolis, centrifugal, gravity) by recursive Newton–Euler.
+fn fwd_velocity<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, v: &[T]) {
+    dynamics::bias_forces(&c.tree, v, &mut s.dynamics, &mut s.nle);
+}
+
+/// The smooth force: clipped PD torques, joint damping, minus the bias
+/// forces; and each actuator's velocity gain for the implicit integration.
+fn fwd_actuation<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    q: &[T],
+    v: &[T],
+    a: &Actuators<'_, T>,
+    torque: &mut [T],
+) {
+    let tree = &c.tree;
+    let base = c.base_dofs;
     for j in 0..c.effort.len() {
         let k = base + j;
         let qj = q[tree.q_index[j + 1]];
         // Motor strength scales the torque and its limit alike.
-        let goal = T::select(switched, next_target[j], target[j]);
-        let raw = strength * (kp * (goal - qj) - kd * v[k]);
-        let e = T::from_f64(c.effort[j]) * strength;
+        let goal = T::select(a.switched, a.next_target[j], a.target[j]);
+        let raw = a.strength * (a.kp * (goal - qj) - a.kd * v[k]);
+        let e = T::from_f64(c.effort[j]) * a.strength;
         let tau = raw.max(-e).min(e);
         torque[j] = tau;
         // The damping of a saturated actuator is not treated implicitly
         // (MuJoCo 4's implicitfast skips clamped actuators).
         let unsaturated = (raw.abs() - e).negative_mask();
-        s.kv_eff[k] = strength * kd * unsaturated;
-        s.f_smooth[k] = tau - damping[j] * v[k] - s.nle[k];
+        s.kv_eff[k] = a.strength * a.kd * unsaturated;
+        s.f_smooth[k] = tau - a.damping[j] * v[k] - s.nle[k];
     }
     for k in 0..base {
         s.f_smooth[k] = -s.nle[k];
     }
-    if let Some(ext) = external {
-        for b in 0..nb {
-            let e = &ext[b * 6..b * 6 + 6];
-            let force = V3([e[0], e[1], e[2]]);
-            let tq = V3([e[3], e[4], e[5]]);
-            let w = s.dynamics.world[b];
-            let com_local = tree.first_moment[b].map(T::splat);
-            let inv_m = if tree.mass[b].to_f64() > 0.0 {
-                1.0 / tree.mass[b].to_f64()
-            } else {
-                0.0
-            };
-            let com = w.rot.mul_vec(V3(com_local).scale(T::from_f64(inv_m))) + w.pos;
-            for k in body_dofs(tree, b) {
-                let col = point_column_ref(&s.dof_axis, &s.dof_origin, &s.dof_rotational, k, com);
-                let mut g = col.dot(force);
-                if s.dof_rotational[k] {
-                    g += s.dof_axis[k].dot(tq);
-                }
-                s.f_smooth[k] += g;
+}
+
+/// Adds external wrenches (force and torque at each body's centre of mass,
+/// world frame) to the smooth force.
+fn apply_external_wrenches<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, ext: &[T]) {
+    let tree = &c.tree;
+    let nb = tree.body_count();
+    for b in 0..nb {
+        let e = &ext[b * 6..b * 6 + 6];
+        let force = V3([e[0], e[1], e[2]]);
+        let tq = V3([e[3], e[4], e[5]]);
+        let w = s.dynamics.world[b];
+        let com_local = tree.first_moment[b].map(T::splat);
+        let inv_m = if tree.mass[b].to_f64() > 0.0 {
+            1.0 / tree.mass[b].to_f64()
+        } else {
+            0.0
+        };
+        let com = w.rot.mul_vec(V3(com_local).scale(T::from_f64(inv_m))) + w.pos;
+        for k in body_dofs(tree, b) {
+            let col = point_column_ref(&s.dof_axis, &s.dof_origin, &s.dof_rotational, k, com);
+            let mut g = col.dot(force);
+            if s.dof_rotational[k] {
+                g += s.dof_axis[k].dot(tq);
             }
+            s.f_smooth[k] += g;
         }
     }
+}
+
+/// The unconstrained acceleration a₀ = M⁻¹ f_smooth, and M's factor, which
+/// the constraint stage reuses.
+fn smooth_acceleration<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
+    let tree = &c.tree;
     dynamics::copy_pattern(tree, &s.m, &mut s.factor);
     dynamics::factor(tree, &mut s.factor, &mut s.inv_d);
     s.a0.copy_from_slice(&s.f_smooth);
     dynamics::solve(tree, &s.factor, &s.inv_d, &mut s.a0);
+}
 
-    // 3. Collision.
+/// Every geom's contact candidates against the ground, and the slots active
+/// in some lane (up to `max_contacts`; the rest are counted as dropped).
+fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
     for g in &c.geoms {
         let pose = collision::geom_pose(g, &s.dynamics.world[g.body]);
         let n = collision::slots_of(&g.shape);
@@ -995,11 +1057,23 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
             }
         }
     }
-    let mut contact_count = zero;
+}
 
-    // 4. Constraint rows.
+/// The contact rows (normal and friction, by the cone) of every active
+/// slot; marks the bodies in contact. Returns the active contacts per lane.
+fn contact_rows<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    v: &[T],
+    mu: T,
+    body_contact: &mut [T],
+) -> T {
+    let tree = &c.tree;
+    let nv = tree.nv;
+    let zero = T::zero();
+    let one = T::from_f64(1.0);
+    let mut contact_count = zero;
     let rows = &mut s.rows;
-    rows.n = 0;
     let normal = V3::<T>::splat_from([0.0, 0.0, 1.0]);
     let tangents = [
         V3::<T>::splat_from([0.0, 1.0, 0.0]),
@@ -1089,6 +1163,24 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
             }
         }
     }
+    contact_count
+}
+
+/// Joint-limit rows (where a limit is violated in some lane) and friction-loss
+/// rows (where some lane has friction loss).
+fn joint_rows<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    q: &[T],
+    v: &[T],
+    frictionloss: &[T],
+) {
+    let tree = &c.tree;
+    let (nv, base) = (tree.nv, c.base_dofs);
+    let zero = T::zero();
+    let one = T::from_f64(1.0);
+    let rows = &mut s.rows;
+    let kb = |imp: &Impedance| (T::from_f64(imp.k), T::from_f64(imp.b));
     let slots4 = c.slots * 4;
     let nj = c.effort.len();
     for j in 0..nj {
@@ -1141,7 +1233,16 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
             rows.n += 1;
         }
     }
+}
 
+/// The constraint forces: the Delassus matrix J M⁻¹ Jᵀ + R and
+/// b = J a₀ − a_ref, solved by projected Gauss–Seidel from last substep's
+/// forces, which are kept for the next.
+fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, warm: &mut [T]) {
+    let tree = &c.tree;
+    let nv = tree.nv;
+    let zero = T::zero();
+    let rows = &mut s.rows;
     // M⁻¹ Jᵀ, the Delassus matrix J M⁻¹ Jᵀ + R and b = J a₀ − a_ref.
     let n = rows.n;
     for i in 0..n {
@@ -1188,8 +1289,23 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
     for i in 0..n {
         warm[rows.warm[i]] = rows.f[i];
     }
+}
 
-    // 5. Integration: (M + h (damping + Kd)) q̈ = f_smooth + Jᵀ f.
+/// Semi-implicit Euler with the joint damping and the actuators' velocity
+/// gains implicit: (M + h (damping + Kd)) q̈ = f_smooth + Jᵀ f, then v and q.
+fn integrate<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    q: &mut [T],
+    v: &mut [T],
+    damping: &[T],
+) {
+    let tree = &c.tree;
+    let (nv, nb, base) = (tree.nv, tree.body_count(), c.base_dofs);
+    let nj = c.effort.len();
+    let h = T::from_f64(c.h);
+    let rows = &s.rows;
+    let n = rows.n;
     s.qacc.copy_from_slice(&s.f_smooth);
     for i in 0..n {
         let fi = rows.f[i];
@@ -1219,8 +1335,6 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
         }
         integrate_quaternion(q, [v[3], v[4], v[5]], h);
     }
-    *contacts = contact_count;
-    *dropped += s.dropped;
 }
 
 /// The dofs that move body `b`: its own, its ancestors', the base's.
