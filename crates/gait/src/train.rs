@@ -144,6 +144,17 @@ impl TrainConfig {
                 // turning and jumping all fit in it (see the README's run).
                 c.ppo.actor_hidden = vec![128, 64, 32];
                 c.ppo.critic_hidden = vec![128, 64, 32];
+                // An asymmetric critic: the value function also reads the
+                // privileged observation (true base velocity and height,
+                // contacts, and the episode's randomised physics), which the
+                // policy must act without.
+                c.env.observation.privileged = true;
+                // One history frame: the policy sees how its joints answered
+                // the target it last applied, so it can tell a damped
+                // actuator from a free one instead of learning one
+                // compromise for damping 0–2.5 (t5 overshot gait's undamped
+                // joints by half and undershot Menagerie's damping of 2).
+                c.env.observation.history_steps = 1;
                 // Jumps from iteration 100, while the policy still explores
                 // widely (std 0.72 there in the README's run): a hop needs joint targets about 1 rad
                 // from the pose (Kp 20), eight standard deviations of a
