@@ -220,7 +220,9 @@ fn recorded_task(text: Option<&String>, checkpoint: &Path) -> Result<Option<EnvC
     .transpose()
 }
 
-#[allow(clippy::needless_range_loop)]
+/// The policy's observation of every scenario's robots for `EPISODE_S`,
+/// with the events (pushes, jump triggers) every `EVENT_EVERY_S`, and the
+/// report of what they did.
 pub fn evaluate(
     model: &gait_model::Model,
     checkpoint: &Path,
@@ -235,13 +237,15 @@ pub fn evaluate(
     };
     let env_cfg = changes.apply(env_cfg.nominal())?;
     let nominal = env_cfg.commands.nominal_height;
-    let list = scenarios(env_cfg.commands.height);
-    let k = envs_per_scenario.max(1);
-    let n = list.len() * k;
-    let cfg = eval_config(env_cfg, n, seed);
-    let dt = cfg.sim.dt;
-    let apex_command = 0.5 * (cfg.commands.jump_apex[0] + cfg.commands.jump_apex[1]);
-    let mut env = LocomotionEnv::new(model, cfg)?;
+    let run = Run {
+        list: scenarios(env_cfg.commands.height),
+        k: envs_per_scenario.max(1),
+        nominal,
+        dt: env_cfg.sim.dt,
+        apex_command: 0.5 * (env_cfg.commands.jump_apex[0] + env_cfg.commands.jump_apex[1]),
+    };
+    let n = run.list.len() * run.k;
+    let mut env = LocomotionEnv::new(model, eval_config(env_cfg, n, seed))?;
     if policy.num_obs() != env.obs_dim() {
         anyhow::bail!(
             "{}: the policy reads {} observations, its task gives {} (observation.history_steps?)",
@@ -252,34 +256,93 @@ pub fn evaluate(
     }
     env.set_command_scale(1.0);
     env.reset_all();
-    let scenario_of = |e: usize| e / k;
-    let command_of = |s: &Scenario| {
+    for e in 0..n {
+        env.set_command(e, run.command_of(run.scenario(e)));
+    }
+    let tally = run_episodes(&run, &policy, &mut env, seed)?;
+    let mass: f64 = model.bodies.iter().map(|b| b.inertia.mass).sum();
+    let results = scenario_results(&run, &tally, mass);
+    let mut report = summarise(&run, tally, results);
+    report.checkpoint = checkpoint.display().to_string();
+    report.iteration = info.iteration;
+    report.seed = seed;
+    report.meets_targets = report.checks().iter().all(Check::holds);
+    Ok(report)
+}
+
+/// The scenarios of an evaluation, `k` environments each (scenario s has
+/// environments s·k … s·k + k − 1).
+struct Run {
+    list: Vec<Scenario>,
+    k: usize,
+    nominal: f64,
+    dt: f64,
+    apex_command: f64,
+}
+
+impl Run {
+    fn scenario(&self, env: usize) -> &Scenario {
+        &self.list[env / self.k]
+    }
+    fn command_of(&self, s: &Scenario) -> [f64; 4] {
         [
             s.command[0],
             s.command[1],
             s.command[2],
-            s.height.unwrap_or(nominal),
+            s.height.unwrap_or(self.nominal),
         ]
-    };
-    for e in 0..n {
-        env.set_command(e, command_of(&list[scenario_of(e)]));
     }
-    let mass: f64 = model.bodies.iter().map(|b| b.inertia.mass).sum();
-    let steps = (EPISODE_S / dt).round() as usize;
-    let event_steps = (EVENT_EVERY_S / dt).round() as usize;
-    let settle_steps = (SETTLE_S / dt).round() as usize;
+    fn steps(&self, seconds: f64) -> usize {
+        (seconds / self.dt).round() as usize
+    }
+}
 
-    // Per environment.
-    let mut since_reset = vec![0usize; n];
-    let mut fell = vec![false; n];
-    let mut sums = vec![[0.0f64; 8]; n]; // vel err, yaw err, height err, power, vx, vy, wz, samples
-    let mut pushes = vec![(0u32, 0u32); n]; // (survived, given)
-    let mut pending_push: Vec<Option<usize>> = vec![None; n];
-    // Jumps: (trigger step, base height at trigger, apex so far).
-    let mut jump_window: Vec<Option<(usize, f64, f64)>> = vec![None; n];
-    let mut jumps: Vec<(f64, bool)> = Vec::new();
-    let mut traces = vec![vec![[0.0f64; 6]; steps]; list.len()];
-    let mut stand_heights = Vec::new();
+/// What the episodes gave, per environment and per scenario.
+struct Tally {
+    since_reset: Vec<usize>,
+    fell: Vec<bool>,
+    /// vel err, yaw err, height err, power, vx, vy, wz, samples.
+    sums: Vec<[f64; 8]>,
+    /// (survived, given).
+    pushes: Vec<(u32, u32)>,
+    pending_push: Vec<Option<usize>>,
+    /// Jumps under way: (trigger step, base height at trigger, apex so far).
+    jump_window: Vec<Option<(usize, f64, f64)>>,
+    /// Finished jumps: (apex above the take-off height, landed upright).
+    jumps: Vec<(f64, bool)>,
+    /// Per scenario, per step: mean commanded and actual vx, vy, ωz.
+    traces: Vec<Vec<[f64; 6]>>,
+    stand_heights: Vec<f64>,
+}
+
+impl Tally {
+    fn new(run: &Run, steps: usize) -> Self {
+        let n = run.list.len() * run.k;
+        Self {
+            since_reset: vec![0; n],
+            fell: vec![false; n],
+            sums: vec![[0.0; 8]; n],
+            pushes: vec![(0, 0); n],
+            pending_push: vec![None; n],
+            jump_window: vec![None; n],
+            jumps: Vec::new(),
+            traces: vec![vec![[0.0; 6]; steps]; run.list.len()],
+            stand_heights: Vec::new(),
+        }
+    }
+}
+
+/// Every scenario's robots under the policy for the whole episode.
+fn run_episodes(
+    run: &Run,
+    policy: &ActorCritic,
+    env: &mut LocomotionEnv,
+    seed: u64,
+) -> Result<Tally> {
+    let n = run.list.len() * run.k;
+    let steps = run.steps(EPISODE_S);
+    let event_steps = run.steps(EVENT_EVERY_S);
+    let mut tally = Tally::new(run, steps);
     let mut rng = seed ^ 0x5851_f42d_4c95_7f2d;
     let mut unit = move || {
         rng ^= rng << 13;
@@ -299,20 +362,7 @@ pub fn evaluate(
         // Events at 4, 8, 12, 16 s.
         if step > 0 && step % event_steps == 0 {
             for e in 0..n {
-                match list[scenario_of(e)].kind {
-                    Kind::Push => {
-                        let angle = 2.0 * std::f64::consts::PI * unit();
-                        env.push(e, [angle.cos(), angle.sin(), 0.0]);
-                        pending_push[e] = Some(step);
-                        pushes[e].1 += 1;
-                    }
-                    Kind::Jump => {
-                        let z = env.state(e).0[2] as f64;
-                        env.trigger_jump(e, apex_command);
-                        jump_window[e] = Some((step, z, z));
-                    }
-                    Kind::Track => {}
-                }
+                fire_event(run, env, &mut tally, e, step, &mut unit);
             }
         }
         let actions = policy.act_inference(
@@ -323,108 +373,147 @@ pub fn evaluate(
         );
         env.step(&actions)?;
         for e in 0..n {
-            let s = scenario_of(e);
-            let c = env.command(e);
-            let (q, v) = env.state(e);
-            if env.terminated()[e] {
-                if debug && !fell[e] {
-                    eprintln!(
-                        "fall: {} env {e} step {step} z {:.3} tilt {:.1}",
-                        list[s].name,
-                        q[2],
-                        tilt_deg(q)
-                    );
-                }
-                fell[e] = true;
-                since_reset[e] = 0;
-                // A push followed by a fall is not survived; a jump that ends in a fall
-                // is not an upright landing.
-                pending_push[e] = None;
-                if jump_window[e].take().is_some() {
-                    jumps.push((0.0, false));
-                }
-                continue;
-            }
-            since_reset[e] += 1;
-            if let Some(at) = pending_push[e] {
-                if step - at >= event_steps - 1 {
-                    pushes[e].0 += 1;
-                    pending_push[e] = None;
-                }
-            }
-            let z = q[2] as f64;
-            if debug && list[s].kind == Kind::Jump && e % k == 0 && jump_window[e].is_some() {
-                eprintln!(
-                    "jump env {e} step {step} z {z:.3} vz {:.2} tilt {:.1} {:?}",
-                    v[2],
-                    tilt_deg(q),
-                    env.jump_state(e).phase
-                );
-            }
-            if let Some((at, z0, apex)) = &mut jump_window[e] {
-                *apex = apex.max(z);
-                if step - *at >= (2.0 / dt) as usize {
-                    let upright = tilt_deg(q) < 30.0;
-                    jumps.push((*apex - *z0, upright));
-                    jump_window[e] = None;
-                }
-            }
-            let trace = &mut traces[s][step];
-            let inv = 1.0 / k as f64;
-            trace[0] += c[0] * inv;
-            trace[1] += c[1] * inv;
-            trace[2] += c[2] * inv;
-            trace[3] += v[0] as f64 * inv;
-            trace[4] += v[1] as f64 * inv;
-            trace[5] += v[5] as f64 * inv;
-            if since_reset[e] < settle_steps {
-                continue;
-            }
-            let nj = env.num_actions();
-            let power: f64 = env
-                .torques(e)
-                .iter()
-                .zip(&v[6..6 + nj])
-                .map(|(t, w)| (*t as f64 * *w as f64).abs())
-                .sum();
-            let (vx, vy, wz) = (v[0] as f64, v[1] as f64, v[5] as f64);
-            let acc = &mut sums[e];
-            acc[0] += ((vx - c[0]).powi(2) + (vy - c[1]).powi(2)).sqrt();
-            acc[1] += (wz - c[2]).abs();
-            acc[2] += (z - c[3]).abs();
-            acc[3] += power;
-            acc[4] += vx;
-            acc[5] += vy;
-            acc[6] += wz;
-            acc[7] += 1.0;
-            if list[s].name == "stand" {
-                stand_heights.push(z);
-            }
+            record_step(run, env, &mut tally, e, step, debug);
         }
         progress.inc(1);
     }
     progress.finish_and_clear();
+    Ok(tally)
+}
 
+/// A scenario's event for environment `e`: a push in a random direction, or
+/// a jump trigger; nothing while tracking.
+fn fire_event(
+    run: &Run,
+    env: &mut LocomotionEnv,
+    t: &mut Tally,
+    e: usize,
+    step: usize,
+    unit: &mut impl FnMut() -> f64,
+) {
+    match run.scenario(e).kind {
+        Kind::Push => {
+            let angle = 2.0 * std::f64::consts::PI * unit();
+            env.push(e, [angle.cos(), angle.sin(), 0.0]);
+            t.pending_push[e] = Some(step);
+            t.pushes[e].1 += 1;
+        }
+        Kind::Jump => {
+            let z = env.state(e).0[2] as f64;
+            env.trigger_jump(e, run.apex_command);
+            t.jump_window[e] = Some((step, z, z));
+        }
+        Kind::Track => {}
+    }
+}
+
+/// Environment `e` after a step: a fall, a push survived, a jump's apex and
+/// landing, the velocity trace, and (after the settling time) the errors.
+fn record_step(run: &Run, env: &LocomotionEnv, t: &mut Tally, e: usize, step: usize, debug: bool) {
+    let (k, dt) = (run.k, run.dt);
+    let s = e / k;
+    let sc = run.scenario(e);
+    let c = env.command(e);
+    let (q, v) = env.state(e);
+    if env.terminated()[e] {
+        if debug && !t.fell[e] {
+            eprintln!(
+                "fall: {} env {e} step {step} z {:.3} tilt {:.1}",
+                sc.name,
+                q[2],
+                tilt_deg(q)
+            );
+        }
+        t.fell[e] = true;
+        t.since_reset[e] = 0;
+        // A push followed by a fall is not survived; a jump that ends in a fall
+        // is not an upright landing.
+        t.pending_push[e] = None;
+        if t.jump_window[e].take().is_some() {
+            t.jumps.push((0.0, false));
+        }
+        return;
+    }
+    t.since_reset[e] += 1;
+    if let Some(at) = t.pending_push[e] {
+        if step - at >= run.steps(EVENT_EVERY_S) - 1 {
+            t.pushes[e].0 += 1;
+            t.pending_push[e] = None;
+        }
+    }
+    let z = q[2] as f64;
+    if debug && sc.kind == Kind::Jump && e % k == 0 && t.jump_window[e].is_some() {
+        eprintln!(
+            "jump env {e} step {step} z {z:.3} vz {:.2} tilt {:.1} {:?}",
+            v[2],
+            tilt_deg(q),
+            env.jump_state(e).phase
+        );
+    }
+    if let Some((at, z0, apex)) = &mut t.jump_window[e] {
+        *apex = apex.max(z);
+        if step - *at >= (2.0 / dt) as usize {
+            let upright = tilt_deg(q) < 30.0;
+            t.jumps.push((*apex - *z0, upright));
+            t.jump_window[e] = None;
+        }
+    }
+    let trace = &mut t.traces[s][step];
+    let inv = 1.0 / k as f64;
+    trace[0] += c[0] * inv;
+    trace[1] += c[1] * inv;
+    trace[2] += c[2] * inv;
+    trace[3] += v[0] as f64 * inv;
+    trace[4] += v[1] as f64 * inv;
+    trace[5] += v[5] as f64 * inv;
+    if t.since_reset[e] < run.steps(SETTLE_S) {
+        return;
+    }
+    let nj = env.num_actions();
+    let power: f64 = env
+        .torques(e)
+        .iter()
+        .zip(&v[6..6 + nj])
+        .map(|(t, w)| (*t as f64 * *w as f64).abs())
+        .sum();
+    let (vx, vy, wz) = (v[0] as f64, v[1] as f64, v[5] as f64);
+    let acc = &mut t.sums[e];
+    acc[0] += ((vx - c[0]).powi(2) + (vy - c[1]).powi(2)).sqrt();
+    acc[1] += (wz - c[2]).abs();
+    acc[2] += (z - c[3]).abs();
+    acc[3] += power;
+    acc[4] += vx;
+    acc[5] += vy;
+    acc[6] += wz;
+    acc[7] += 1.0;
+    if sc.name == "stand" {
+        t.stand_heights.push(z);
+    }
+}
+
+/// Each scenario's means over its environments.
+fn scenario_results(run: &Run, t: &Tally, mass: f64) -> Vec<ScenarioResult> {
+    let k = run.k;
     let mut results = Vec::new();
-    for (s, sc) in list.iter().enumerate() {
+    for (s, sc) in run.list.iter().enumerate() {
         let range = s * k..(s + 1) * k;
         let total: [f64; 8] = range.clone().fold([0.0; 8], |mut a, e| {
-            for (x, y) in a.iter_mut().zip(sums[e]) {
+            for (x, y) in a.iter_mut().zip(t.sums[e]) {
                 *x += y;
             }
             a
         });
         let samples = total[7].max(1.0);
         let mean = |i: usize| total[i] / samples;
-        let falls = range.clone().filter(|&e| fell[e]).count();
+        let falls = range.clone().filter(|&e| t.fell[e]).count();
         let (survived, given) = range
             .clone()
-            .fold((0, 0), |a, e| (a.0 + pushes[e].0, a.1 + pushes[e].1));
+            .fold((0, 0), |a, e| (a.0 + t.pushes[e].0, a.1 + t.pushes[e].1));
         let power = mean(3);
         let speed = (mean(4).powi(2) + mean(5).powi(2)).sqrt();
         results.push(ScenarioResult {
             name: sc.name.into(),
-            command: command_of(sc),
+            command: run.command_of(sc),
             envs: k,
             lin_vel_error: mean(0),
             yaw_rate_error: mean(1),
@@ -441,20 +530,26 @@ pub fn evaluate(
             upright_landings: None,
         });
     }
-    let standing = if stand_heights.is_empty() {
-        nominal
-    } else {
-        stand_heights.iter().sum::<f64>() / stand_heights.len() as f64
+    results
+}
+
+/// The report's means over scenarios (tracking errors over the walking and
+/// turning ones), the jumps' apex and landings, and the traces.
+fn summarise(run: &Run, t: Tally, mut results: Vec<ScenarioResult>) -> EvalReport {
+    let mean_of = |x: &[f64], empty: f64| {
+        if x.is_empty() {
+            empty
+        } else {
+            x.iter().sum::<f64>() / x.len() as f64
+        }
     };
-    let jump_apex = if jumps.is_empty() {
+    let standing = mean_of(&t.stand_heights, run.nominal);
+    let apexes: Vec<f64> = t.jumps.iter().map(|j| j.0).collect();
+    let jump_apex = mean_of(&apexes, 0.0);
+    let upright = if t.jumps.is_empty() {
         0.0
     } else {
-        jumps.iter().map(|j| j.0).sum::<f64>() / jumps.len() as f64
-    };
-    let upright = if jumps.is_empty() {
-        0.0
-    } else {
-        jumps.iter().filter(|j| j.1).count() as f64 / jumps.len() as f64
+        t.jumps.iter().filter(|j| j.1).count() as f64 / t.jumps.len() as f64
     };
     if let Some(r) = results.iter_mut().find(|r| r.name == "jump") {
         r.jump_apex_m = Some(jump_apex);
@@ -492,12 +587,12 @@ pub fn evaluate(
         jump_apex_min_m: 0.15,
         upright_landings_min: 0.9,
     };
-    let mut report = EvalReport {
-        checkpoint: checkpoint.display().to_string(),
-        iteration: info.iteration,
-        envs_per_scenario: k,
+    EvalReport {
+        checkpoint: String::new(),
+        iteration: 0,
+        envs_per_scenario: run.k,
         episode_s: EPISODE_S,
-        seed,
+        seed: 0,
         standing_height_m: standing,
         lin_vel_error: lin,
         yaw_rate_error: yaw,
@@ -512,14 +607,13 @@ pub fn evaluate(
         meets_targets: false,
         scenarios: results,
         trace_interval_s: TRACE_INTERVAL_S,
-        velocity_traces: traces
+        velocity_traces: t
+            .traces
             .iter()
-            .map(|t| coarse(t, (TRACE_INTERVAL_S / dt).round() as usize))
+            .map(|tr| coarse(tr, run.steps(TRACE_INTERVAL_S)))
             .collect(),
-        traces,
-    };
-    report.meets_targets = report.checks().iter().all(Check::holds);
-    Ok(report)
+        traces: t.traces,
+    }
 }
 
 /// One target of the issue: the measured value against its bound.
