@@ -127,229 +127,257 @@ impl TrainConfig {
     /// reaches the walking targets soonest, without jumps. `tiny`: a few
     /// seconds of everything, for smoke tests.
     pub fn preset(name: &str) -> Result<Self> {
-        let seed = Self {
-            run: RunConfig::default(),
-            env: EnvConfig::preset("seed")?,
-            ppo: PpoConfig::preset("seed").expect("built in"),
-        };
         Ok(match name {
-            "seed" => seed,
-            "cpu" => {
-                let mut c = Self::preset("cpu-walk")?;
-                // Half the network width: 128-64-32 for the actor and the
-                // critic. Learning is three quarters of an iteration on two
-                // cores, and this halves it (1.0 s instead of 2.0 s for
-                // 49,152 samples), so that the ~950 iterations that walking
-                // and jumping together need fit in 30 minutes. Walking,
-                // turning and jumping all fit in it (see the README's run).
-                c.ppo.actor_hidden = vec![128, 64, 32];
-                c.ppo.critic_hidden = vec![128, 64, 32];
-                // An asymmetric critic: the value function also reads the
-                // privileged observation (true base velocity and height,
-                // contacts, and the episode's randomised physics), which the
-                // policy must act without.
-                c.env.observation.privileged = true;
-                // One history frame: the policy sees how its joints answered
-                // the target it last applied, so it can tell a damped
-                // actuator from a free one instead of learning one
-                // compromise for damping 0–2.5 (t5 overshot gait's undamped
-                // joints by half and undershot Menagerie's damping of 2).
-                c.env.observation.history_steps = 1;
-                // Jumps from iteration 100, while the policy still explores
-                // widely (std 0.72 there in the README's run): a hop needs joint targets about 1 rad
-                // from the pose (Kp 20), eight standard deviations of a
-                // trained walking policy's noise, and stages that added jumps
-                // to a walking policy (from iteration 450 or 760, for 100–350
-                // iterations) never got past 0.06 m. Jumps from iteration 0
-                // cost the forward gait: a run so (otherwise the same) walked
-                // backward, sideways and turned, but reached 0.18 m/s for a
-                // 1.0 m/s forward command after 1000 iterations; the first
-                // 100 iterations without jumps find a forward gait first.
-                // The seed's per-second height kernel is off: it paid standing
-                // tall through the take-off, which those stages learned
-                // instead of hopping. What pays instead:
-                // - the upward velocity, only below the commanded apex (its
-                //   integral is the rise to the apex);
-                // - a bonus once per jump for the highest point reached;
-                // - one jump every 10 s, so walking keeps most of the time;
-                // - 40° of tilt while jumping and for 1 s after.
-                // The weights are small on purpose: at 60/15/3 (velocity,
-                // apex, landing) the robot jumped 0.63 m and stopped walking
-                // (lin error 0.72 m/s at iteration 250).
-                c.run
-                    .stages
-                    .insert(0, Stage::new("jumps", 100, "commands.jump_rate = 0.1"));
-                // The seed's narrower tracking kernel exp(−e²/σ²) from
-                // iteration 500, once every gait is found: with Genesis' wide
-                // one to the end, a run overshot 1.0 and 1.5 m/s forward
-                // commands (1.34 and 1.75 m/s at iteration 950: the wide
-                // kernel still paid 63 % for 0.34 m/s off, the seed's 16 %).
-                c.run.stages.push(Stage::new(
-                    "seed kernel",
-                    500,
-                    "rewards.kernel = \"sigma_squared\"",
-                ));
-                c.env.jump.height_weight = 0.0;
-                c.env.jump.velocity_weight = 10.0;
-                c.env.jump.velocity_to_apex = true;
-                c.env.jump.apex_weight = 10.0;
-                c.env.jump.apex_sigma = 0.1;
-                c.env.jump.landing_weight = 1.0;
-                c.env.episode.jump_max_tilt_deg = 40.0;
-                c.env.episode.jump_recovery_s = 1.0;
-                // The action noise is one learned vector for every state, and
-                // the jump rewards pull it up (a run with jumps went from std
-                // 0.88 to 1.45 and forgot how to walk) while walking needs it
-                // to fall (1.0 → 0.59 by iteration 400 without jumps): a
-                // bound falling over 400 iterations (from 1.0 to 0.5 at Kp 20
-                // and scale 0.25; from 0.3 to 0.15 here, see below).
-                c.run.max_std = Some([0.3, 0.15]);
-                c.run.max_std_iterations = 400;
-                // Training for transfer: a policy must walk on actuators and
-                // ground it never saw exactly. Without this the policy
-                // learned gait's undamped joints and stood still on MuJoCo
-                // Menagerie's Go2 (damping 2, friction loss 0.2; 0.04 m/s for
-                // a 1.0 m/s command). Every range covers Menagerie's value
-                // with margin (the README's transfer table).
-                // Stiffer joints and a wider action: Kp 35, action scale 0.5
-                // (MuJoCo Playground's Go2 joystick), not SPEC's 20 and 0.25.
-                // Menagerie's joint damping of 2 N·m·s/rad against Kp 20 lags a
-                // leg by (2 + 0.5) / 20 = 0.125 s, half a trot's step, and a
-                // swing at 8 rad/s spends 16 of the thigh's 23.7 N·m on it: a
-                // run at Kp 20 that met damping up to 2.5 (from iteration
-                // 400) stopped walking forward in gait too (0.18 m/s for a
-                // 1.0 m/s command at iteration 450) and stood in MuJoCo. At
-                // Kp 35 the lag is 0.07 s, and half an action unit moves a
-                // target as far as a whole one did. The deploy contract
-                // carries the gains and the scale.
-                c.env.sim.kp = 35.0;
-                c.env.control.action_scale = 0.5;
-                // The same torque noise as at Kp 20 and scale 0.25 (std 1.0
-                // there: 5 N·m): std 0.3, its bound falling to 0.15. With
-                // std 1.0 here (17.5 N·m of noise) a run learned to walk by
-                // shaking: it tracked in training and stood frozen under
-                // its mean action (iteration 250: 0.00 m/s for every command).
-                c.ppo.init_noise_std = 0.3;
-                // A gait first, then the randomisation, in stages: runs with
-                // it from the start never walked forward (0.0 m/s for every
-                // forward command at iteration 350, backward and turns
-                // learned), the same failure as jumps from the start had. The
-                // first 200 iterations are the untransferred preset's, which
-                // walks forward by iteration 200; then every randomisation
-                // but damping's full range and the pushes; then Menagerie's
-                // damping slows a leg Kp 20 drives (its time constant
-                // (2 + 0.5) / 20 = 0.125 s, against a 0.25 s trot
-                // half-period), so its range widens in two steps.
-                c.run.stages.push(Stage::from_env(
-                    "randomisation",
-                    200,
-                    &{
-                        let mut env = c.env.clone();
-                        transfer_randomisation(&mut env);
-                        env.randomization.damping.range = [0.0, 0.5];
-                        env.randomization.pushes = false;
-                        env
-                    },
-                    &c.env,
-                ));
-                c.run.stages.push(Stage::new(
-                    "damping to 1.5, pushes",
-                    300,
-                    "randomization.damping.range = [0.0, 1.5]\n\
-                     randomization.pushes = true",
-                ));
-                c.run.stages.push(Stage::new(
-                    "damping to 2.5",
-                    400,
-                    "randomization.damping.range = [0.0, 2.5]",
-                ));
-                c.run.stages.sort_by_key(|s| s.from_iteration);
-                // 950 iterations: 1,567 s (26 min) for the README's run, 1,836 s
-                // for one before it; this machine's speed drifts by a third
-                // from hour to hour (1.4–2.2 s an iteration).
-                c.run.iterations = 950;
-                c
-            }
-            "cpu-walk" => {
-                let mut c = seed;
-                // Joint armature 0.01 kg·m² (MuJoCo Menagerie's Go2, near the
-                // real motors' reflected inertia) instead of Genesis' 0.1: with
-                // 0.1 and Kp 20 the legs answer the policy too slowly to find a
-                // gait (runs with 0.1 stood still for 100+ iterations; with 0.01
-                // the same settings walked at 0.5 m/s within 90).
-                c.env.sim.armature = 0.01;
-                // Genesis' wider tracking kernel exp(−e²/σ): a gradient toward
-                // the command from the first iterations.
-                c.env.rewards.kernel = gait_env::rewards::KernelForm::Sigma;
-                // Fewer, shorter rollouts and a smaller network: on two cores
-                // learning costs more than simulating, so the sample budget goes
-                // to more iterations rather than bigger batches. rsl_rl's
-                // adaptive learning rate (as Genesis' Go2 example) with 4
-                // mini-batches takes bigger steps per sample than one 204,800
-                // sample batch at a fixed 3e-4.
-                c.env.num_envs = 2048;
-                c.ppo.steps_per_env = 24;
-                c.ppo.actor_hidden = vec![256, 128, 64];
-                c.ppo.critic_hidden = vec![256, 128, 64];
-                c.ppo.learning_rate = 1e-3;
-                c.ppo.schedule = gait_learner::ppo::Schedule::Adaptive;
-                c.ppo.num_mini_batches = 4;
-                c.ppo.num_learning_epochs = 5;
-                c.ppo.value_loss_coef = 1.0;
-                // Half rsl_rl's entropy bonus: with the full 0.01 the action
-                // noise grew instead of shrinking in the first runs.
-                c.ppo.entropy_coef = 0.005;
-                // The mirror loss (rsl_rl's symmetry extension): what the
-                // policy learns on one side it learns on the other. Without
-                // it, runs turned left at 1.0 rad/s and right at 0.5–0.6. On
-                // every fourth mini-batch step: on every step learning took
-                // 2.1–2.4 s an iteration instead of 1.4–1.7 s.
-                c.ppo.symmetry_coef = 0.5;
-                c.ppo.symmetry_share = 0.25;
-                // Walking first, in two stages:
-                // 1. commands at half range: with the full range from the
-                //    start, commands the robot cannot yet reach (1.5 m/s) earn
-                //    nothing and teach nothing, and forward walking came last,
-                //    after 400+ iterations;
-                c.env.commands.vx = [-0.5, 1.0];
-                c.env.commands.vy = [-0.4, 0.4];
-                c.env.commands.wz = [-0.75, 0.75];
-                c.run.stages = vec![
-                    // 2. the seed's full command ranges.
-                    Stage::new(
-                        "full commands",
-                        150,
-                        "commands.vx = [-1.0, 2.0]\n\
-                         commands.vy = [-0.8, 0.8]\n\
-                         commands.wz = [-1.5, 1.5]",
-                    ),
-                ];
-                // No jumps (see `cpu`).
-                c.env.commands.jump_rate = 0.0;
-                // About 27 minutes on a 2-core machine (~2.1 s an iteration).
-                c.run.iterations = 760;
-                c.run.save_interval = 50;
-                c.run.print_interval = 10;
-                c
-            }
-            "tiny" => {
-                let mut c = seed;
-                c.env.num_envs = 16;
-                c.ppo.steps_per_env = 8;
-                c.ppo.actor_hidden = vec![32, 32];
-                c.ppo.critic_hidden = vec![32, 32];
-                c.ppo.num_mini_batches = 2;
-                c.ppo.num_learning_epochs = 2;
-                c.run.iterations = 4;
-                c.run.save_interval = 2;
-                c.run.print_interval = 1;
-                c
-            }
+            "seed" => Self::seed_preset()?,
+            "cpu" => Self::cpu_preset()?,
+            "cpu-walk" => Self::cpu_walk_preset()?,
+            "tiny" => Self::tiny_preset()?,
             other => bail!(
                 "unknown training preset '{other}' (built in: {})",
                 PRESETS.join(", ")
             ),
         })
+    }
+
+    /// SPEC exactly.
+    fn seed_preset() -> Result<Self> {
+        Ok(Self {
+            run: RunConfig::default(),
+            env: EnvConfig::preset("seed")?,
+            ppo: PpoConfig::preset("seed").expect("built in"),
+        })
+    }
+
+    /// The default: `cpu-walk` with a smaller network, an asymmetric critic,
+    /// a history frame, jumps and training for transfer.
+    fn cpu_preset() -> Result<Self> {
+        let mut c = Self::cpu_walk_preset()?;
+        // Half the network width: 128-64-32 for the actor and the
+        // critic. Learning is three quarters of an iteration on two
+        // cores, and this halves it (1.0 s instead of 2.0 s for
+        // 49,152 samples), so that the ~950 iterations that walking
+        // and jumping together need fit in 30 minutes. Walking,
+        // turning and jumping all fit in it (see the README's run).
+        c.ppo.actor_hidden = vec![128, 64, 32];
+        c.ppo.critic_hidden = vec![128, 64, 32];
+        // An asymmetric critic: the value function also reads the
+        // privileged observation (true base velocity and height,
+        // contacts, and the episode's randomised physics), which the
+        // policy must act without.
+        c.env.observation.privileged = true;
+        // One history frame: the policy sees how its joints answered
+        // the target it last applied, so it can tell a damped
+        // actuator from a free one instead of learning one
+        // compromise for damping 0–2.5 (t5 overshot gait's undamped
+        // joints by half and undershot Menagerie's damping of 2).
+        c.env.observation.history_steps = 1;
+        c.learn_jumps();
+        // The seed's narrower tracking kernel exp(−e²/σ²) from
+        // iteration 500, once every gait is found: with Genesis' wide
+        // one to the end, a run overshot 1.0 and 1.5 m/s forward
+        // commands (1.34 and 1.75 m/s at iteration 950: the wide
+        // kernel still paid 63 % for 0.34 m/s off, the seed's 16 %).
+        c.run.stages.push(Stage::new(
+            "seed kernel",
+            500,
+            "rewards.kernel = \"sigma_squared\"",
+        ));
+        c.train_for_transfer();
+        // 950 iterations: 1,567 s (26 min) for the README's run, 1,836 s
+        // for one before it; this machine's speed drifts by a third
+        // from hour to hour (1.4–2.2 s an iteration).
+        c.run.iterations = 950;
+        Ok(c)
+    }
+
+    /// Jumps from iteration 100, with reworked jump rewards and a falling
+    /// bound on the action noise.
+    fn learn_jumps(&mut self) {
+        let c = self;
+        // Jumps from iteration 100, while the policy still explores
+        // widely (std 0.72 there in the README's run): a hop needs joint targets about 1 rad
+        // from the pose (Kp 20), eight standard deviations of a
+        // trained walking policy's noise, and stages that added jumps
+        // to a walking policy (from iteration 450 or 760, for 100–350
+        // iterations) never got past 0.06 m. Jumps from iteration 0
+        // cost the forward gait: a run so (otherwise the same) walked
+        // backward, sideways and turned, but reached 0.18 m/s for a
+        // 1.0 m/s forward command after 1000 iterations; the first
+        // 100 iterations without jumps find a forward gait first.
+        // The seed's per-second height kernel is off: it paid standing
+        // tall through the take-off, which those stages learned
+        // instead of hopping. What pays instead:
+        // - the upward velocity, only below the commanded apex (its
+        //   integral is the rise to the apex);
+        // - a bonus once per jump for the highest point reached;
+        // - one jump every 10 s, so walking keeps most of the time;
+        // - 40° of tilt while jumping and for 1 s after.
+        // The weights are small on purpose: at 60/15/3 (velocity,
+        // apex, landing) the robot jumped 0.63 m and stopped walking
+        // (lin error 0.72 m/s at iteration 250).
+        c.run
+            .stages
+            .insert(0, Stage::new("jumps", 100, "commands.jump_rate = 0.1"));
+        c.env.jump.height_weight = 0.0;
+        c.env.jump.velocity_weight = 10.0;
+        c.env.jump.velocity_to_apex = true;
+        c.env.jump.apex_weight = 10.0;
+        c.env.jump.apex_sigma = 0.1;
+        c.env.jump.landing_weight = 1.0;
+        c.env.episode.jump_max_tilt_deg = 40.0;
+        c.env.episode.jump_recovery_s = 1.0;
+        // The action noise is one learned vector for every state, and
+        // the jump rewards pull it up (a run with jumps went from std
+        // 0.88 to 1.45 and forgot how to walk) while walking needs it
+        // to fall (1.0 → 0.59 by iteration 400 without jumps): a
+        // bound falling over 400 iterations (from 1.0 to 0.5 at Kp 20
+        // and scale 0.25; from 0.3 to 0.15 here, see below).
+        c.run.max_std = Some([0.3, 0.15]);
+        c.run.max_std_iterations = 400;
+    }
+
+    /// Training for transfer: stiffer PD, a smaller action noise, and the
+    /// randomisation in stages once a gait is found.
+    fn train_for_transfer(&mut self) {
+        let c = self;
+        // Training for transfer: a policy must walk on actuators and
+        // ground it never saw exactly. Without this the policy
+        // learned gait's undamped joints and stood still on MuJoCo
+        // Menagerie's Go2 (damping 2, friction loss 0.2; 0.04 m/s for
+        // a 1.0 m/s command). Every range covers Menagerie's value
+        // with margin (the README's transfer table).
+        // Stiffer joints and a wider action: Kp 35, action scale 0.5
+        // (MuJoCo Playground's Go2 joystick), not SPEC's 20 and 0.25.
+        // Menagerie's joint damping of 2 N·m·s/rad against Kp 20 lags a
+        // leg by (2 + 0.5) / 20 = 0.125 s, half a trot's step, and a
+        // swing at 8 rad/s spends 16 of the thigh's 23.7 N·m on it: a
+        // run at Kp 20 that met damping up to 2.5 (from iteration
+        // 400) stopped walking forward in gait too (0.18 m/s for a
+        // 1.0 m/s command at iteration 450) and stood in MuJoCo. At
+        // Kp 35 the lag is 0.07 s, and half an action unit moves a
+        // target as far as a whole one did. The deploy contract
+        // carries the gains and the scale.
+        c.env.sim.kp = 35.0;
+        c.env.control.action_scale = 0.5;
+        // The same torque noise as at Kp 20 and scale 0.25 (std 1.0
+        // there: 5 N·m): std 0.3, its bound falling to 0.15. With
+        // std 1.0 here (17.5 N·m of noise) a run learned to walk by
+        // shaking: it tracked in training and stood frozen under
+        // its mean action (iteration 250: 0.00 m/s for every command).
+        c.ppo.init_noise_std = 0.3;
+        // A gait first, then the randomisation, in stages: runs with
+        // it from the start never walked forward (0.0 m/s for every
+        // forward command at iteration 350, backward and turns
+        // learned), the same failure as jumps from the start had. The
+        // first 200 iterations are the untransferred preset's, which
+        // walks forward by iteration 200; then every randomisation
+        // but damping's full range and the pushes; then Menagerie's
+        // damping slows a leg Kp 20 drives (its time constant
+        // (2 + 0.5) / 20 = 0.125 s, against a 0.25 s trot
+        // half-period), so its range widens in two steps.
+        c.run.stages.push(Stage::from_env(
+            "randomisation",
+            200,
+            &{
+                let mut env = c.env.clone();
+                transfer_randomisation(&mut env);
+                env.randomization.damping.range = [0.0, 0.5];
+                env.randomization.pushes = false;
+                env
+            },
+            &c.env,
+        ));
+        c.run.stages.push(Stage::new(
+            "damping to 1.5, pushes",
+            300,
+            "randomization.damping.range = [0.0, 1.5]\n\
+             randomization.pushes = true",
+        ));
+        c.run.stages.push(Stage::new(
+            "damping to 2.5",
+            400,
+            "randomization.damping.range = [0.0, 2.5]",
+        ));
+        c.run.stages.sort_by_key(|s| s.from_iteration);
+    }
+
+    /// Walking and turning only, with a bigger network.
+    fn cpu_walk_preset() -> Result<Self> {
+        let mut c = Self::seed_preset()?;
+        // Joint armature 0.01 kg·m² (MuJoCo Menagerie's Go2, near the
+        // real motors' reflected inertia) instead of Genesis' 0.1: with
+        // 0.1 and Kp 20 the legs answer the policy too slowly to find a
+        // gait (runs with 0.1 stood still for 100+ iterations; with 0.01
+        // the same settings walked at 0.5 m/s within 90).
+        c.env.sim.armature = 0.01;
+        // Genesis' wider tracking kernel exp(−e²/σ): a gradient toward
+        // the command from the first iterations.
+        c.env.rewards.kernel = gait_env::rewards::KernelForm::Sigma;
+        // Fewer, shorter rollouts and a smaller network: on two cores
+        // learning costs more than simulating, so the sample budget goes
+        // to more iterations rather than bigger batches. rsl_rl's
+        // adaptive learning rate (as Genesis' Go2 example) with 4
+        // mini-batches takes bigger steps per sample than one 204,800
+        // sample batch at a fixed 3e-4.
+        c.env.num_envs = 2048;
+        c.ppo.steps_per_env = 24;
+        c.ppo.actor_hidden = vec![256, 128, 64];
+        c.ppo.critic_hidden = vec![256, 128, 64];
+        c.ppo.learning_rate = 1e-3;
+        c.ppo.schedule = gait_learner::ppo::Schedule::Adaptive;
+        c.ppo.num_mini_batches = 4;
+        c.ppo.num_learning_epochs = 5;
+        c.ppo.value_loss_coef = 1.0;
+        // Half rsl_rl's entropy bonus: with the full 0.01 the action
+        // noise grew instead of shrinking in the first runs.
+        c.ppo.entropy_coef = 0.005;
+        // The mirror loss (rsl_rl's symmetry extension): what the
+        // policy learns on one side it learns on the other. Without
+        // it, runs turned left at 1.0 rad/s and right at 0.5–0.6. On
+        // every fourth mini-batch step: on every step learning took
+        // 2.1–2.4 s an iteration instead of 1.4–1.7 s.
+        c.ppo.symmetry_coef = 0.5;
+        c.ppo.symmetry_share = 0.25;
+        // Walking first, in two stages:
+        // 1. commands at half range: with the full range from the
+        //    start, commands the robot cannot yet reach (1.5 m/s) earn
+        //    nothing and teach nothing, and forward walking came last,
+        //    after 400+ iterations;
+        c.env.commands.vx = [-0.5, 1.0];
+        c.env.commands.vy = [-0.4, 0.4];
+        c.env.commands.wz = [-0.75, 0.75];
+        c.run.stages = vec![
+            // 2. the seed's full command ranges.
+            Stage::new(
+                "full commands",
+                150,
+                "commands.vx = [-1.0, 2.0]\n\
+                 commands.vy = [-0.8, 0.8]\n\
+                 commands.wz = [-1.5, 1.5]",
+            ),
+        ];
+        // No jumps (see `cpu`).
+        c.env.commands.jump_rate = 0.0;
+        // About 27 minutes on a 2-core machine (~2.1 s an iteration).
+        c.run.iterations = 760;
+        c.run.save_interval = 50;
+        c.run.print_interval = 10;
+        Ok(c)
+    }
+
+    /// A smoke test.
+    fn tiny_preset() -> Result<Self> {
+        let mut c = Self::seed_preset()?;
+        c.env.num_envs = 16;
+        c.ppo.steps_per_env = 8;
+        c.ppo.actor_hidden = vec![32, 32];
+        c.ppo.critic_hidden = vec![32, 32];
+        c.ppo.num_mini_batches = 2;
+        c.ppo.num_learning_epochs = 2;
+        c.run.iterations = 4;
+        c.run.save_interval = 2;
+        c.run.print_interval = 1;
+        Ok(c)
     }
 
     /// The preset, a TOML file over it (sections `[run]`, `[env]`, `[ppo]`),
