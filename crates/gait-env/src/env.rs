@@ -701,20 +701,19 @@ impl LocomotionEnv {
         });
     }
 
+    /// After the physics: each environment's jump machine, reward terms,
+    /// termination and commands.
     fn evaluate(&mut self) {
         let cfg = &self.cfg;
         let (nq, nv, nj, nb) = (self.nq, self.nv, self.nj, self.nb);
-        let dt = cfg.sim.dt;
         let (q, v, tau, contacts) = (&self.q, &self.v, &self.tau, &self.contacts);
-        let (p2m, default, feet, thighs) = (
-            &self.policy_to_model,
-            &self.default_pose,
-            &self.feet,
-            &self.thighs,
-        );
+        let robot = RobotParts {
+            policy_to_model: &self.policy_to_model,
+            default_pose: &self.default_pose,
+            feet: &self.feet,
+            thighs: &self.thighs,
+        };
         let max_steps = self.max_steps;
-        let max_tilt = cfg.episode.max_tilt_deg.to_radians();
-        let jump_max_tilt = cfg.episode.jump_max_tilt_deg.to_radians();
         let command_scale = self.command_scale;
         self.pool.install(|| {
             self.envs
@@ -729,139 +728,30 @@ impl LocomotionEnv {
                 .with_min_len(64)
                 .for_each(|(w, ((e, reward), (terminated, truncated)))| {
                     let (qw, vw) = (&q[w * nq..(w + 1) * nq], &v[w * nv..(w + 1) * nv]);
-                    let r = rotation(qw);
-                    let (roll, pitch) = roll_pitch(&r);
-                    let vb = [vw[0] as f64, vw[1] as f64, vw[2] as f64];
-                    let world_v =
-                        [0, 1, 2].map(|i| r[i][0] * vb[0] + r[i][1] * vb[1] + r[i][2] * vb[2]);
-                    let wz = vw[5] as f64;
-                    let height = qw[2] as f64;
-                    let mut joint_q = [0.0f64; 32];
-                    let mut joint_tau = [0.0f64; 32];
-                    for p in 0..nj {
-                        joint_q[p] = qw[7 + p2m[p]] as f64;
-                        joint_tau[p] = tau[w * nj + p2m[p]] as f64;
-                    }
                     let touching = |b: usize| contacts[w * nb + b];
-                    let feet_down = feet.iter().filter(|&&b| touching(b)).count();
-
+                    let ws = world_state(qw, vw, &tau[w * nj..(w + 1) * nj], &robot, &touching);
                     // The jump machine advances first: its phase decides the terms.
-                    let speed =
-                        (world_v[0].powi(2) + world_v[1].powi(2) + world_v[2].powi(2)).sqrt();
                     let before = e.jump;
                     e.jump = jump::step(
                         e.jump,
                         &JumpInputs {
-                            vz: world_v[2],
-                            height,
-                            speed,
-                            feet_on_ground: feet_down,
+                            vz: ws.world_v[2],
+                            height: ws.height,
+                            speed: ws.speed,
+                            feet_on_ground: ws.feet_down,
                         },
                         &cfg.jump,
-                        dt,
+                        cfg.sim.dt,
                     );
-                    let phase = e.jump.phase;
-                    let jumping = e.jump.active();
-                    let h_cmd = if jumping { e.jump.apex } else { e.command[3] };
-
-                    let rc = &cfg.rewards;
-                    let jc = &cfg.jump;
-                    let form = rc.kernel;
-                    let mut a_now = [0.0f64; 32];
-                    let mut a_prev = [0.0f64; 32];
-                    for p in 0..nj {
-                        a_now[p] = e.action[p] as f64;
-                        a_prev[p] = e.previous_action[p] as f64;
-                    }
-                    let (pose_scale, orient_scale) = match phase {
-                        JumpPhase::Prepare => (jc.prepare_penalty_scale, jc.prepare_penalty_scale),
-                        JumpPhase::Landing => (1.0, jc.landing_orientation_scale),
-                        _ => (1.0, 1.0),
-                    };
-                    let terms = [
-                        rc.lin_vel
-                            * rewards::lin_vel_tracking(
-                                [e.command[0], e.command[1]],
-                                [vb[0], vb[1]],
-                                rc.lin_vel_sigma,
-                                form,
-                            ),
-                        rc.yaw_rate
-                            * rewards::yaw_rate_tracking(e.command[2], wz, rc.yaw_rate_sigma, form),
-                        rc.height * rewards::height_tracking(h_cmd, height, rc.height_sigma, form),
-                        rc.action_rate * rewards::action_rate(&a_now[..nj], &a_prev[..nj]),
-                        pose_scale * rc.pose * rewards::pose_deviation(&joint_q[..nj], default),
-                        if jumping {
-                            0.0
-                        } else {
-                            rc.vertical_velocity * rewards::vertical_velocity(world_v[2])
-                        },
-                        rc.torque * rewards::torque(&joint_tau[..nj]),
-                        orient_scale * rc.orientation * rewards::orientation(roll, pitch),
-                        if phase == JumpPhase::TakeOff {
-                            rewards::takeoff(
-                                e.jump.apex,
-                                height,
-                                world_v[2],
-                                jc.height_sigma,
-                                jc.height_weight,
-                                jc.velocity_weight,
-                                jc.velocity_to_apex,
-                            )
-                        } else {
-                            0.0
-                        },
-                        if phase == JumpPhase::Landing {
-                            rewards::landing(speed * speed, jc.landing_sigma, jc.landing_weight)
-                        } else {
-                            0.0
-                        },
-                    ];
-                    let mut total = 0.0;
-                    for (k, t) in terms.iter().enumerate() {
-                        let step_value = t * dt;
-                        e.terms[k] += step_value;
-                        total += step_value;
-                    }
-                    // The apex bonus is paid once, not per second; it counts
-                    // as take-off reward.
-                    if jc.apex_weight != 0.0 && jump::took_off(&before, &e.jump) {
-                        let bonus =
-                            rewards::apex(e.jump.apex, e.jump.peak, jc.apex_sigma, jc.apex_weight);
-                        e.terms[TAKEOFF_TERM] += bonus;
-                        total += bonus;
-                    }
-                    e.episode_return += total;
-                    e.steps += 1;
-
+                    let terms = reward_terms(e, &ws, cfg, robot.default_pose);
+                    let total = add_rewards(e, &terms, &before, cfg);
                     let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
-                    e.since_jump = if jumping { 0.0 } else { e.since_jump + dt };
-                    let recovering = e.since_jump <= cfg.episode.jump_recovery_s;
-                    let limit = if jumping || recovering {
-                        jump_max_tilt
-                    } else {
-                        max_tilt
-                    };
-                    let tilted = roll.abs() > limit || pitch.abs() > limit;
-                    let base_down = cfg.episode.terminate_on_base_contact && touching(0);
-                    let thigh_down = cfg.episode.terminate_on_thigh_contact
-                        && thighs.iter().any(|&b| touching(b));
-                    e.nonfinite = nonfinite;
-                    e.terminated = nonfinite || tilted || base_down || thigh_down;
+                    check_termination(e, &ws, nonfinite, cfg, &robot, &touching);
                     *terminated = e.terminated;
                     *truncated = !e.terminated && e.steps >= max_steps;
                     e.done = *terminated || *truncated;
                     *reward = if total.is_finite() { total as f32 } else { 0.0 };
-
-                    // Commands: resample every resample_s; jumps at random.
-                    e.command_timer += dt;
-                    if !cfg.commands.held && e.command_timer >= cfg.commands.resample_s {
-                        sample_command(e, cfg, command_scale);
-                    }
-                    if !jumping && e.rng.unit() < cfg.commands.jump_rate * dt {
-                        let apex = e.rng.uniform(cfg.commands.jump_apex);
-                        e.jump.trigger(apex);
-                    }
+                    advance_commands(e, cfg, command_scale);
                 });
         });
     }
@@ -1001,6 +891,195 @@ impl LocomotionEnv {
                     }
                 });
         });
+    }
+}
+
+/// The robot's named parts, in policy order where it has one.
+struct RobotParts<'a> {
+    policy_to_model: &'a [usize],
+    default_pose: &'a [f64],
+    feet: &'a [usize; 4],
+    thighs: &'a [usize],
+}
+
+/// What the rewards and terminations read of one world after a step.
+struct WorldState {
+    roll: f64,
+    pitch: f64,
+    /// Base velocity in the base frame, and in the world frame.
+    vb: [f64; 3],
+    world_v: [f64; 3],
+    speed: f64,
+    wz: f64,
+    height: f64,
+    /// Joint angles and torques in policy order (the first `nj`).
+    joint_q: [f64; 32],
+    joint_tau: [f64; 32],
+    nj: usize,
+    feet_down: usize,
+}
+
+fn world_state(
+    qw: &[f32],
+    vw: &[f32],
+    tau: &[f32],
+    robot: &RobotParts<'_>,
+    touching: &impl Fn(usize) -> bool,
+) -> WorldState {
+    let r = rotation(qw);
+    let (roll, pitch) = roll_pitch(&r);
+    let vb = [vw[0] as f64, vw[1] as f64, vw[2] as f64];
+    let world_v = [0, 1, 2].map(|i| r[i][0] * vb[0] + r[i][1] * vb[1] + r[i][2] * vb[2]);
+    let nj = robot.policy_to_model.len();
+    let mut joint_q = [0.0f64; 32];
+    let mut joint_tau = [0.0f64; 32];
+    for p in 0..nj {
+        joint_q[p] = qw[7 + robot.policy_to_model[p]] as f64;
+        joint_tau[p] = tau[robot.policy_to_model[p]] as f64;
+    }
+    WorldState {
+        roll,
+        pitch,
+        vb,
+        world_v,
+        speed: (world_v[0].powi(2) + world_v[1].powi(2) + world_v[2].powi(2)).sqrt(),
+        wz: vw[5] as f64,
+        height: qw[2] as f64,
+        joint_q,
+        joint_tau,
+        nj,
+        feet_down: robot.feet.iter().filter(|&&b| touching(b)).count(),
+    }
+}
+
+/// Every reward term of this step (per second, weighted), in `TERMS` order.
+fn reward_terms(e: &EnvState, ws: &WorldState, cfg: &EnvConfig, default: &[f64]) -> [f64; N_TERMS] {
+    let nj = ws.nj;
+    let phase = e.jump.phase;
+    let jumping = e.jump.active();
+    let h_cmd = if jumping { e.jump.apex } else { e.command[3] };
+    let rc = &cfg.rewards;
+    let jc = &cfg.jump;
+    let form = rc.kernel;
+    let mut a_now = [0.0f64; 32];
+    let mut a_prev = [0.0f64; 32];
+    for p in 0..nj {
+        a_now[p] = e.action[p] as f64;
+        a_prev[p] = e.previous_action[p] as f64;
+    }
+    let (pose_scale, orient_scale) = match phase {
+        JumpPhase::Prepare => (jc.prepare_penalty_scale, jc.prepare_penalty_scale),
+        JumpPhase::Landing => (1.0, jc.landing_orientation_scale),
+        _ => (1.0, 1.0),
+    };
+    let (vb, world_v, height) = (ws.vb, ws.world_v, ws.height);
+    [
+        rc.lin_vel
+            * rewards::lin_vel_tracking(
+                [e.command[0], e.command[1]],
+                [vb[0], vb[1]],
+                rc.lin_vel_sigma,
+                form,
+            ),
+        rc.yaw_rate * rewards::yaw_rate_tracking(e.command[2], ws.wz, rc.yaw_rate_sigma, form),
+        rc.height * rewards::height_tracking(h_cmd, height, rc.height_sigma, form),
+        rc.action_rate * rewards::action_rate(&a_now[..nj], &a_prev[..nj]),
+        pose_scale * rc.pose * rewards::pose_deviation(&ws.joint_q[..nj], default),
+        if jumping {
+            0.0
+        } else {
+            rc.vertical_velocity * rewards::vertical_velocity(world_v[2])
+        },
+        rc.torque * rewards::torque(&ws.joint_tau[..nj]),
+        orient_scale * rc.orientation * rewards::orientation(ws.roll, ws.pitch),
+        if phase == JumpPhase::TakeOff {
+            rewards::takeoff(
+                e.jump.apex,
+                height,
+                world_v[2],
+                jc.height_sigma,
+                jc.height_weight,
+                jc.velocity_weight,
+                jc.velocity_to_apex,
+            )
+        } else {
+            0.0
+        },
+        if phase == JumpPhase::Landing {
+            rewards::landing(ws.speed * ws.speed, jc.landing_sigma, jc.landing_weight)
+        } else {
+            0.0
+        },
+    ]
+}
+
+/// Adds this step's rewards (× dt) to the episode's sums, and the apex
+/// bonus when a take-off just ended (`before` is the jump machine before
+/// this step). Returns the step's reward.
+fn add_rewards(
+    e: &mut EnvState,
+    terms: &[f64; N_TERMS],
+    before: &JumpState,
+    cfg: &EnvConfig,
+) -> f64 {
+    let (dt, jc) = (cfg.sim.dt, &cfg.jump);
+    let mut total = 0.0;
+    for (k, t) in terms.iter().enumerate() {
+        let step_value = t * dt;
+        e.terms[k] += step_value;
+        total += step_value;
+    }
+    // The apex bonus is paid once, not per second; it counts as take-off reward.
+    if jc.apex_weight != 0.0 && jump::took_off(before, &e.jump) {
+        let bonus = rewards::apex(e.jump.apex, e.jump.peak, jc.apex_sigma, jc.apex_weight);
+        e.terms[TAKEOFF_TERM] += bonus;
+        total += bonus;
+    }
+    e.episode_return += total;
+    e.steps += 1;
+    total
+}
+
+/// Ends the episode on a non-finite state, a tilt past the limit (wider
+/// while jumping and recovering) or a base or thigh on the ground.
+fn check_termination(
+    e: &mut EnvState,
+    ws: &WorldState,
+    nonfinite: bool,
+    cfg: &EnvConfig,
+    robot: &RobotParts<'_>,
+    touching: &impl Fn(usize) -> bool,
+) {
+    let jumping = e.jump.active();
+    e.since_jump = if jumping {
+        0.0
+    } else {
+        e.since_jump + cfg.sim.dt
+    };
+    let recovering = e.since_jump <= cfg.episode.jump_recovery_s;
+    let limit = if jumping || recovering {
+        cfg.episode.jump_max_tilt_deg.to_radians()
+    } else {
+        cfg.episode.max_tilt_deg.to_radians()
+    };
+    let tilted = ws.roll.abs() > limit || ws.pitch.abs() > limit;
+    let base_down = cfg.episode.terminate_on_base_contact && touching(0);
+    let thigh_down =
+        cfg.episode.terminate_on_thigh_contact && robot.thighs.iter().any(|&b| touching(b));
+    e.nonfinite = nonfinite;
+    e.terminated = nonfinite || tilted || base_down || thigh_down;
+}
+
+/// Commands: resampled every `resample_s`; jumps triggered at random.
+fn advance_commands(e: &mut EnvState, cfg: &EnvConfig, command_scale: f64) {
+    let dt = cfg.sim.dt;
+    e.command_timer += dt;
+    if !cfg.commands.held && e.command_timer >= cfg.commands.resample_s {
+        sample_command(e, cfg, command_scale);
+    }
+    if !e.jump.active() && e.rng.unit() < cfg.commands.jump_rate * dt {
+        let apex = e.rng.uniform(cfg.commands.jump_apex);
+        e.jump.trigger(apex);
     }
 }
 
