@@ -7,7 +7,7 @@
 
 use std::collections::HashMap;
 
-use super::elements::{RawJointKind, RawRobot, Result};
+use super::elements::{RawJointKind, RawLink, RawRobot, Result};
 use crate::error::{UrdfError, UrdfErrorKind as K};
 use crate::model::{Body, Collision, Frame, Joint, Model, RootJoint, Visual};
 use crate::spatial::{Inertia, Pose};
@@ -42,6 +42,40 @@ pub(crate) fn build(raw: RawRobot, root_choice: RootChoice) -> Result<(Model, us
     if raw.links.is_empty() {
         return Err(UrdfError::new(K::NoLinks, None));
     }
+    let link_index = index_links(&raw)?;
+    let (parent_joint, child_joints) = connect_joints(&raw, &link_index)?;
+    let root = find_root(&raw, &parent_joint)?;
+    let root_link = &raw.links[root];
+    let mut model = Model {
+        name: raw.name.clone(),
+        root_joint: root_joint(root_link, root_choice),
+        bodies: vec![Body {
+            name: root_link.name.clone(),
+            parent: None,
+            joint: None,
+            inertia: Inertia::ZERO,
+        }],
+        frames: Vec::new(),
+        collisions: Vec::new(),
+        visuals: Vec::new(),
+        skipped_mesh_collisions: 0,
+        source: None,
+    };
+    let visited = walk_tree(&raw, &link_index, &child_joints, root, &mut model);
+    if let Some(first) = visited.iter().position(|v| !v) {
+        // Links that have a parent but cannot be reached from the root hang
+        // on a loop of their own.
+        let names = (0..raw.links.len())
+            .filter(|&l| !visited[l])
+            .map(|l| raw.links[l].name.clone())
+            .collect();
+        return Err(UrdfError::new(K::Cycle(names), Some(raw.links[first].line)));
+    }
+    Ok((model, root))
+}
+
+/// Each link's index by name; a name used twice is an error.
+fn index_links(raw: &RawRobot) -> Result<HashMap<&str, usize>> {
     let mut link_index = HashMap::with_capacity(raw.links.len());
     for (i, link) in raw.links.iter().enumerate() {
         if link_index.insert(link.name.as_str(), i).is_some() {
@@ -51,6 +85,16 @@ pub(crate) fn build(raw: RawRobot, root_choice: RootChoice) -> Result<(Model, us
             ));
         }
     }
+    Ok(link_index)
+}
+
+/// Each link's parent joint and child joints (sorted by name), checking
+/// that joints name existing links, are unique, and give no link two parents.
+#[allow(clippy::type_complexity)]
+fn connect_joints(
+    raw: &RawRobot,
+    link_index: &HashMap<&str, usize>,
+) -> Result<(Vec<Option<usize>>, Vec<Vec<usize>>)> {
     let mut joint_names = HashMap::with_capacity(raw.joints.len());
     // parent_joint[link] = the joint whose child it is.
     let mut parent_joint: Vec<Option<usize>> = vec![None; raw.links.len()];
@@ -96,27 +140,34 @@ pub(crate) fn build(raw: RawRobot, root_choice: RootChoice) -> Result<(Model, us
         });
     }
 
+    Ok((parent_joint, child_joints))
+}
+
+/// The one link without a parent joint.
+fn find_root(raw: &RawRobot, parent_joint: &[Option<usize>]) -> Result<usize> {
     let roots: Vec<usize> = (0..raw.links.len())
         .filter(|&l| parent_joint[l].is_none())
         .collect();
-    let root = match roots.as_slice() {
-        [root] => *root,
+    match roots.as_slice() {
+        [root] => Ok(*root),
         [] => {
             // Every link has a parent: the graph is one or more cycles.
             let names = raw.links.iter().map(|l| l.name.clone()).collect();
-            return Err(UrdfError::new(K::Cycle(names), Some(raw.links[0].line)));
+            Err(UrdfError::new(K::Cycle(names), Some(raw.links[0].line)))
         }
         several => {
             let names = several.iter().map(|&l| raw.links[l].name.clone()).collect();
-            return Err(UrdfError::new(
+            Err(UrdfError::new(
                 K::SeveralRoots(names),
                 Some(raw.links[several[1]].line),
-            ));
+            ))
         }
-    };
+    }
+}
 
-    let root_link = &raw.links[root];
-    let root_joint = match root_choice {
+/// A floating base, or a fixed one (asked for, or a massless root named `world`).
+fn root_joint(root_link: &RawLink, choice: RootChoice) -> RootJoint {
+    match choice {
         RootChoice::Floating => RootJoint::Floating,
         RootChoice::Fixed => RootJoint::Fixed,
         RootChoice::Auto => {
@@ -127,24 +178,19 @@ pub(crate) fn build(raw: RawRobot, root_choice: RootChoice) -> Result<(Model, us
                 RootJoint::Floating
             }
         }
-    };
+    }
+}
 
-    let mut model = Model {
-        name: raw.name.clone(),
-        root_joint,
-        bodies: vec![Body {
-            name: root_link.name.clone(),
-            parent: None,
-            joint: None,
-            inertia: Inertia::ZERO,
-        }],
-        frames: Vec::new(),
-        collisions: Vec::new(),
-        visuals: Vec::new(),
-        skipped_mesh_collisions: 0,
-        source: None,
-    };
-
+/// Depth first from the root: a body for every moving joint, every link's
+/// frame, inertia, collisions and visuals merged into the body it is fixed
+/// to. Returns which links were reached.
+fn walk_tree(
+    raw: &RawRobot,
+    link_index: &HashMap<&str, usize>,
+    child_joints: &[Vec<usize>],
+    root: usize,
+    model: &mut Model,
+) -> Vec<bool> {
     let mut visited = vec![false; raw.links.len()];
     let mut stack = vec![Visit::Link {
         link: root,
@@ -232,14 +278,5 @@ pub(crate) fn build(raw: RawRobot, root_choice: RootChoice) -> Result<(Model, us
         }
     }
 
-    if let Some(first) = visited.iter().position(|v| !v) {
-        // Links that have a parent but cannot be reached from the root hang
-        // on a loop of their own.
-        let names = (0..raw.links.len())
-            .filter(|&l| !visited[l])
-            .map(|l| raw.links[l].name.clone())
-            .collect();
-        return Err(UrdfError::new(K::Cycle(names), Some(raw.links[first].line)));
-    }
-    Ok((model, root))
+    visited
 }
