@@ -365,86 +365,8 @@ impl<T: Real> Sim<T> {
         if !(config.dt > 0.0 && config.dt.is_finite()) {
             return Err(SimError::BadDt(config.dt));
         }
-        let nj = model.joint_count();
-        let mut model = model.clone();
-        for b in model.bodies.iter_mut() {
-            if let Some(j) = b.joint.as_mut() {
-                if let Some(a) = config.armature {
-                    j.dynamics.armature = a;
-                }
-                if let Some(d) = config.damping {
-                    j.dynamics.damping = d;
-                }
-                if let Some(f) = config.frictionloss {
-                    j.dynamics.friction = f;
-                }
-            }
-        }
-        let effort: Vec<f64> = match &config.effort {
-            Some(e) if e.len() != nj => {
-                return Err(SimError::EffortLength {
-                    got: e.len(),
-                    joints: nj,
-                })
-            }
-            Some(e) => e.clone(),
-            None => model.joints().map(|j| j.limits.effort).collect(),
-        };
-        let mut tree = Tree::<T::Scalar>::new(&model);
-        // The configured gravity (it was ignored: the tree's default held).
-        tree.gravity = config.gravity.map(T::Scalar::of);
-        let tree64 = Tree::<f64>::new(&model);
-        let (body_invweight, dof_invweight) = inverse_weights(&model, &tree64);
-        let (geoms, slots) = collision::compile_geoms(&model);
-        let h = config.timestep();
-        let base_dofs = if model.root_joint == RootJoint::Floating {
-            6
-        } else {
-            0
-        };
-        let joints: Vec<_> = model.joints().cloned().collect();
-        let consts = Consts {
-            geoms,
-            slots,
-            h,
-            effort,
-            damping: joints.iter().map(|j| j.dynamics.damping).collect(),
-            frictionloss: joints.iter().map(|j| j.dynamics.friction).collect(),
-            armature: joints.iter().map(|j| j.dynamics.armature).collect(),
-            lower: joints
-                .iter()
-                .map(|j| {
-                    if j.kind == JointKind::Continuous {
-                        f64::NEG_INFINITY
-                    } else {
-                        j.limits.lower
-                    }
-                })
-                .collect(),
-            upper: joints
-                .iter()
-                .map(|j| {
-                    if j.kind == JointKind::Continuous {
-                        f64::INFINITY
-                    } else {
-                        j.limits.upper
-                    }
-                })
-                .collect(),
-            body_invweight,
-            dof_invweight,
-            cone: config.cone,
-            impratio: config.impratio.max(1e-15),
-            contact: Impedance::new(&config.contact, h),
-            limit: Impedance::new(&config.joint_limit, h),
-            floss: Impedance::new(&config.friction_loss, h),
-            sweeps: config.solver_sweeps,
-            max_contacts: config.max_contacts,
-            terrain: config.terrain,
-            base_dofs,
-            warm_len: slots * 4 + 3 * nj,
-            tree,
-        };
+        let model = with_joint_overrides(model, &config);
+        let consts = compile_consts::<T>(&model, &config)?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -453,52 +375,10 @@ impl<T: Real> Sim<T> {
                 reason: e.to_string(),
             })?;
         let packs = worlds.div_ceil(T::LANES);
-        let (nq, nv, nb) = (consts.tree.nq, consts.tree.nv, consts.tree.body_count());
-        let row_cap = consts.max_contacts * 4 + 3 * nj;
         let scratch = (0..pool.current_num_threads())
-            .map(|_| {
-                Mutex::new(Scratch {
-                    dynamics: Workspace::for_tree(&consts.tree),
-                    m: vec![T::zero(); nv * nv],
-                    factor: vec![T::zero(); nv * nv],
-                    inv_d: vec![T::zero(); nv],
-                    nle: vec![T::zero(); nv],
-                    f_smooth: vec![T::zero(); nv],
-                    a0: vec![T::zero(); nv],
-                    qacc: vec![T::zero(); nv],
-                    kv_eff: vec![T::zero(); nv],
-                    jn: vec![T::zero(); nv],
-                    chain: vec![0; nv],
-                    jt: [vec![T::zero(); nv], vec![T::zero(); nv]],
-                    candidates: vec![Candidate::default(); slots],
-                    active: Vec::with_capacity(slots),
-                    dropped: 0,
-                    dof_axis: vec![V3::zero(); nv],
-                    dof_origin: vec![V3::zero(); nv],
-                    dof_rotational: vec![false; nv],
-                    rows: Rows::new(row_cap, nv),
-                })
-            })
+            .map(|_| Mutex::new(Scratch::new(&consts)))
             .collect();
-        let pack = Pack {
-            q: vec![T::zero(); nq],
-            v: vec![T::zero(); nv],
-            target: vec![T::zero(); nj],
-            next_target: vec![T::zero(); nj],
-            switch: T::zero(),
-            torque: vec![T::zero(); nj],
-            external: vec![T::zero(); nb * 6],
-            any_external: false,
-            warm: vec![T::zero(); consts.warm_len],
-            contacts: T::zero(),
-            body_contact: vec![T::zero(); nb],
-            params: [T::zero(); PARAMS],
-            damping: vec![T::zero(); nj],
-            frictionloss: vec![T::zero(); nj],
-            armature_delta: vec![T::zero(); nj],
-            base_inertia: dynamics::body_inertia(&consts.tree, 0),
-            dropped: 0,
-        };
+        let pack = Pack::empty(&consts);
         let mut sim = Self {
             packs: (0..packs).map(|_| pack.clone()).collect(),
             nonfinite: vec![false; worlds],
@@ -858,6 +738,161 @@ impl<T: Real> Sim<T> {
                     .chain(&pk.v)
                     .any(|x| !x.lane(lane).to_f64().is_finite());
             self.nonfinite[w] |= bad;
+        }
+    }
+}
+
+/// The model with the config's joint armature, damping and friction loss
+/// (where set) in place of its own.
+fn with_joint_overrides(model: &Model, config: &SimConfig) -> Model {
+    let mut model = model.clone();
+    for b in model.bodies.iter_mut() {
+        if let Some(j) = b.joint.as_mut() {
+            if let Some(a) = config.armature {
+                j.dynamics.armature = a;
+            }
+            if let Some(d) = config.damping {
+                j.dynamics.damping = d;
+            }
+            if let Some(f) = config.frictionloss {
+                j.dynamics.friction = f;
+            }
+        }
+    }
+    model
+}
+
+/// What every world shares: the tree, geoms, per-joint limits and
+/// dynamics, impedances and solver settings.
+fn compile_consts<T: Real>(
+    model: &Model,
+    config: &SimConfig,
+) -> Result<Consts<T::Scalar>, SimError> {
+    let nj = model.joint_count();
+    let effort: Vec<f64> = match &config.effort {
+        Some(e) if e.len() != nj => {
+            return Err(SimError::EffortLength {
+                got: e.len(),
+                joints: nj,
+            })
+        }
+        Some(e) => e.clone(),
+        None => model.joints().map(|j| j.limits.effort).collect(),
+    };
+    let mut tree = Tree::<T::Scalar>::new(model);
+    // The configured gravity (it was ignored: the tree's default held).
+    tree.gravity = config.gravity.map(T::Scalar::of);
+    let tree64 = Tree::<f64>::new(model);
+    let (body_invweight, dof_invweight) = inverse_weights(model, &tree64);
+    let (geoms, slots) = collision::compile_geoms(model);
+    let h = config.timestep();
+    let base_dofs = if model.root_joint == RootJoint::Floating {
+        6
+    } else {
+        0
+    };
+    let joints: Vec<_> = model.joints().cloned().collect();
+    let consts = Consts {
+        geoms,
+        slots,
+        h,
+        effort,
+        damping: joints.iter().map(|j| j.dynamics.damping).collect(),
+        frictionloss: joints.iter().map(|j| j.dynamics.friction).collect(),
+        armature: joints.iter().map(|j| j.dynamics.armature).collect(),
+        lower: joints
+            .iter()
+            .map(|j| {
+                if j.kind == JointKind::Continuous {
+                    f64::NEG_INFINITY
+                } else {
+                    j.limits.lower
+                }
+            })
+            .collect(),
+        upper: joints
+            .iter()
+            .map(|j| {
+                if j.kind == JointKind::Continuous {
+                    f64::INFINITY
+                } else {
+                    j.limits.upper
+                }
+            })
+            .collect(),
+        body_invweight,
+        dof_invweight,
+        cone: config.cone,
+        impratio: config.impratio.max(1e-15),
+        contact: Impedance::new(&config.contact, h),
+        limit: Impedance::new(&config.joint_limit, h),
+        floss: Impedance::new(&config.friction_loss, h),
+        sweeps: config.solver_sweeps,
+        max_contacts: config.max_contacts,
+        terrain: config.terrain,
+        base_dofs,
+        warm_len: slots * 4 + 3 * nj,
+        tree,
+    };
+    Ok(consts)
+}
+
+impl<T: Real> Scratch<T> {
+    /// One thread's scratch for packs of this model.
+    fn new(consts: &Consts<T::Scalar>) -> Self {
+        let (nv, nj, slots) = (consts.tree.nv, consts.effort.len(), consts.slots);
+        let row_cap = consts.max_contacts * 4 + 3 * nj;
+        Scratch {
+            dynamics: Workspace::for_tree(&consts.tree),
+            m: vec![T::zero(); nv * nv],
+            factor: vec![T::zero(); nv * nv],
+            inv_d: vec![T::zero(); nv],
+            nle: vec![T::zero(); nv],
+            f_smooth: vec![T::zero(); nv],
+            a0: vec![T::zero(); nv],
+            qacc: vec![T::zero(); nv],
+            kv_eff: vec![T::zero(); nv],
+            jn: vec![T::zero(); nv],
+            chain: vec![0; nv],
+            jt: [vec![T::zero(); nv], vec![T::zero(); nv]],
+            candidates: vec![Candidate::default(); slots],
+            active: Vec::with_capacity(slots),
+            dropped: 0,
+            dof_axis: vec![V3::zero(); nv],
+            dof_origin: vec![V3::zero(); nv],
+            dof_rotational: vec![false; nv],
+            rows: Rows::new(row_cap, nv),
+        }
+    }
+}
+
+impl<T: Real> Pack<T> {
+    /// A pack of worlds at rest at the origin, before any parameters.
+    fn empty(consts: &Consts<T::Scalar>) -> Self {
+        let (nq, nv, nb, nj) = (
+            consts.tree.nq,
+            consts.tree.nv,
+            consts.tree.body_count(),
+            consts.effort.len(),
+        );
+        Pack {
+            q: vec![T::zero(); nq],
+            v: vec![T::zero(); nv],
+            target: vec![T::zero(); nj],
+            next_target: vec![T::zero(); nj],
+            switch: T::zero(),
+            torque: vec![T::zero(); nj],
+            external: vec![T::zero(); nb * 6],
+            any_external: false,
+            warm: vec![T::zero(); consts.warm_len],
+            contacts: T::zero(),
+            body_contact: vec![T::zero(); nb],
+            params: [T::zero(); PARAMS],
+            damping: vec![T::zero(); nj],
+            frictionloss: vec![T::zero(); nj],
+            armature_delta: vec![T::zero(); nj],
+            base_inertia: dynamics::body_inertia(&consts.tree, 0),
+            dropped: 0,
         }
     }
 }
