@@ -490,8 +490,10 @@ fn run_torch(args: &[String]) -> std::result::Result<serde_json::Value, String> 
 /// One learning iteration of the seed's PPO settings (or one 51,200-sample
 /// mini-batch step with `quick`), on synthetic rollouts of 48 observations
 /// and 12 actions, against PyTorch doing the same work.
+/// The learner's PPO iteration and rollout inference against PyTorch's, for
+/// two networks at 1 and 2 threads.
 pub fn learn(quick: bool, json: bool) -> Result<String> {
-    use gait_learner::{Ppo, PpoConfig};
+    use gait_learner::PpoConfig;
     let (obs, actions, envs) = (48, 12, 4096);
     let networks: [(&str, Vec<usize>); 2] = [
         ("512-256-128 (seed)", vec![512, 256, 128]),
@@ -499,6 +501,9 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     ];
     let (steps, epochs, minibatches) = if quick { (50, 1, 4) } else { (50, 5, 1) };
     let samples = envs * steps;
+    // With `quick` one epoch of 4 mini-batches is timed and a single
+    // mini-batch's share reported.
+    let per = if quick { minibatches as f64 } else { 1.0 };
     let progress = ProgressBar::new(4).with_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
             .expect("valid template")
@@ -522,40 +527,8 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()?;
-            let (learn_s, infer_s) = pool.install(|| {
-                let mut ppo = Ppo::new(obs, actions, envs, cfg);
-                let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-                let mut noise = move || {
-                    seed ^= seed << 13;
-                    seed ^= seed >> 7;
-                    seed ^= seed << 17;
-                    (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
-                };
-                let observations: Vec<f32> = (0..envs * obs).map(|_| noise()).collect();
-                let rewards: Vec<f32> = (0..envs).map(|_| noise()).collect();
-                let (dones, timeouts) = (vec![false; envs], vec![false; envs]);
-                let mut infer = Vec::new();
-                let mut learn = 0.0;
-                // Twice, timing the second: the first touches every buffer
-                // (the PyTorch script warms up the same way).
-                for _ in 0..2 {
-                    infer.clear();
-                    for _ in 0..steps {
-                        let t = Instant::now();
-                        ppo.act(&observations);
-                        infer.push(t.elapsed().as_secs_f64());
-                        ppo.process_step(&rewards, &dones, &timeouts);
-                    }
-                    let t = Instant::now();
-                    ppo.update(&observations);
-                    learn = t.elapsed().as_secs_f64();
-                }
-                // With `quick` one epoch of 4 mini-batches is timed and a
-                // single mini-batch's share reported.
-                let per = if quick { minibatches as f64 } else { 1.0 };
-                infer.sort_by(|a, b| a.partial_cmp(b).unwrap());
-                (learn / per, infer[infer.len() / 2])
-            });
+            let (learn, infer_s) = pool.install(|| time_learner(cfg, obs, actions, envs));
+            let learn_s = learn / per;
             let torch = run_torch(&[
                 obs.to_string(),
                 actions.to_string(),
@@ -571,13 +544,10 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
                 threads.to_string(),
             ]);
             let (torch_learn, torch_infer) = match &torch {
-                Ok(t) => {
-                    let per = if quick { minibatches as f64 } else { 1.0 };
-                    (
-                        t["learn_iteration_s"].as_f64().map(|x| x / per),
-                        t["inference_s"].as_f64(),
-                    )
-                }
+                Ok(t) => (
+                    t["learn_iteration_s"].as_f64().map(|x| x / per),
+                    t["inference_s"].as_f64(),
+                ),
                 Err(e) => {
                     torch_error = Some(e.clone());
                     (None, None)
@@ -615,6 +585,52 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     if json {
         return Ok(serde_json::to_string_pretty(&report)?);
     }
+    learn_table(&report)
+}
+
+/// One PPO update of a rollout of noise (the second of two: the first
+/// touches every buffer, as the PyTorch script warms up), and the median
+/// time of one rollout step's inference (s).
+fn time_learner(
+    cfg: gait_learner::PpoConfig,
+    obs: usize,
+    actions: usize,
+    envs: usize,
+) -> (f64, f64) {
+    let steps = cfg.steps_per_env;
+    let mut ppo = gait_learner::Ppo::new(obs, actions, envs, cfg);
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut noise = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+    };
+    let observations: Vec<f32> = (0..envs * obs).map(|_| noise()).collect();
+    let rewards: Vec<f32> = (0..envs).map(|_| noise()).collect();
+    let (dones, timeouts) = (vec![false; envs], vec![false; envs]);
+    let mut infer = Vec::new();
+    let mut learn = 0.0;
+    // Twice, timing the second: the first touches every buffer
+    // (the PyTorch script warms up the same way).
+    for _ in 0..2 {
+        infer.clear();
+        for _ in 0..steps {
+            let t = Instant::now();
+            ppo.act(&observations);
+            infer.push(t.elapsed().as_secs_f64());
+            ppo.process_step(&rewards, &dones, &timeouts);
+        }
+        let t = Instant::now();
+        ppo.update(&observations);
+        learn = t.elapsed().as_secs_f64();
+    }
+    infer.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    (learn, infer[infer.len() / 2])
+}
+
+/// The report as a table.
+fn learn_table(report: &LearnReport) -> Result<String> {
     let mut s = Vec::new();
     writeln!(
         s,
