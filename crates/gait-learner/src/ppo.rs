@@ -615,30 +615,69 @@ impl Ppo {
     }
 
     /// `update`, with the critic's privileged numbers after the rollout.
+    /// CleanRL's loop: bootstrap, GAE, then epochs of shuffled mini-batches.
     pub fn update_asymmetric(&mut self, last_obs: &[f32], last_privileged: &[f32]) -> UpdateStats {
-        let (no, na, envs) = (self.ac.num_obs(), self.ac.num_actions(), self.envs);
+        let total = self.step * self.envs;
+        let last_values = self.bootstrap_values(last_obs, last_privileged);
+        self.compute_advantages(&last_values);
+        let mb_size = total / self.cfg.num_mini_batches.max(1);
+        let mut mb = match self.minibatch.take() {
+            Some(mb) if mb.capacity >= mb_size => mb,
+            _ => MiniBatch::new(
+                mb_size,
+                self.ac.num_obs(),
+                self.ac.critic_extra(),
+                self.ac.num_actions(),
+            ),
+        };
+        let mut order: Vec<usize> = (0..total).collect();
+        let mut sum = StatsSum::default();
+        for _ in 0..self.cfg.num_learning_epochs {
+            self.shuffle(&mut order);
+            for chunk in order.chunks(mb_size).take(self.cfg.num_mini_batches.max(1)) {
+                mb.gather(self, chunk);
+                if self.cfg.normalize_advantage_per_mini_batch {
+                    normalize(&mut mb.advantages);
+                }
+                let with_mirror = self.mirror_due(sum.updates);
+                sum.add(self.minibatch_step(&mut mb, with_mirror));
+            }
+        }
+        self.minibatch = Some(mb);
+        self.step = 0;
+        let sigma = self.ac.sigma();
+        let mean_std = sigma.iter().map(|&s| s as f64).sum::<f64>() / sigma.len() as f64;
+        sum.mean(self.learning_rate, mean_std)
+    }
+
+    /// The critic's values of the observations after the rollout.
+    fn bootstrap_values(&mut self, last_obs: &[f32], last_privileged: &[f32]) -> Vec<f32> {
         assert_eq!(
             last_privileged.len(),
-            envs * self.ac.critic_extra(),
+            self.envs * self.ac.critic_extra(),
             "privileged: envs × critic_extra"
         );
-        let steps = self.step;
-        let total = steps * envs;
-        // Values after the rollout.
         let mut last = last_obs.to_vec();
         if let Some(norm) = &self.ac.normalizer {
             norm.apply(&mut last);
         }
-        let last = critic_rows(&last, last_privileged, envs, &mut self.critic_input);
+        let last = critic_rows(&last, last_privileged, self.envs, &mut self.critic_input);
         let (a_end, c_end) = self.ac.split();
         self.ac.critic.forward(
             &self.ac.params[a_end..c_end],
             last,
-            envs,
+            self.envs,
             &mut self.critic_tape,
             self.threads,
         );
-        let last_values = self.critic_tape.output().to_vec();
+        self.critic_tape.output().to_vec()
+    }
+
+    /// Advantages and returns of the stored rollout by GAE (normalised over
+    /// the whole rollout unless per mini-batch).
+    fn compute_advantages(&mut self, last_values: &[f32]) {
+        let (steps, envs) = (self.step, self.envs);
+        let total = steps * envs;
         gae::compute(
             steps,
             envs,
@@ -646,7 +685,7 @@ impl Ppo {
             &self.values[..total],
             &self.dones[..total],
             &self.timeouts[..total],
-            &last_values,
+            last_values,
             self.cfg.gamma,
             self.cfg.lam,
             &mut self.advantages[..total],
@@ -655,58 +694,22 @@ impl Ppo {
         if !self.cfg.normalize_advantage_per_mini_batch {
             normalize(&mut self.advantages[..total]);
         }
+    }
 
-        let mb_size = total / self.cfg.num_mini_batches.max(1);
-        let mut order: Vec<usize> = (0..total).collect();
-        let mut stats = UpdateStats::default();
-        let mut updates = 0usize;
-        let mut mirrored = 0usize;
-        let mut mb = match self.minibatch.take() {
-            Some(mb) if mb.capacity >= mb_size => mb,
-            _ => MiniBatch::new(mb_size, no, self.ac.critic_extra(), na),
-        };
-        for _ in 0..self.cfg.num_learning_epochs {
-            // Fisher–Yates shuffle, every epoch.
-            for i in (1..total).rev() {
-                let j = (self.rng.next_u64() % (i as u64 + 1)) as usize;
-                order.swap(i, j);
-            }
-            for chunk in order.chunks(mb_size).take(self.cfg.num_mini_batches.max(1)) {
-                mb.gather(self, chunk);
-                if self.cfg.normalize_advantage_per_mini_batch {
-                    normalize(&mut mb.advantages);
-                }
-                // Every (1/share)-th step, by a running sum that hits each
-                // integer once per 1/share steps.
-                let share = self.cfg.symmetry_share.clamp(0.0, 1.0);
-                let with_mirror =
-                    ((updates + 1) as f64 * share).floor() > (updates as f64 * share).floor();
-                let s = self.minibatch_step(&mut mb, with_mirror);
-                stats.value_loss += s.value_loss;
-                stats.surrogate_loss += s.surrogate_loss;
-                stats.entropy += s.entropy;
-                stats.kl += s.kl;
-                if let Some(l) = s.symmetry_loss {
-                    *stats.symmetry_loss.get_or_insert(0.0) += l;
-                    mirrored += 1;
-                }
-                updates += 1;
-            }
+    /// Fisher–Yates, every epoch.
+    fn shuffle(&mut self, order: &mut [usize]) {
+        for i in (1..order.len()).rev() {
+            let j = (self.rng.next_u64() % (i as u64 + 1)) as usize;
+            order.swap(i, j);
         }
-        let k = updates.max(1) as f64;
-        stats.value_loss /= k;
-        stats.surrogate_loss /= k;
-        stats.entropy /= k;
-        stats.kl /= k;
-        if let Some(l) = &mut stats.symmetry_loss {
-            *l /= mirrored.max(1) as f64;
-        }
-        stats.learning_rate = self.learning_rate;
-        self.minibatch = Some(mb);
-        let sigma = self.ac.sigma();
-        stats.mean_std = sigma.iter().map(|&s| s as f64).sum::<f64>() / sigma.len() as f64;
-        self.step = 0;
-        stats
+    }
+
+    /// Whether mini-batch step `updates` adds the mirror loss: every
+    /// (1/share)-th step, by a running sum that hits each integer once per
+    /// 1/share steps.
+    fn mirror_due(&self, updates: usize) -> bool {
+        let share = self.cfg.symmetry_share.clamp(0.0, 1.0);
+        ((updates + 1) as f64 * share).floor() > (updates as f64 * share).floor()
     }
 
     /// Losses and their gradients on one mini-batch, then an Adam step.
@@ -904,6 +907,43 @@ fn normalize(x: &mut [f32]) {
     let std = var.sqrt();
     for v in x.iter_mut() {
         *v = ((*v as f64 - mean) / (std + 1e-8)) as f32;
+    }
+}
+
+/// Sums of the mini-batch steps' figures, for their means.
+#[derive(Default)]
+struct StatsSum {
+    stats: UpdateStats,
+    updates: usize,
+    mirrored: usize,
+}
+
+impl StatsSum {
+    fn add(&mut self, s: UpdateStats) {
+        self.stats.value_loss += s.value_loss;
+        self.stats.surrogate_loss += s.surrogate_loss;
+        self.stats.entropy += s.entropy;
+        self.stats.kl += s.kl;
+        if let Some(l) = s.symmetry_loss {
+            *self.stats.symmetry_loss.get_or_insert(0.0) += l;
+            self.mirrored += 1;
+        }
+        self.updates += 1;
+    }
+
+    fn mean(mut self, learning_rate: f64, mean_std: f64) -> UpdateStats {
+        let k = self.updates.max(1) as f64;
+        let st = &mut self.stats;
+        st.value_loss /= k;
+        st.surrogate_loss /= k;
+        st.entropy /= k;
+        st.kl /= k;
+        if let Some(l) = &mut st.symmetry_loss {
+            *l /= self.mirrored.max(1) as f64;
+        }
+        st.learning_rate = learning_rate;
+        st.mean_std = mean_std;
+        self.stats
     }
 }
 
