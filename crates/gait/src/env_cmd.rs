@@ -7,8 +7,18 @@ use anyhow::Result;
 use gait_env::{EnvConfig, LocomotionEnv, OBS_DIM};
 use serde::Serialize;
 
+/// What `gait env --describe` prints: the observation, the rewards, the
+/// jump machine, commands, episode and randomisation of a task.
 pub fn describe(cfg: &EnvConfig) -> String {
     let mut s = String::new();
+    describe_observation(&mut s, cfg);
+    describe_rewards(&mut s, cfg);
+    describe_task(&mut s, cfg);
+    describe_randomisation(&mut s, cfg);
+    s
+}
+
+fn describe_observation(s: &mut String, cfg: &EnvConfig) {
     let o = &cfg.observation;
     let nj = cfg.control.policy_joint_order.len();
     let frame = gait_env::env::history_frame_len(nj);
@@ -79,6 +89,9 @@ pub fn describe(cfg: &EnvConfig) -> String {
             "  the critic reads the policy's observation (no privileged one)"
         );
     }
+}
+
+fn describe_rewards(s: &mut String, cfg: &EnvConfig) {
     let r = &cfg.rewards;
     let _ = writeln!(
         s,
@@ -114,6 +127,10 @@ pub fn describe(cfg: &EnvConfig) -> String {
     for (name, w, what) in terms {
         let _ = writeln!(s, "  {name:<18} {w:>9} {what}");
     }
+}
+
+/// The jump machine, the commands and the episode.
+fn describe_task(s: &mut String, cfg: &EnvConfig) {
     let j = &cfg.jump;
     let _ = writeln!(
         s,
@@ -152,6 +169,9 @@ pub fn describe(cfg: &EnvConfig) -> String {
         "\nepisodes: {} s; terminate beyond {}° roll or pitch, base contact {}, thigh contact {}, non-finite state",
         e.length_s, e.max_tilt_deg, e.terminate_on_base_contact, e.terminate_on_thigh_contact
     );
+}
+
+fn describe_randomisation(s: &mut String, cfg: &EnvConfig) {
     let r = &cfg.randomization;
     let _ = writeln!(s, "\nrandomisation (per episode and world; off: nominal):");
     for (name, x, unit) in [
@@ -185,7 +205,6 @@ pub fn describe(cfg: &EnvConfig) -> String {
             "off".into()
         }
     );
-    s
 }
 
 #[derive(Serialize)]
