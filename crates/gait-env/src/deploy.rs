@@ -136,32 +136,9 @@ pub struct Training {
     pub randomization: RandomizationConfig,
 }
 
-/// The contract of a policy trained on `cfg` with `model` (whose URDF text
-/// hashes to `urdf_sha256`).
-pub fn contract(
-    model: &Model,
-    cfg: &EnvConfig,
-    robot_name: &str,
-    urdf_sha256: &str,
-) -> DeployContract {
-    let order = &cfg.control.policy_joint_order;
-    let effort = effort_limits(model, cfg);
-    let joints = order
-        .iter()
-        .map(|name| JointSpec {
-            name: name.clone(),
-            default_angle: cfg
-                .control
-                .default_joint_angles
-                .get(name)
-                .copied()
-                .unwrap_or(0.0),
-            kp: cfg.sim.kp,
-            kd: cfg.sim.kd,
-            effort_limit: model.joint_index(name).map_or(f64::NAN, |j| effort[j]),
-        })
-        .collect::<Vec<_>>();
-    let nj = joints.len();
+/// The observation blocks: SPEC's six, then each history frame's (all but
+/// the commands), with `steps_ago`.
+fn observation_blocks(cfg: &EnvConfig, nj: usize) -> Vec<ObservationBlock> {
     let o = &cfg.observation;
     let noise = |x: f64| if o.noise { x } else { 0.0 };
     let block =
@@ -242,6 +219,38 @@ pub fn contract(
             observation.push(past);
         }
     }
+    observation
+}
+
+/// The contract of a policy trained on `cfg` with `model` (whose URDF text
+/// hashes to `urdf_sha256`).
+pub fn contract(
+    model: &Model,
+    cfg: &EnvConfig,
+    robot_name: &str,
+    urdf_sha256: &str,
+) -> DeployContract {
+    let order = &cfg.control.policy_joint_order;
+    let effort = effort_limits(model, cfg);
+    let joints = order
+        .iter()
+        .map(|name| JointSpec {
+            name: name.clone(),
+            default_angle: cfg
+                .control
+                .default_joint_angles
+                .get(name)
+                .copied()
+                .unwrap_or(0.0),
+            kp: cfg.sim.kp,
+            kd: cfg.sim.kd,
+            effort_limit: model.joint_index(name).map_or(f64::NAN, |j| effort[j]),
+        })
+        .collect::<Vec<_>>();
+    let nj = joints.len();
+    let o = &cfg.observation;
+    let frame = crate::env::history_frame_len(nj);
+    let observation = observation_blocks(cfg, nj);
     let c = &cfg.commands;
     let ranges = [
         ("vx", c.vx),
