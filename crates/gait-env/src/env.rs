@@ -715,6 +715,10 @@ impl LocomotionEnv {
         };
         let max_steps = self.max_steps;
         let command_scale = self.command_scale;
+        let tilt = TiltLimits {
+            walking: cfg.episode.max_tilt_deg.to_radians(),
+            jumping: cfg.episode.jump_max_tilt_deg.to_radians(),
+        };
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
@@ -746,7 +750,7 @@ impl LocomotionEnv {
                     let terms = reward_terms(e, &ws, cfg, robot.default_pose);
                     let total = add_rewards(e, &terms, &before, cfg);
                     let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
-                    check_termination(e, &ws, nonfinite, cfg, &robot, &touching);
+                    check_termination(e, &ws, nonfinite, cfg, tilt, &robot, &touching);
                     *terminated = e.terminated;
                     *truncated = !e.terminated && e.steps >= max_steps;
                     e.done = *terminated || *truncated;
@@ -1040,6 +1044,14 @@ fn add_rewards(
     total
 }
 
+/// Roll and pitch beyond which an episode ends (rad): walking, and while
+/// jumping and recovering.
+#[derive(Clone, Copy)]
+struct TiltLimits {
+    walking: f64,
+    jumping: f64,
+}
+
 /// Ends the episode on a non-finite state, a tilt past the limit (wider
 /// while jumping and recovering) or a base or thigh on the ground.
 fn check_termination(
@@ -1047,6 +1059,7 @@ fn check_termination(
     ws: &WorldState,
     nonfinite: bool,
     cfg: &EnvConfig,
+    tilt: TiltLimits,
     robot: &RobotParts<'_>,
     touching: &impl Fn(usize) -> bool,
 ) {
@@ -1058,9 +1071,9 @@ fn check_termination(
     };
     let recovering = e.since_jump <= cfg.episode.jump_recovery_s;
     let limit = if jumping || recovering {
-        cfg.episode.jump_max_tilt_deg.to_radians()
+        tilt.jumping
     } else {
-        cfg.episode.max_tilt_deg.to_radians()
+        tilt.walking
     };
     let tilted = ws.roll.abs() > limit || ws.pitch.abs() > limit;
     let base_down = cfg.episode.terminate_on_base_contact && touching(0);

@@ -450,24 +450,20 @@ fn randomisation_and_privileged_observations() {
     };
     // Friction (μ − 0.8) / 0.4, damping d / 1.5, latency L − 1: each the
     // episode's own draw, inside the configured range.
-    assert_eq!(name(8), "friction");
-    let frictions: Vec<f32> = column(8).iter().map(|x| 0.8 + 0.4 * x).collect();
-    assert!(frictions
-        .iter()
-        .all(|&f| (0.4 - 1e-6..=1.2 + 1e-6).contains(&f)));
-    assert!(
-        spread(&frictions) > 0.5,
-        "friction per environment: {frictions:?}"
-    );
-    assert_eq!(name(16), "damping");
-    let damping: Vec<f32> = column(16).iter().map(|x| 1.5 * x).collect();
-    assert!(damping
-        .iter()
-        .all(|&d| (0.5 - 1e-6..=2.5 + 1e-6).contains(&d)));
-    assert!(
-        spread(&damping) > 1.2,
-        "damping per environment: {damping:?}"
-    );
+    // Column k unscaled (`offset + scale · x`) lies in `range` and differs
+    // between environments by more than `min_spread`.
+    let drawn = |k: usize, label: &str, offset: f32, scale: f32, range: [f32; 2], min_spread| {
+        assert_eq!(name(k), label);
+        let x: Vec<f32> = column(k).iter().map(|x| offset + scale * x).collect();
+        assert!(
+            x.iter()
+                .all(|&v| (range[0] - 1e-6..=range[1] + 1e-6).contains(&v)),
+            "{label}: {x:?}"
+        );
+        assert!(spread(&x) > min_spread, "{label} per environment: {x:?}");
+    };
+    drawn(8, "friction", 0.8, 0.4, [0.4, 1.2], 0.5);
+    drawn(16, "damping", 0.0, 1.5, [0.5, 2.5], 1.2);
     assert_eq!(name(19), "latency");
     assert!(column(19).iter().all(|&l| (-0.5..=0.5).contains(&l)));
     // Unrandomised: nominal gains, no added mass, SPEC's armature 0.1 kg·m².

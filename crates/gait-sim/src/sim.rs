@@ -762,6 +762,15 @@ fn with_joint_overrides(model: &Model, config: &SimConfig) -> Model {
     model
 }
 
+/// A joint's limit, or `open` for a continuous joint (which has none).
+fn limit_or(j: &gait_model::Joint, limit: f64, open: f64) -> f64 {
+    if j.kind == JointKind::Continuous {
+        open
+    } else {
+        limit
+    }
+}
+
 /// What every world shares: the tree, geoms, per-joint limits and
 /// dynamics, impedances and solver settings.
 fn compile_consts<T: Real>(
@@ -802,23 +811,11 @@ fn compile_consts<T: Real>(
         armature: joints.iter().map(|j| j.dynamics.armature).collect(),
         lower: joints
             .iter()
-            .map(|j| {
-                if j.kind == JointKind::Continuous {
-                    f64::NEG_INFINITY
-                } else {
-                    j.limits.lower
-                }
-            })
+            .map(|j| limit_or(j, j.limits.lower, f64::NEG_INFINITY))
             .collect(),
         upper: joints
             .iter()
-            .map(|j| {
-                if j.kind == JointKind::Continuous {
-                    f64::INFINITY
-                } else {
-                    j.limits.upper
-                }
-            })
+            .map(|j| limit_or(j, j.limits.upper, f64::INFINITY))
             .collect(),
         body_invweight,
         dof_invweight,

@@ -237,12 +237,15 @@ pub fn evaluate(
     };
     let env_cfg = changes.apply(env_cfg.nominal())?;
     let nominal = env_cfg.commands.nominal_height;
+    let dt = env_cfg.sim.dt;
     let run = Run {
         list: scenarios(env_cfg.commands.height),
         k: envs_per_scenario.max(1),
         nominal,
-        dt: env_cfg.sim.dt,
+        dt,
         apex_command: 0.5 * (env_cfg.commands.jump_apex[0] + env_cfg.commands.jump_apex[1]),
+        event_steps: (EVENT_EVERY_S / dt).round() as usize,
+        settle_steps: (SETTLE_S / dt).round() as usize,
     };
     let n = run.list.len() * run.k;
     let mut env = LocomotionEnv::new(model, eval_config(env_cfg, n, seed))?;
@@ -278,6 +281,9 @@ struct Run {
     nominal: f64,
     dt: f64,
     apex_command: f64,
+    /// Policy steps between events, and before the errors count.
+    event_steps: usize,
+    settle_steps: usize,
 }
 
 impl Run {
@@ -341,7 +347,7 @@ fn run_episodes(
 ) -> Result<Tally> {
     let n = run.list.len() * run.k;
     let steps = run.steps(EPISODE_S);
-    let event_steps = run.steps(EVENT_EVERY_S);
+    let event_steps = run.event_steps;
     let mut tally = Tally::new(run, steps);
     let mut rng = seed ^ 0x5851_f42d_4c95_7f2d;
     let mut unit = move || {
@@ -436,7 +442,7 @@ fn record_step(run: &Run, env: &LocomotionEnv, t: &mut Tally, e: usize, step: us
     }
     t.since_reset[e] += 1;
     if let Some(at) = t.pending_push[e] {
-        if step - at >= run.steps(EVENT_EVERY_S) - 1 {
+        if step - at >= run.event_steps - 1 {
             t.pushes[e].0 += 1;
             t.pending_push[e] = None;
         }
@@ -466,7 +472,7 @@ fn record_step(run: &Run, env: &LocomotionEnv, t: &mut Tally, e: usize, step: us
     trace[3] += v[0] as f64 * inv;
     trace[4] += v[1] as f64 * inv;
     trace[5] += v[5] as f64 * inv;
-    if t.since_reset[e] < run.steps(SETTLE_S) {
+    if t.since_reset[e] < run.settle_steps {
         return;
     }
     let nj = env.num_actions();
