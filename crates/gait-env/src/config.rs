@@ -1,12 +1,11 @@
 //! Every number of the task, as TOML with built-in presets. `seed` is SPEC
 //! §3–7 exactly; any field can be overridden from a file or `key=value`.
 
-use std::collections::BTreeMap;
-
 use serde::{Deserialize, Serialize};
 
 use crate::jump::JumpConfig;
 use crate::rewards::KernelForm;
+use crate::robot::RobotConfig;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -17,6 +16,9 @@ pub struct EnvConfig {
     pub seed: u64,
     /// Worker threads (0: every core).
     pub threads: usize,
+    /// The robot: its URDF, joints, gains, feet and contact bodies (a robot
+    /// file, `--robot FILE|NAME`; the Go2 by default).
+    pub robot: RobotConfig,
     pub sim: SimSettings,
     pub control: ControlConfig,
     pub observation: ObservationConfig,
@@ -33,6 +35,7 @@ impl Default for EnvConfig {
             num_envs: 4096,
             seed: 1,
             threads: 0,
+            robot: spec_go2(),
             sim: SimSettings::default(),
             control: ControlConfig::default(),
             observation: ObservationConfig::default(),
@@ -51,16 +54,11 @@ pub struct SimSettings {
     /// Policy step (s) and physics substeps in it.
     pub dt: f64,
     pub substeps: usize,
-    pub kp: f64,
-    pub kd: f64,
     pub friction: f64,
     /// Joint armature (Genesis adds 0.1), damping and friction loss.
     pub armature: f64,
     pub damping: f64,
     pub frictionloss: f64,
-    /// Torque limit of the calves (N·m): 35.55 in the seed's URDF, 45.43 in
-    /// Unitree's newer description.
-    pub calf_effort: f64,
     /// `pyramidal` or `elliptic`.
     pub cone: String,
     pub solver_sweeps: usize,
@@ -71,13 +69,10 @@ impl Default for SimSettings {
         Self {
             dt: 0.02,
             substeps: 4,
-            kp: 20.0,
-            kd: 0.5,
             friction: 1.0,
             armature: 0.1,
             damping: 0.0,
             frictionloss: 0.0,
-            calf_effort: 35.55,
             cone: "pyramidal".into(),
             solver_sweeps: 10,
         }
@@ -87,38 +82,31 @@ impl Default for SimSettings {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlConfig {
-    /// q* = q_default + action_scale · a
-    pub action_scale: f64,
-    /// Actions are clipped to ±clip_actions.
+    /// Actions are clipped to ±clip_actions (the PD target is
+    /// `q_default + robot.action_scale · a`).
     pub clip_actions: f64,
-    /// The joints in the policy's order (actions and observations).
-    pub policy_joint_order: Vec<String>,
-    /// The default (standing) pose, by joint name.
-    pub default_joint_angles: BTreeMap<String, f64>,
 }
 
 impl Default for ControlConfig {
     fn default() -> Self {
-        let order: Vec<String> = gait_model::builtin::GO2_POLICY_JOINT_ORDER
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        let default_joint_angles = order
-            .iter()
-            .map(|n| {
-                (
-                    n.clone(),
-                    gait_model::builtin::go2_default_angle(n).unwrap_or(0.0),
-                )
-            })
-            .collect();
         Self {
-            action_scale: 0.25,
             clip_actions: 100.0,
-            policy_joint_order: order,
-            default_joint_angles,
         }
     }
+}
+
+/// The Go2 as SPEC §3 drives it: Kp 20, Kd 0.5, action scale 0.25 (the
+/// robot file's own are gait's default Kp 35 and scale 0.5).
+pub fn spec_go2() -> RobotConfig {
+    let mut robot = RobotConfig::go2();
+    spec_actuation(&mut robot);
+    robot
+}
+
+/// SPEC §3's PD gains and action scale on any robot.
+pub fn spec_actuation(robot: &mut RobotConfig) {
+    robot.set_uniform_gains(20.0, 0.5);
+    robot.action_scale = 0.25;
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -178,15 +166,15 @@ pub struct CommandConfig {
     /// Commands are set from outside (`LocomotionEnv::set_command`) and kept
     /// over resets: never resampled.
     pub held: bool,
-    /// Ranges (min, max): forward and back, strafing, turning, base height.
+    /// Ranges (min, max) in use: forward and back, strafing, turning (the
+    /// robot's full ones are `robot.commands`; the base height's range is
+    /// `robot.height_range`).
     pub vx: [f64; 2],
     pub vy: [f64; 2],
     pub wz: [f64; 2],
-    pub height: [f64; 2],
-    /// Share of resampled commands that stand still (zero velocity, nominal height).
+    /// Share of resampled commands that stand still (zero velocity,
+    /// `robot.nominal_height`).
     pub standing_share: f64,
-    /// Base height while standing (m).
-    pub nominal_height: f64,
     /// Jump triggers per second (Poisson) while no jump runs, and the apex range (m).
     pub jump_rate: f64,
     pub jump_apex: [f64; 2],
@@ -208,9 +196,7 @@ impl Default for CommandConfig {
             vx: [-1.0, 2.0],
             vy: [-0.8, 0.8],
             wz: [-1.5, 1.5],
-            height: [0.22, 0.34],
             standing_share: 0.1,
-            nominal_height: 0.3,
             jump_rate: 0.05,
             jump_apex: [0.45, 0.6],
             curriculum: false,
@@ -234,6 +220,21 @@ pub struct RewardConfig {
     pub vertical_velocity: f64,
     pub torque: f64,
     pub orientation: f64,
+    /// The terms other robots need (legged_gym, Isaac Lab); 0 in SPEC:
+    /// - Σ over feet landing of (air time − `air_time_target`), while a
+    ///   velocity is commanded (a reward: positive);
+    pub feet_air_time: f64,
+    pub air_time_target: f64,
+    /// - Σ over feet on the ground of their horizontal speed² (m²/s²);
+    pub foot_slip: f64,
+    /// - the robot file's `penalise_contacts` bodies on the ground;
+    pub penalised_contact: f64,
+    /// - how far joints go past the middle `soft_limit_fraction` of their
+    ///   range (rad);
+    pub joint_limit: f64,
+    pub soft_limit_fraction: f64,
+    /// - Σ joint acceleration² ((rad/s²)²).
+    pub joint_acceleration: f64,
     pub lin_vel_sigma: f64,
     pub yaw_rate_sigma: f64,
     pub height_sigma: f64,
@@ -252,6 +253,13 @@ impl Default for RewardConfig {
             vertical_velocity: -0.5,
             torque: -1e-4,
             orientation: -0.2,
+            feet_air_time: 0.0,
+            air_time_target: 0.5,
+            foot_slip: 0.0,
+            penalised_contact: 0.0,
+            joint_limit: 0.0,
+            soft_limit_fraction: 0.9,
+            joint_acceleration: 0.0,
             lin_vel_sigma: 0.25,
             yaw_rate_sigma: 0.25,
             height_sigma: 0.1,
@@ -273,10 +281,8 @@ pub struct EpisodeConfig {
     /// may still be rocking when the landing counts as settled. Not in the
     /// seed (0).
     pub jump_recovery_s: f64,
-    pub terminate_on_base_contact: bool,
-    pub terminate_on_thigh_contact: bool,
-    /// Initial base height (m), joint-angle noise (rad) and base-velocity noise (m/s, rad/s).
-    pub init_height: f64,
+    /// Joint-angle noise (rad) and base-velocity noise (m/s, rad/s) at a
+    /// reset (the base starts at `robot.init_height`).
     pub init_joint_noise: f64,
     pub init_velocity_noise: f64,
 }
@@ -288,9 +294,6 @@ impl Default for EpisodeConfig {
             max_tilt_deg: 10.0,
             jump_max_tilt_deg: 10.0,
             jump_recovery_s: 0.0,
-            terminate_on_base_contact: true,
-            terminate_on_thigh_contact: true,
-            init_height: 0.42,
             init_joint_noise: 0.0,
             init_velocity_noise: 0.0,
         }
@@ -480,6 +483,7 @@ impl EnvConfig {
             ("seed", self.seed == other.seed),
             ("threads", self.threads == other.threads),
             ("sim", self.sim == other.sim),
+            ("robot", self.robot == other.robot),
             ("control", self.control == other.control),
             (
                 "observation.privileged",
@@ -495,9 +499,89 @@ impl EnvConfig {
         .map(|(name, _)| name)
     }
 
+    /// A task recorded by a run or a checkpoint. Records from before robot
+    /// files (gait 0.1: the Go2's gains in `sim`, its joints in `control`,
+    /// its heights in `episode` and `commands`) are read as the built-in
+    /// Go2 with those numbers, so old checkpoints still load.
+    pub fn from_recorded(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let error = |e: &dyn std::fmt::Display| ConfigError::Toml {
+            origin: origin.into(),
+            message: e.to_string(),
+        };
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| error(&e))?;
+        if !table.contains_key("robot") {
+            let robot = migrate_go2_record(&mut table);
+            table.insert(
+                "robot".into(),
+                toml::Value::try_from(robot).map_err(|e| error(&e))?,
+            );
+        }
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| error(&e))
+    }
+
+    /// The task on another robot: its file whole, and its full command ranges.
+    pub fn with_robot(mut self, robot: RobotConfig) -> Self {
+        self.commands.vx = robot.commands.vx;
+        self.commands.vy = robot.commands.vy;
+        self.commands.wz = robot.commands.wz;
+        self.robot = robot;
+        self
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).unwrap_or_default()
     }
+}
+
+/// Takes the Go2's numbers out of a record from before robot files and
+/// returns the robot they describe.
+fn migrate_go2_record(table: &mut toml::Table) -> RobotConfig {
+    let mut robot = spec_go2();
+    let mut take = |section: &str, key: &str| -> Option<toml::Value> {
+        table.get_mut(section)?.as_table_mut()?.remove(key)
+    };
+    let float =
+        |v: Option<toml::Value>| v.and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+    let (kp, kd) = (float(take("sim", "kp")), float(take("sim", "kd")));
+    robot.set_uniform_gains(kp.unwrap_or(20.0), kd.unwrap_or(0.5));
+    if let Some(effort) = float(take("sim", "calf_effort")) {
+        if effort != 35.55 {
+            robot.actuators.insert(
+                ".._calf_joint".into(),
+                crate::robot::Actuator {
+                    kp: kp.unwrap_or(20.0),
+                    kd: kd.unwrap_or(0.5),
+                    effort: Some(effort),
+                    velocity: None,
+                },
+            );
+            robot
+                .actuators
+                .insert(".*_(hip|thigh)_joint".into(), robot.actuators[".*"]);
+            robot.actuators.remove(".*");
+        }
+    }
+    if let Some(x) = float(take("control", "action_scale")) {
+        robot.action_scale = x;
+    }
+    take("control", "policy_joint_order");
+    take("control", "default_joint_angles");
+    if let Some(x) = float(take("episode", "init_height")) {
+        robot.init_height = x;
+    }
+    take("episode", "terminate_on_base_contact");
+    take("episode", "terminate_on_thigh_contact");
+    if let Some(x) = float(take("commands", "nominal_height")) {
+        robot.nominal_height = x;
+    }
+    if let Some(v) = take("commands", "height") {
+        if let Ok(r) = v.try_into::<[f64; 2]>() {
+            robot.height_range = r;
+        }
+    }
+    robot
 }
 
 /// Any serde configuration built in layers: `base`, then a TOML document
@@ -529,16 +613,14 @@ pub fn layered<T: Serialize + serde::de::DeserializeOwned>(
         let (key, raw) = o
             .split_once('=')
             .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
-        let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
-            .map(|mut t| t.remove("v").unwrap_or(toml::Value::Boolean(false)))
-            .unwrap_or_else(|_| toml::Value::String(raw.to_string()));
-        let mut patch = parsed;
-        for part in key.trim().split('.').rev() {
-            let mut t = toml::Table::new();
-            t.insert(part.to_string(), patch);
-            patch = toml::Value::Table(t);
-        }
-        merge(&mut value, patch);
+        // The key is a TOML dotted key, so a quoted part may hold dots
+        // (`robot.actuators.".*".kp=30`); a value that is not TOML is a string.
+        let key = key.trim();
+        let bare = toml::Value::String(raw.to_string());
+        let patch = toml::from_str::<toml::Table>(&format!("{key} = {raw}"))
+            .or_else(|_| toml::from_str::<toml::Table>(&format!("{key} = {bare}")))
+            .map_err(|_| ConfigError::BadOverride(o.clone()))?;
+        merge(&mut value, toml::Value::Table(patch));
         check::<T>(&value, o)?;
     }
     value

@@ -20,8 +20,9 @@ use gait_model::Model;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{EnvConfig, RandomizationConfig};
-use crate::env::{effort_limits, foot_bodies, thigh_bodies, FOOT_FRAMES, OBS_DIM};
+use crate::env::base_obs_len;
 use crate::jump::JumpConfig;
+use crate::robot::RobotError;
 
 /// The ONNX metadata key that holds the contract's JSON.
 pub const METADATA_KEY: &str = "gait_deploy";
@@ -206,7 +207,7 @@ fn observation_blocks(cfg: &EnvConfig, nj: usize) -> Vec<ObservationBlock> {
     // History frames: the same blocks but the commands, k steps back.
     let (frame, present) = (crate::env::history_frame_len(nj), observation.len());
     for k in 1..=o.history_steps {
-        let mut start = OBS_DIM + (k - 1) * frame;
+        let mut start = base_obs_len(nj) + (k - 1) * frame;
         for b in 0..present {
             if observation[b].name == "commands" {
                 continue;
@@ -222,29 +223,21 @@ fn observation_blocks(cfg: &EnvConfig, nj: usize) -> Vec<ObservationBlock> {
     observation
 }
 
-/// The contract of a policy trained on `cfg` with `model` (whose URDF text
-/// hashes to `urdf_sha256`).
-pub fn contract(
-    model: &Model,
-    cfg: &EnvConfig,
-    robot_name: &str,
-    urdf_sha256: &str,
-) -> DeployContract {
-    let order = &cfg.control.policy_joint_order;
-    let effort = effort_limits(model, cfg);
-    let joints = order
+/// The contract of a policy trained on `cfg` with `model` (`cfg.robot`
+/// names the robot and the hash of its URDF).
+pub fn contract(model: &Model, cfg: &EnvConfig) -> Result<DeployContract, RobotError> {
+    let robot = cfg.robot.resolve(model)?;
+    let joints = robot
+        .joint_names
         .iter()
-        .map(|name| JointSpec {
+        .zip(&robot.policy_to_model)
+        .zip(&robot.default_pose)
+        .map(|((name, &m), &default_angle)| JointSpec {
             name: name.clone(),
-            default_angle: cfg
-                .control
-                .default_joint_angles
-                .get(name)
-                .copied()
-                .unwrap_or(0.0),
-            kp: cfg.sim.kp,
-            kd: cfg.sim.kd,
-            effort_limit: model.joint_index(name).map_or(f64::NAN, |j| effort[j]),
+            default_angle,
+            kp: robot.gains[m][0],
+            kd: robot.gains[m][1],
+            effort_limit: robot.effort[m],
         })
         .collect::<Vec<_>>();
     let nj = joints.len();
@@ -256,37 +249,31 @@ pub fn contract(
         ("vx", c.vx),
         ("vy", c.vy),
         ("wz", c.wz),
-        ("height", c.height),
+        ("height", cfg.robot.height_range),
     ]
     .into_iter()
     .map(|(k, r)| (k.to_string(), r))
     .collect();
     let body_name = |b: usize| model.bodies[b].name.clone();
-    let mut termination = Vec::new();
-    if cfg.episode.terminate_on_base_contact {
-        termination.push(body_name(0));
-    }
-    if cfg.episode.terminate_on_thigh_contact {
-        termination.extend(thigh_bodies(model).into_iter().map(body_name));
-    }
-    DeployContract {
+    let termination = robot.terminate.iter().map(|&b| body_name(b)).collect();
+    Ok(DeployContract {
         format: FORMAT.into(),
         robot: RobotInfo {
-            name: robot_name.into(),
-            urdf_sha256: urdf_sha256.into(),
+            name: cfg.robot.name.clone(),
+            urdf_sha256: cfg.robot.urdf_sha256.clone(),
             mass_kg: model.bodies.iter().map(|b| b.inertia.mass).sum(),
         },
         policy: PolicyIo {
             input: "obs".into(),
             output: "actions".into(),
-            obs_dim: OBS_DIM + o.history_steps * frame,
+            obs_dim: base_obs_len(nj) + o.history_steps * frame,
             action_dim: nj,
         },
         joints,
         control: Control {
             dt: cfg.sim.dt,
             substeps: cfg.sim.substeps,
-            action_scale: cfg.control.action_scale,
+            action_scale: cfg.robot.action_scale,
             clip_actions: cfg.control.clip_actions,
             action_delay_steps: 1.0,
             pd: "every physics step, from the latest target".into(),
@@ -298,18 +285,18 @@ pub fn contract(
                 .to_vec(),
             scales: o.command_scales.to_vec(),
             ranges,
-            nominal_height: c.nominal_height,
+            nominal_height: cfg.robot.nominal_height,
             jump_apex: c.jump_apex,
             jump: cfg.jump.clone(),
         },
         bodies: Bodies {
             base: body_name(0),
-            feet: foot_bodies(model).into_iter().map(body_name).collect(),
-            foot_frames: FOOT_FRAMES.map(String::from).to_vec(),
+            feet: robot.feet.iter().map(|&b| body_name(b)).collect(),
+            foot_frames: robot.foot_names.clone(),
             termination_contact: termination,
         },
         training: Training {
-            init_height: cfg.episode.init_height,
+            init_height: cfg.robot.init_height,
             friction: cfg.sim.friction,
             cone: cfg.sim.cone.clone(),
             armature: cfg.sim.armature,
@@ -317,5 +304,5 @@ pub fn contract(
             frictionloss: cfg.sim.frictionloss,
             randomization: cfg.randomization.clone(),
         },
-    }
+    })
 }

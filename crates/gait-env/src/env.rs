@@ -6,12 +6,13 @@
 //!    order to the model's in one place ([`LocomotionEnv::policy_to_model`]);
 //! 2. physics: pushes, one policy step of the simulator;
 //! 3. task: rewards (every term, logged per episode), the jump state
-//!    machine, terminations (tilt, base or thigh contact, non-finite state)
+//!    machine, terminations (tilt, ground contact of the robot file's
+//!    `terminate_contacts` bodies, non-finite state)
 //!    and time-outs (reported apart), command resampling and jump triggers;
 //! 4. resets of the environments that ended, with randomisation;
 //! 5. observations.
 
-use gait_model::Model;
+use gait_model::{Model, Pose};
 use gait_sim::constraint::Cone;
 use gait_sim::sim::WorldParams;
 use gait_sim::{F32x8, Sim, SimConfig, SimError};
@@ -21,10 +22,19 @@ use crate::config::EnvConfig;
 use crate::jump::{self, JumpInputs, JumpPhase, JumpState};
 use crate::rewards;
 use crate::rng::Rng;
+use crate::robot::{Robot, RobotError};
 
-/// Observation length (SPEC §4), before any history frames
-/// (`observation.history_steps`; [`LocomotionEnv::obs_dim`] counts them).
-pub const OBS_DIM: usize = 48;
+/// Observation length (SPEC §4's layout) of a robot with `joints` joints,
+/// before any history frames (`observation.history_steps`;
+/// [`LocomotionEnv::obs_dim`] counts them): angular velocity, gravity and
+/// six commands, then joint angles, velocities and last actions. 48 for
+/// twelve joints.
+pub const fn base_obs_len(joints: usize) -> usize {
+    12 + 3 * joints
+}
+
+/// The most joints a robot may have (per-world scratch arrays are this long).
+pub const MAX_JOINTS: usize = 32;
 
 /// Numbers in one history frame: angular velocity, gravity, and the joint
 /// angles, velocities and last action of `joints` joints.
@@ -35,16 +45,30 @@ pub const fn history_frame_len(joints: usize) -> usize {
 /// sensors do not, for an asymmetric critic (`observation.privileged`).
 /// Each number is scaled to order one by a fixed rule, given here (the
 /// learner does not normalise it). Randomised quantities are the episode's
-/// draw; a nominal value when their randomisation is off.
-pub const PRIVILEGED_LAYOUT: [(&str, &str); 20] = [
-    ("base_lin_vel_x", "m/s in the base frame, × 2"),
-    ("base_lin_vel_y", "m/s in the base frame, × 2"),
-    ("base_lin_vel_z", "m/s in the base frame, × 2"),
-    ("base_height", "(z − commands.nominal_height) m × 4"),
-    ("contact_FL", "1 when the foot touches the ground"),
-    ("contact_FR", "1 when the foot touches the ground"),
-    ("contact_RL", "1 when the foot touches the ground"),
-    ("contact_RR", "1 when the foot touches the ground"),
+/// draw; a nominal value when their randomisation is off. One contact
+/// number per foot, in the robot file's order.
+pub fn privileged_layout(foot_names: &[String]) -> Vec<(String, &'static str)> {
+    let mut layout: Vec<(String, &'static str)> = [
+        ("base_lin_vel_x", "m/s in the base frame, × 2"),
+        ("base_lin_vel_y", "m/s in the base frame, × 2"),
+        ("base_lin_vel_z", "m/s in the base frame, × 2"),
+        ("base_height", "(z − robot.nominal_height) m × 4"),
+    ]
+    .map(|(n, d)| (n.to_string(), d))
+    .to_vec();
+    for foot in foot_names {
+        let side = foot.split('_').next().unwrap_or(foot);
+        layout.push((
+            format!("contact_{side}"),
+            "1 when the foot touches the ground",
+        ));
+    }
+    layout.extend(PRIVILEGED_PHYSICS.map(|(n, d)| (n.to_string(), d)));
+    layout
+}
+
+/// The physics part of the privileged observation, after the contacts.
+const PRIVILEGED_PHYSICS: [(&str, &str); 12] = [
     ("friction", "(μ − 0.8) / 0.4"),
     ("kp_scale", "(s − 1) / 0.2"),
     ("kd_scale", "(s − 1) / 0.2"),
@@ -58,10 +82,13 @@ pub const PRIVILEGED_LAYOUT: [(&str, &str); 20] = [
     ("armature", "(kg·m² − 0.01) / 0.01"),
     ("latency", "policy steps − 1"),
 ];
-/// Privileged observation length.
-pub const PRIVILEGED_DIM: usize = PRIVILEGED_LAYOUT.len();
+
+/// Privileged observation length of a robot with `feet` feet (20 for four).
+pub const fn privileged_len(feet: usize) -> usize {
+    4 + feet + PRIVILEGED_PHYSICS.len()
+}
 /// The reward terms, in the order of [`EpisodeInfo::terms`].
-pub const TERMS: [&str; 10] = [
+pub const TERMS: [&str; 15] = [
     "lin_vel",
     "yaw_rate",
     "height",
@@ -72,6 +99,11 @@ pub const TERMS: [&str; 10] = [
     "orientation",
     "jump_takeoff",
     "jump_landing",
+    "feet_air_time",
+    "foot_slip",
+    "penalised_contact",
+    "joint_limit",
+    "joint_acceleration",
 ];
 const N_TERMS: usize = TERMS.len();
 /// Where `jump_takeoff` sits in `TERMS` (the apex bonus adds to it).
@@ -129,6 +161,15 @@ struct EnvState {
     latency: f64,
     /// This episode's physics, as drawn (`None`: the configured value).
     params: WorldParams,
+    /// Per foot: time since it left the ground (s), whether it touched in
+    /// the last step, and its world position then (for the slip).
+    air_time: Vec<f64>,
+    last_contact: Vec<bool>,
+    foot_pos: Vec<[f64; 3]>,
+    /// Joint velocities of the last step (policy order), for the acceleration.
+    last_dof_vel: Vec<f64>,
+    /// Scratch for the body poses (forward kinematics of the feet).
+    poses: Vec<Pose>,
     /// The history frames must start afresh from the next observation
     /// (after a reset or a teleport: a robot with no past).
     history_fresh: bool,
@@ -141,12 +182,10 @@ struct EnvState {
 pub enum EnvError {
     #[error(transparent)]
     Sim(#[from] SimError),
-    #[error("control.policy_joint_order names '{0}', which the robot does not have")]
-    UnknownJoint(String),
-    #[error("control.default_joint_angles has no angle for '{0}'")]
-    NoDefaultAngle(String),
-    #[error("control.policy_joint_order has {got} joints, the robot {want}")]
-    JointCount { got: usize, want: usize },
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    #[error("the robot has {0} joints; gait handles at most {MAX_JOINTS}")]
+    TooManyJoints(usize),
     #[error("sim.cone must be 'pyramidal' or 'elliptic', got '{0}'")]
     Cone(String),
     #[error("actions: expected {want} numbers ({envs} environments × {joints} joints), got {got}")]
@@ -171,8 +210,16 @@ pub struct LocomotionEnv {
     nv: usize,
     nj: usize,
     nb: usize,
-    /// Observation length: SPEC's 48, then the history frames.
+    /// Observation length: 12 + 3 · joints, then the history frames.
     obs_dim: usize,
+    privileged_dim: usize,
+    /// The robot file resolved against the model.
+    robot: Robot,
+    /// The model, for the feet's forward kinematics.
+    model: Model,
+    /// Per policy joint: the soft limits of the joint-limit term.
+    soft_lower: Vec<f64>,
+    soft_upper: Vec<f64>,
     /// Policy joint p is model joint `policy_to_model[p]`.
     policy_to_model: Vec<usize>,
     /// The default pose in policy order.
@@ -181,8 +228,6 @@ pub struct LocomotionEnv {
     mirror: Result<crate::mirror::Mirror, crate::mirror::MirrorError>,
     /// The initial configuration of a reset (model order).
     init_q: Vec<f32>,
-    feet: [usize; 4],
-    thighs: Vec<usize>,
     max_steps: usize,
     q: Vec<f32>,
     v: Vec<f32>,
@@ -234,81 +279,26 @@ fn rotation(q: &[f32]) -> [[f64; 3]; 3] {
     ]
 }
 
-/// The torque limit of each joint (model order): the URDF's, the calves'
-/// from `sim.calf_effort`.
-pub fn effort_limits(model: &Model, cfg: &EnvConfig) -> Vec<f64> {
-    model
-        .joints()
-        .map(|j| {
-            if j.name.contains("calf") {
-                cfg.sim.calf_effort
-            } else {
-                j.limits.effort
-            }
-        })
-        .collect()
-}
-
-/// The foot frames whose bodies count as feet (FL, FR, RL, RR).
-pub const FOOT_FRAMES: [&str; 4] = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"];
-
-/// The bodies that carry the feet (FL, FR, RL, RR).
-pub fn foot_bodies(model: &Model) -> [usize; 4] {
-    FOOT_FRAMES.map(|f| model.frame_index(f).map_or(0, |f| model.frames[f].body))
-}
-
-/// The thighs, whose ground contact ends an episode.
-pub fn thigh_bodies(model: &Model) -> Vec<usize> {
-    model
-        .bodies
-        .iter()
-        .enumerate()
-        .filter(|(_, b)| b.name.contains("thigh"))
-        .map(|(i, _)| i)
-        .collect()
-}
-
 impl LocomotionEnv {
     pub fn new(model: &Model, cfg: EnvConfig) -> Result<Self, EnvError> {
         let n = cfg.num_envs;
         let nj = model.joint_count();
-        let order = &cfg.control.policy_joint_order;
-        if order.len() != nj {
-            return Err(EnvError::JointCount {
-                got: order.len(),
-                want: nj,
-            });
+        if nj > MAX_JOINTS {
+            return Err(EnvError::TooManyJoints(nj));
         }
-        let policy_to_model = order
-            .iter()
-            .map(|name| {
-                model
-                    .joint_index(name)
-                    .ok_or_else(|| EnvError::UnknownJoint(name.clone()))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let default_pose = order
-            .iter()
-            .map(|name| {
-                cfg.control
-                    .default_joint_angles
-                    .get(name)
-                    .copied()
-                    .ok_or_else(|| EnvError::NoDefaultAngle(name.clone()))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let robot = cfg.robot.resolve(model)?;
+        let policy_to_model = robot.policy_to_model.clone();
+        let default_pose = robot.default_pose.clone();
         let cone = match cfg.sim.cone.as_str() {
             "pyramidal" => Cone::Pyramidal,
             "elliptic" => Cone::Elliptic,
             other => return Err(EnvError::Cone(other.to_string())),
         };
-        let effort = effort_limits(model, &cfg);
         let sim_cfg = SimConfig {
             dt: cfg.sim.dt,
             substeps: cfg.sim.substeps,
-            kp: cfg.sim.kp,
-            kd: cfg.sim.kd,
-            effort: Some(effort),
+            gains: Some(robot.gains.clone()),
+            effort: Some(robot.effort.clone()),
             friction: cfg.sim.friction,
             cone,
             armature: Some(cfg.sim.armature),
@@ -320,13 +310,13 @@ impl LocomotionEnv {
         let sim = Sim::<F32x8>::new(model, sim_cfg, n, cfg.threads)?;
         let (nq, nv, nb) = (sim.nq(), sim.nv(), sim.body_count());
         let mut init_q = vec![0.0f32; nq];
-        init_q[2] = cfg.episode.init_height as f32;
+        init_q[2] = cfg.robot.init_height as f32;
         init_q[6] = 1.0;
         for (p, &m) in policy_to_model.iter().enumerate() {
             init_q[7 + m] = default_pose[p] as f32;
         }
-        let feet = foot_bodies(model);
-        let thighs = thigh_bodies(model);
+        let nf = robot.feet.len();
+        let (soft_lower, soft_upper) = soft_limits(model, &policy_to_model, &cfg);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.threads)
             .build()
@@ -334,7 +324,7 @@ impl LocomotionEnv {
         let envs = (0..n)
             .map(|i| EnvState {
                 rng: Rng::new(cfg.seed, i as u64),
-                command: [0.0, 0.0, 0.0, cfg.commands.nominal_height],
+                command: [0.0, 0.0, 0.0, cfg.robot.nominal_height],
                 jump: JumpState::default(),
                 since_jump: f64::INFINITY,
                 command_timer: 0.0,
@@ -347,6 +337,11 @@ impl LocomotionEnv {
                 older_action: vec![0.0; nj],
                 latency: 1.0,
                 params: sim.nominal_params(),
+                air_time: vec![0.0; nf],
+                last_contact: vec![false; nf],
+                foot_pos: vec![[0.0; 3]; nf],
+                last_dof_vel: vec![0.0; nj],
+                poses: vec![Pose::IDENTITY; model.bodies.len()],
                 history_fresh: true,
                 done: false,
                 terminated: false,
@@ -359,26 +354,35 @@ impl LocomotionEnv {
         } else {
             1.0
         };
-        let obs_dim = OBS_DIM + cfg.observation.history_steps * history_frame_len(nj);
+        let obs_dim = base_obs_len(nj) + cfg.observation.history_steps * history_frame_len(nj);
+        let privileged_dim = privileged_len(nf);
+        let mirror = if cfg.robot.mirror {
+            crate::mirror::mirror(
+                model,
+                &robot.joint_names,
+                &default_pose,
+                cfg.observation.history_steps,
+            )
+        } else {
+            Err(crate::mirror::MirrorError::Off)
+        };
         let mut env = Self {
             sim,
             obs_dim,
+            privileged_dim,
+            robot,
+            model: model.clone(),
+            soft_lower,
+            soft_upper,
             n,
             nq,
             nv,
             nj,
             nb,
             policy_to_model,
-            mirror: crate::mirror::mirror(
-                model,
-                &cfg.control.policy_joint_order,
-                &default_pose,
-                cfg.observation.history_steps,
-            ),
+            mirror,
             default_pose,
             init_q,
-            feet,
-            thighs,
             max_steps,
             q: vec![0.0; n * nq],
             v: vec![0.0; n * nv],
@@ -389,7 +393,7 @@ impl LocomotionEnv {
             switch: vec![0; n],
             envs,
             obs: vec![0.0; n * obs_dim],
-            privileged: vec![0.0; n * PRIVILEGED_DIM],
+            privileged: vec![0.0; n * privileged_dim],
             rewards: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
@@ -409,9 +413,19 @@ impl LocomotionEnv {
     pub fn num_envs(&self) -> usize {
         self.n
     }
-    /// Observation length: SPEC's 48, then `observation.history_steps` frames.
+    /// Observation length: 12 + 3 · joints (SPEC's 48 for twelve), then
+    /// `observation.history_steps` frames.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
+    }
+    /// Privileged observation length ([`privileged_layout`]).
+    pub fn privileged_dim(&self) -> usize {
+        self.privileged_dim
+    }
+    /// The robot file resolved against the model: joints, gains, feet and
+    /// contact bodies.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
     }
     pub fn num_actions(&self) -> usize {
         self.nj
@@ -466,9 +480,13 @@ impl LocomotionEnv {
         &self.tau[env * self.nj..(env + 1) * self.nj]
     }
 
-    /// Which feet (FL, FR, RL, RR) touched the ground in the last step.
-    pub fn foot_contacts(&self, env: usize) -> [bool; 4] {
-        self.feet.map(|b| self.contacts[env * self.nb + b])
+    /// Whether each foot (the robot file's order) touched the ground in the
+    /// last step.
+    pub fn foot_contacts(&self, env: usize) -> impl Iterator<Item = bool> + '_ {
+        self.robot
+            .feet
+            .iter()
+            .map(move |&b| self.contacts[env * self.nb + b])
     }
 
     /// The simulator, for forces the task does not apply itself (a viewer's
@@ -484,11 +502,12 @@ impl LocomotionEnv {
     pub fn policy_to_model(&self) -> &[usize] {
         &self.policy_to_model
     }
-    /// Observations, `num_envs × 48`.
+    /// Observations, `num_envs × obs_dim`.
     pub fn observations(&self) -> &[f32] {
         &self.obs
     }
-    /// Privileged observations for the critic, `num_envs × 8` (zeros unless enabled).
+    /// Privileged observations for the critic, `num_envs × privileged_dim`
+    /// (zeros unless enabled).
     pub fn privileged(&self) -> &[f32] {
         &self.privileged
     }
@@ -663,7 +682,7 @@ impl LocomotionEnv {
     fn apply_actions(&mut self, actions: &[f32]) {
         let nj = self.nj;
         let clip = self.cfg.control.clip_actions as f32;
-        let scale = self.cfg.control.action_scale;
+        let scale = self.cfg.robot.action_scale;
         let substeps = self.cfg.sim.substeps as u32;
         let jitter = self.cfg.randomization.latency_steps.enabled;
         let (p2m, default) = (&self.policy_to_model, &self.default_pose);
@@ -710,8 +729,10 @@ impl LocomotionEnv {
         let robot = RobotParts {
             policy_to_model: &self.policy_to_model,
             default_pose: &self.default_pose,
-            feet: &self.feet,
-            thighs: &self.thighs,
+            robot: &self.robot,
+            model: &self.model,
+            soft_lower: &self.soft_lower,
+            soft_upper: &self.soft_upper,
         };
         let max_steps = self.max_steps;
         let command_scale = self.command_scale;
@@ -734,6 +755,7 @@ impl LocomotionEnv {
                     let (qw, vw) = (&q[w * nq..(w + 1) * nq], &v[w * nv..(w + 1) * nv]);
                     let touching = |b: usize| contacts[w * nb + b];
                     let ws = world_state(qw, vw, &tau[w * nj..(w + 1) * nj], &robot, &touching);
+                    let feet = foot_terms(e, qw, &robot, &touching, cfg);
                     // The jump machine advances first: its phase decides the terms.
                     let before = e.jump;
                     e.jump = jump::step(
@@ -747,7 +769,7 @@ impl LocomotionEnv {
                         &cfg.jump,
                         cfg.sim.dt,
                     );
-                    let terms = reward_terms(e, &ws, cfg, robot.default_pose);
+                    let terms = reward_terms(e, &ws, &feet, cfg, &robot);
                     let total = add_rewards(e, &terms, &before, cfg);
                     let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
                     check_termination(e, &ws, nonfinite, cfg, tilt, &robot, &touching);
@@ -785,8 +807,8 @@ impl LocomotionEnv {
             };
             let params = WorldParams {
                 friction: draw(&rz.friction, nominal.friction),
-                kp: nominal.kp * draw(&rz.kp_scale, 1.0),
-                kd: nominal.kd * draw(&rz.kd_scale, 1.0),
+                kp_scale: draw(&rz.kp_scale, 1.0),
+                kd_scale: draw(&rz.kd_scale, 1.0),
                 motor_strength: draw(&rz.motor_strength, 1.0),
                 added_base_mass: draw(&rz.added_base_mass, 0.0),
                 base_com_offset: [
@@ -810,6 +832,13 @@ impl LocomotionEnv {
             e.previous_action.iter_mut().for_each(|x| *x = 0.0);
             e.older_action.iter_mut().for_each(|x| *x = 0.0);
             e.history_fresh = true;
+            e.air_time.iter_mut().for_each(|t| *t = 0.0);
+            e.last_contact.iter_mut().for_each(|c| *c = false);
+            // The feet's positions are not yet known: no slip in the first step.
+            e.foot_pos.iter_mut().for_each(|p| *p = [f64::NAN; 3]);
+            for p in 0..self.nj {
+                e.last_dof_vel[p] = v0[6 + self.policy_to_model[p]] as f64;
+            }
             e.push_timer = 0.0;
             e.done = false;
             if !cfg.commands.held {
@@ -825,19 +854,20 @@ impl LocomotionEnv {
         let (obs_dim, history) = (self.obs_dim, cfg.history_steps);
         let (nq, nv, nj, nb) = (self.nq, self.nv, self.nj, self.nb);
         let (q, v, contacts) = (&self.q, &self.v, &self.contacts);
-        let (p2m, default, feet) = (&self.policy_to_model, &self.default_pose, &self.feet);
+        let (p2m, default, feet) = (&self.policy_to_model, &self.default_pose, &self.robot.feet);
         let jc = &self.cfg.jump;
         let privileged = cfg.privileged;
-        let (nominal_height, sim) = (self.cfg.commands.nominal_height, &self.cfg.sim);
+        let (nominal_height, sim) = (self.cfg.robot.nominal_height, &self.cfg.sim);
+        let base = base_obs_len(nj);
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
                 .zip(self.obs.par_chunks_mut(obs_dim))
-                .zip(self.privileged.par_chunks_mut(PRIVILEGED_DIM))
+                .zip(self.privileged.par_chunks_mut(self.privileged_dim))
                 .enumerate()
                 .with_min_len(64)
                 .for_each(|(w, ((e, o), pr))| {
-                    let (o, past) = o.split_at_mut(OBS_DIM);
+                    let (o, past) = o.split_at_mut(base);
                     if advance && !e.history_fresh && history > 0 {
                         // The frame observed last becomes one step old.
                         let f = history_frame_len(nj);
@@ -877,9 +907,9 @@ impl LocomotionEnv {
                         let m = p2m[p];
                         o[12 + p] = ((qw[7 + m] as f64 - default[p] + noise(cfg.noise_dof_pos))
                             * cfg.dof_pos_scale) as f32;
-                        o[24 + p] = ((vw[6 + m] as f64 + noise(cfg.noise_dof_vel))
+                        o[12 + nj + p] = ((vw[6 + m] as f64 + noise(cfg.noise_dof_vel))
                             * cfg.dof_vel_scale) as f32;
-                        o[36 + p] = (e.action[p] as f64 * cfg.action_scale) as f32;
+                        o[12 + 2 * nj + p] = (e.action[p] as f64 * cfg.action_scale) as f32;
                     }
                     if e.history_fresh {
                         // No past yet: every history frame is the present one.
@@ -889,9 +919,8 @@ impl LocomotionEnv {
                         e.history_fresh = false;
                     }
                     if privileged {
-                        write_privileged(pr, e, vw, qw[2] as f64 - nominal_height, sim, |k| {
-                            contacts[w * nb + feet[k]]
-                        });
+                        let contact = feet.iter().map(|&b| contacts[w * nb + b]);
+                        write_privileged(pr, e, vw, qw[2] as f64 - nominal_height, sim, contact);
                     }
                 });
         });
@@ -902,8 +931,110 @@ impl LocomotionEnv {
 struct RobotParts<'a> {
     policy_to_model: &'a [usize],
     default_pose: &'a [f64],
-    feet: &'a [usize; 4],
-    thighs: &'a [usize],
+    robot: &'a Robot,
+    model: &'a Model,
+    soft_lower: &'a [f64],
+    soft_upper: &'a [f64],
+}
+
+/// The soft joint limits of the joint-limit term (policy order): the
+/// middle `rewards.soft_limit_fraction` of each joint's range, as
+/// legged_gym's `soft_dof_pos_limit`; ±∞ for a joint without limits.
+fn soft_limits(model: &Model, policy_to_model: &[usize], cfg: &EnvConfig) -> (Vec<f64>, Vec<f64>) {
+    let joints: Vec<_> = model.joints().collect();
+    let k = cfg.rewards.soft_limit_fraction;
+    policy_to_model
+        .iter()
+        .map(|&m| {
+            let l = &joints[m].limits;
+            if l.lower.is_finite() && l.upper.is_finite() && l.upper > l.lower {
+                let (mid, half) = ((l.lower + l.upper) / 2.0, (l.upper - l.lower) / 2.0);
+                (mid - k * half, mid + k * half)
+            } else {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            }
+        })
+        .unzip()
+}
+
+/// What the feet did in one step, for the feet's terms (each 0 while its
+/// weight is 0, so the Go2's presets compute nothing extra).
+#[derive(Clone, Copy, Default)]
+struct FootTerms {
+    /// Σ over feet landing this step of (air time − target) (legged_gym's
+    /// `feet_air_time`), while a velocity is commanded.
+    air_time: f64,
+    /// Σ over feet on the ground of their horizontal speed squared.
+    slip: f64,
+    /// Penalised bodies on the ground.
+    penalised: f64,
+}
+
+/// Advances each foot's air time and position and returns this step's
+/// foot terms.
+fn foot_terms(
+    e: &mut EnvState,
+    qw: &[f32],
+    robot: &RobotParts<'_>,
+    touching: &impl Fn(usize) -> bool,
+    cfg: &EnvConfig,
+) -> FootTerms {
+    let rc = &cfg.rewards;
+    let dt = cfg.sim.dt;
+    let mut out = FootTerms {
+        penalised: robot
+            .robot
+            .penalise
+            .iter()
+            .filter(|&&b| touching(b))
+            .count() as f64,
+        ..FootTerms::default()
+    };
+    if rc.feet_air_time != 0.0 {
+        let moving = (e.command[0].powi(2) + e.command[1].powi(2)).sqrt() > 0.1;
+        for (k, &b) in robot.robot.feet.iter().enumerate() {
+            let contact = touching(b);
+            // A contact in this step or the last (contacts flicker on landing).
+            let down = contact || e.last_contact[k];
+            e.last_contact[k] = contact;
+            let first = e.air_time[k] > 0.0 && down;
+            e.air_time[k] += dt;
+            if first && moving {
+                out.air_time += e.air_time[k] - rc.air_time_target;
+            }
+            if down {
+                e.air_time[k] = 0.0;
+            }
+        }
+    }
+    if rc.foot_slip != 0.0 {
+        let m = robot.model;
+        let mut q = [0.0f64; MAX_JOINTS];
+        for (j, x) in q.iter_mut().take(m.joint_count()).enumerate() {
+            *x = qw[7 + j] as f64;
+        }
+        let root = Pose::from_translation_quat(
+            glam::DVec3::new(qw[0] as f64, qw[1] as f64, qw[2] as f64),
+            glam::DQuat::from_xyzw(qw[3] as f64, qw[4] as f64, qw[5] as f64, qw[6] as f64),
+        );
+        m.body_poses_into(&root, &q[..m.joint_count()], &mut e.poses);
+        for (k, (&f, &b)) in robot
+            .robot
+            .foot_frames
+            .iter()
+            .zip(&robot.robot.feet)
+            .enumerate()
+        {
+            let p = m.frame_pose(&e.poses, f).translation.to_array();
+            let last = e.foot_pos[k];
+            if touching(b) && last[0].is_finite() {
+                let (dx, dy) = ((p[0] - last[0]) / dt, (p[1] - last[1]) / dt);
+                out.slip += dx * dx + dy * dy;
+            }
+            e.foot_pos[k] = p;
+        }
+    }
+    out
 }
 
 /// What the rewards and terminations read of one world after a step.
@@ -917,8 +1048,9 @@ struct WorldState {
     wz: f64,
     height: f64,
     /// Joint angles and torques in policy order (the first `nj`).
-    joint_q: [f64; 32],
-    joint_tau: [f64; 32],
+    joint_q: [f64; MAX_JOINTS],
+    joint_tau: [f64; MAX_JOINTS],
+    joint_v: [f64; MAX_JOINTS],
     nj: usize,
     feet_down: usize,
 }
@@ -935,11 +1067,13 @@ fn world_state(
     let vb = [vw[0] as f64, vw[1] as f64, vw[2] as f64];
     let world_v = [0, 1, 2].map(|i| r[i][0] * vb[0] + r[i][1] * vb[1] + r[i][2] * vb[2]);
     let nj = robot.policy_to_model.len();
-    let mut joint_q = [0.0f64; 32];
-    let mut joint_tau = [0.0f64; 32];
+    let mut joint_q = [0.0f64; MAX_JOINTS];
+    let mut joint_tau = [0.0f64; MAX_JOINTS];
+    let mut joint_v = [0.0f64; MAX_JOINTS];
     for p in 0..nj {
         joint_q[p] = qw[7 + robot.policy_to_model[p]] as f64;
         joint_tau[p] = tau[robot.policy_to_model[p]] as f64;
+        joint_v[p] = vw[6 + robot.policy_to_model[p]] as f64;
     }
     WorldState {
         roll,
@@ -951,22 +1085,30 @@ fn world_state(
         height: qw[2] as f64,
         joint_q,
         joint_tau,
+        joint_v,
         nj,
-        feet_down: robot.feet.iter().filter(|&&b| touching(b)).count(),
+        feet_down: robot.robot.feet.iter().filter(|&&b| touching(b)).count(),
     }
 }
 
 /// Every reward term of this step (per second, weighted), in `TERMS` order.
-fn reward_terms(e: &EnvState, ws: &WorldState, cfg: &EnvConfig, default: &[f64]) -> [f64; N_TERMS] {
+fn reward_terms(
+    e: &mut EnvState,
+    ws: &WorldState,
+    feet: &FootTerms,
+    cfg: &EnvConfig,
+    robot: &RobotParts<'_>,
+) -> [f64; N_TERMS] {
     let nj = ws.nj;
+    let default = robot.default_pose;
     let phase = e.jump.phase;
     let jumping = e.jump.active();
     let h_cmd = if jumping { e.jump.apex } else { e.command[3] };
     let rc = &cfg.rewards;
     let jc = &cfg.jump;
     let form = rc.kernel;
-    let mut a_now = [0.0f64; 32];
-    let mut a_prev = [0.0f64; 32];
+    let mut a_now = [0.0f64; MAX_JOINTS];
+    let mut a_prev = [0.0f64; MAX_JOINTS];
     for p in 0..nj {
         a_now[p] = e.action[p] as f64;
         a_prev[p] = e.previous_action[p] as f64;
@@ -977,6 +1119,17 @@ fn reward_terms(e: &EnvState, ws: &WorldState, cfg: &EnvConfig, default: &[f64])
         _ => (1.0, 1.0),
     };
     let (vb, world_v, height) = (ws.vb, ws.world_v, ws.height);
+    let joint_acceleration = if rc.joint_acceleration != 0.0 {
+        rewards::joint_acceleration(&ws.joint_v[..nj], &e.last_dof_vel, cfg.sim.dt)
+    } else {
+        0.0
+    };
+    e.last_dof_vel.copy_from_slice(&ws.joint_v[..nj]);
+    let joint_limit = if rc.joint_limit != 0.0 {
+        rewards::joint_limit(&ws.joint_q[..nj], robot.soft_lower, robot.soft_upper)
+    } else {
+        0.0
+    };
     [
         rc.lin_vel
             * rewards::lin_vel_tracking(
@@ -1014,6 +1167,11 @@ fn reward_terms(e: &EnvState, ws: &WorldState, cfg: &EnvConfig, default: &[f64])
         } else {
             0.0
         },
+        rc.feet_air_time * feet.air_time,
+        rc.foot_slip * feet.slip,
+        rc.penalised_contact * feet.penalised,
+        rc.joint_limit * joint_limit,
+        rc.joint_acceleration * joint_acceleration,
     ]
 }
 
@@ -1053,7 +1211,8 @@ struct TiltLimits {
 }
 
 /// Ends the episode on a non-finite state, a tilt past the limit (wider
-/// while jumping and recovering) or a base or thigh on the ground.
+/// while jumping and recovering) or one of the robot file's
+/// `terminate_contacts` bodies on the ground.
 fn check_termination(
     e: &mut EnvState,
     ws: &WorldState,
@@ -1076,11 +1235,9 @@ fn check_termination(
         tilt.walking
     };
     let tilted = ws.roll.abs() > limit || ws.pitch.abs() > limit;
-    let base_down = cfg.episode.terminate_on_base_contact && touching(0);
-    let thigh_down =
-        cfg.episode.terminate_on_thigh_contact && robot.thighs.iter().any(|&b| touching(b));
+    let fallen = robot.robot.terminate.iter().any(|&b| touching(b));
     e.nonfinite = nonfinite;
-    e.terminated = nonfinite || tilted || base_down || thigh_down;
+    e.terminated = nonfinite || tilted || fallen;
 }
 
 /// Commands: resampled every `resample_s`; jumps triggered at random.
@@ -1103,28 +1260,35 @@ fn write_history_frame(o: &[f32], nj: usize, frame: &mut [f32]) {
     frame[6..].copy_from_slice(&o[12..12 + 3 * nj]);
 }
 
-/// One environment's privileged observation (`PRIVILEGED_LAYOUT`).
+/// One environment's privileged observation ([`privileged_layout`]).
 fn write_privileged(
     pr: &mut [f32],
     e: &EnvState,
     v: &[f32],
     height: f64,
     sim: &crate::config::SimSettings,
-    contact: impl Fn(usize) -> bool,
+    contact: impl Iterator<Item = bool>,
 ) {
     let p = &e.params;
-    let values = [
+    let base = [
         2.0 * v[0] as f64,
         2.0 * v[1] as f64,
         2.0 * v[2] as f64,
         4.0 * height,
-        f64::from(u8::from(contact(0))),
-        f64::from(u8::from(contact(1))),
-        f64::from(u8::from(contact(2))),
-        f64::from(u8::from(contact(3))),
+    ];
+    let nf = pr.len() - base.len() - PRIVILEGED_PHYSICS.len();
+    let (pr_base, rest) = pr.split_at_mut(base.len());
+    let (pr_feet, pr_physics) = rest.split_at_mut(nf);
+    for (out, x) in pr_base.iter_mut().zip(base) {
+        *out = x as f32;
+    }
+    for (out, c) in pr_feet.iter_mut().zip(contact) {
+        *out = f32::from(u8::from(c));
+    }
+    let values = [
         (p.friction - 0.8) / 0.4,
-        (ratio(p.kp, sim.kp) - 1.0) / 0.2,
-        (ratio(p.kd, sim.kd) - 1.0) / 0.2,
+        (p.kp_scale - 1.0) / 0.2,
+        (p.kd_scale - 1.0) / 0.2,
         (p.motor_strength - 1.0) / 0.2,
         p.added_base_mass / 2.0,
         p.base_com_offset[0] / 0.05,
@@ -1135,17 +1299,8 @@ fn write_privileged(
         (p.armature.unwrap_or(sim.armature) - 0.01) / 0.01,
         e.latency - 1.0,
     ];
-    for (out, x) in pr.iter_mut().zip(values) {
+    for (out, x) in pr_physics.iter_mut().zip(values) {
         *out = x as f32;
-    }
-}
-
-/// `a / b`, 1 when `b` is 0 (a gain that is off is at its nominal value).
-fn ratio(a: f64, b: f64) -> f64 {
-    if b == 0.0 {
-        1.0
-    } else {
-        a / b
     }
 }
 
@@ -1155,13 +1310,13 @@ fn sample_command(e: &mut EnvState, cfg: &EnvConfig, scale: f64) {
     let shrink = |r: [f64; 2]| [r[0] * scale, r[1] * scale];
     e.command_timer = 0.0;
     e.command = if e.rng.unit() < c.standing_share {
-        [0.0, 0.0, 0.0, c.nominal_height]
+        [0.0, 0.0, 0.0, cfg.robot.nominal_height]
     } else {
         [
             e.rng.uniform(shrink(c.vx)),
             e.rng.uniform(shrink(c.vy)),
             e.rng.uniform(shrink(c.wz)),
-            e.rng.uniform(c.height),
+            e.rng.uniform(cfg.robot.height_range),
         ]
     };
 }

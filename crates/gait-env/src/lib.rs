@@ -14,8 +14,10 @@ pub mod jump;
 pub mod mirror;
 pub mod rewards;
 mod rng;
+pub mod robot;
 
 pub use config::{ConfigError, EnvConfig};
 pub use env::{
-    EnvError, EpisodeInfo, LocomotionEnv, OBS_DIM, PRIVILEGED_DIM, PRIVILEGED_LAYOUT, TERMS,
+    base_obs_len, privileged_layout, privileged_len, EnvError, EpisodeInfo, LocomotionEnv, TERMS,
 };
+pub use robot::{Robot, RobotConfig, RobotError};

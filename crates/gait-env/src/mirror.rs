@@ -35,21 +35,85 @@ pub enum MirrorError {
     Axes(String, String),
     #[error("the default pose is not mirror-symmetric at '{0}' and '{1}'")]
     DefaultPose(String, String),
+    #[error("the robot file turns the mirror off (mirror = false)")]
+    Off,
 }
 
-/// The name of the joint on the other side: the side letter after the
-/// leg's front/rear letter swapped (`FL_hip_joint` ↔ `FR_hip_joint`).
-fn partner_name(name: &str) -> Option<String> {
-    let mut chars: Vec<char> = name.chars().collect();
-    if chars.len() < 3 || !matches!(chars[0], 'F' | 'R') || chars[2] != '_' {
-        return None;
-    }
-    chars[1] = match chars[1] {
-        'L' => 'R',
-        'R' => 'L',
-        _ => return None,
+/// The name of the joint on the other side, from the naming conventions
+/// of legged robots: a leg's side letter after its front/rear letter
+/// (`FL_hip_joint` ↔ `FR_hip_joint`, Unitree's), before its fore/hind letter
+/// (`LF_HAA` ↔ `RF_HAA`, `LH_KFE` ↔ `RH_KFE`, ANYbotics'; `lf_haa_joint`,
+/// HyQ's), or a whole word
+/// (`left_knee` ↔ `right_knee`, `L_hip` ↔ `R_hip`, `hip_l` ↔ `hip_r`).
+/// `None`: the name has no side (a joint on the robot's midline).
+pub fn partner_name(name: &str) -> Option<String> {
+    let chars: Vec<char> = name.chars().collect();
+    let swap = |c: char| match c {
+        'L' => Some('R'),
+        'R' => Some('L'),
+        'l' => Some('r'),
+        'r' => Some('l'),
+        _ => None,
     };
-    Some(chars.into_iter().collect())
+    let token_end = chars
+        .iter()
+        .position(|c| !c.is_ascii_alphabetic())
+        .unwrap_or(chars.len());
+    // A two-letter leg token at the start: FL_, RR_, HL_ (side second), or
+    // LF_, RH_ (side first).
+    if token_end == 2 && chars.len() > 2 {
+        let (a, b) = (chars[0], chars[1]);
+        let mut out = chars.clone();
+        if matches!(a, 'F' | 'R' | 'H' | 'M' | 'f' | 'r' | 'h' | 'm')
+            && matches!(b, 'L' | 'R' | 'l' | 'r')
+        {
+            out[1] = swap(b)?;
+            return Some(out.into_iter().collect());
+        }
+        if matches!(a, 'L' | 'R' | 'l' | 'r') && matches!(b, 'F' | 'H' | 'M' | 'f' | 'h' | 'm') {
+            out[0] = swap(a)?;
+            return Some(out.into_iter().collect());
+        }
+    }
+    // A side word anywhere, between separators.
+    let words: Vec<&str> = name.split(['_', '-', '.']).collect();
+    for (i, w) in words.iter().enumerate() {
+        let other = match *w {
+            "left" => "right",
+            "right" => "left",
+            "Left" => "Right",
+            "Right" => "Left",
+            "L" => "R",
+            "R" => "L",
+            "l" => "r",
+            "r" => "l",
+            _ => continue,
+        };
+        let mut out = String::new();
+        let mut rest = name;
+        for (k, word) in words.iter().enumerate() {
+            let (piece, tail) = rest.split_at(word.len());
+            out.push_str(if k == i { other } else { piece });
+            let mut it = tail.chars();
+            if let Some(sep) = it.next() {
+                out.push(sep);
+            }
+            rest = it.as_str();
+        }
+        return Some(out);
+    }
+    // `left_`/`right_` or `l_`/`r_` glued to a word: leftHip, lHip.
+    for (a, b) in [
+        ("left", "right"),
+        ("right", "left"),
+        ("Left", "Right"),
+        ("Right", "Left"),
+    ] {
+        if let Some(rest) = name.strip_prefix(a) {
+            return Some(format!("{b}{rest}"));
+        }
+    }
+    None
 }
 
 /// Each joint's axis in the base frame at the zero pose, by joint name.
@@ -81,7 +145,8 @@ pub fn mirror(
     let mut joint_index = vec![0; nj];
     let mut joint_sign = vec![0.0f32; nj];
     for (p, name) in order.iter().enumerate() {
-        let other = partner_name(name).ok_or_else(|| MirrorError::NoPartner(name.clone()))?;
+        // A joint without a side lies on the midline: its own mirror.
+        let other = partner_name(name).unwrap_or_else(|| name.clone());
         let q = order
             .iter()
             .position(|n| *n == other)
@@ -156,5 +221,19 @@ mod tests {
         );
         assert_eq!(partner_name("FX_hip_joint"), None);
         assert_eq!(partner_name("neck"), None);
+        // ANYbotics' legs, sides as words, HyQ's hind legs.
+        assert_eq!(partner_name("LF_HAA").as_deref(), Some("RF_HAA"));
+        assert_eq!(partner_name("RH_KFE").as_deref(), Some("LH_KFE"));
+        assert_eq!(
+            partner_name("lf_haa_joint").as_deref(),
+            Some("rf_haa_joint")
+        );
+        assert_eq!(
+            partner_name("left_knee_joint").as_deref(),
+            Some("right_knee_joint")
+        );
+        assert_eq!(partner_name("hip_r").as_deref(), Some("hip_l"));
+        assert_eq!(partner_name("L_hip_pitch").as_deref(), Some("R_hip_pitch"));
+        assert_eq!(partner_name("waist_yaw_joint"), None);
     }
 }

@@ -98,9 +98,39 @@ pub fn landing(speed_squared: f64, sigma: f64, weight: f64) -> f64 {
     weight * (-speed_squared / (sigma * sigma)).exp()
 }
 
+/// Σ ((q̇ − q̇_last) / dt)²: joint acceleration over one policy step.
+pub fn joint_acceleration(v: &[f64], last: &[f64], dt: f64) -> f64 {
+    v.iter()
+        .zip(last)
+        .map(|(a, b)| ((a - b) / dt).powi(2))
+        .sum()
+}
+
+/// Σ of how far each joint is past its soft limits (rad; 0 inside them).
+pub fn joint_limit(q: &[f64], lower: &[f64], upper: &[f64]) -> f64 {
+    q.iter()
+        .zip(lower.iter().zip(upper))
+        .map(|(&x, (&lo, &hi))| (lo - x).max(0.0) + (x - hi).max(0.0))
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_other_robots_terms_match_hand_computed_values() {
+        // (0.5 − 0.1)/0.02 = 20, (−1 − 0)/0.02 = −50: 400 + 2500.
+        let a = joint_acceleration(&[0.5, -1.0], &[0.1, 0.0], 0.02);
+        assert!((a - 2900.0).abs() < 1e-9, "{a}");
+        // 0.3 below the first joint's lower limit, inside the second's.
+        let l = joint_limit(&[-1.3, 0.2], &[-1.0, -1.0], &[1.0, 1.0]);
+        assert!((l - 0.3).abs() < 1e-12, "{l}");
+        assert_eq!(
+            joint_limit(&[2.0], &[f64::NEG_INFINITY], &[f64::INFINITY]),
+            0.0
+        );
+    }
 
     #[test]
     fn kernels_match_hand_computed_values() {

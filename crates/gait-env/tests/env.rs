@@ -3,7 +3,20 @@
 //! configuration's presets and errors.
 
 use gait_env::jump::JumpPhase;
-use gait_env::{EnvConfig, LocomotionEnv, OBS_DIM};
+use gait_env::{EnvConfig, LocomotionEnv};
+
+/// SPEC's observation length for the Go2's twelve joints.
+const OBS_DIM: usize = 48;
+
+/// The default pose in the model's joint order, from the robot file.
+fn model_default(cfg: &EnvConfig, model: &gait_model::Model) -> Vec<f32> {
+    let robot = cfg.robot.resolve(model).unwrap();
+    let mut d = vec![0.0f32; model.joint_count()];
+    for (p, &m) in robot.policy_to_model.iter().enumerate() {
+        d[m] = robot.default_pose[p] as f32;
+    }
+    d
+}
 
 fn env(n: usize) -> LocomotionEnv {
     let cfg = EnvConfig {
@@ -31,12 +44,11 @@ fn the_48_observations_of_a_known_state() {
         (roll / 2.0).cos(),
     ];
     let mut v = vec![0.1, 0.2, 0.3, 0.4, -0.8, 1.2];
-    let order = &cfg.control.policy_joint_order;
+    let robot = cfg.robot.resolve(&go2).unwrap();
     let mut model_q = vec![0.0f32; 12];
     let mut model_v = vec![0.0f32; 12];
-    for (p, name) in order.iter().enumerate() {
-        let m = go2.joint_index(name).unwrap();
-        model_q[m] = cfg.control.default_joint_angles[name] as f32 + 0.01 * (p as f32 + 1.0);
+    for (p, &m) in robot.policy_to_model.iter().enumerate() {
+        model_q[m] = robot.default_pose[p] as f32 + 0.01 * (p as f32 + 1.0);
         model_v[m] = -0.5 * p as f32;
     }
     q.extend(&model_q);
@@ -78,13 +90,7 @@ fn an_action_is_applied_one_step_late_and_zero_after_a_reset() {
     let mut e = env(2);
     let cfg = EnvConfig::preset("seed").unwrap();
     let go2 = gait_model::builtin::go2();
-    let default: Vec<f32> = {
-        let mut d = vec![0.0f32; 12];
-        for name in &cfg.control.policy_joint_order {
-            d[go2.joint_index(name).unwrap()] = cfg.control.default_joint_angles[name] as f32;
-        }
-        d
-    };
+    let default = model_default(&cfg, &go2);
     let a1: Vec<f32> = (0..24)
         .map(|k| if k % 12 == 0 { 1.0 } else { 0.0 })
         .collect();
@@ -183,14 +189,23 @@ fn a_jump_command_runs_the_state_machine() {
 #[test]
 fn the_seed_preset_is_the_spec() {
     let c = EnvConfig::preset("seed").unwrap();
+    let go2 = gait_model::builtin::go2();
+    let robot = c.robot.resolve(&go2).unwrap();
+    assert_eq!((c.num_envs, c.sim.dt), (4096, 0.02));
+    assert!(robot.gains.iter().all(|&g| g == [20.0, 0.5]));
     assert_eq!(
-        (c.num_envs, c.sim.dt, c.sim.kp, c.sim.kd),
-        (4096, 0.02, 20.0, 0.5)
-    );
-    assert_eq!(
-        (c.control.action_scale, c.control.clip_actions),
+        (c.robot.action_scale, c.control.clip_actions),
         (0.25, 100.0)
     );
+    // The seed's URDF's torque limits: 23.7 N·m, 35.55 at the calves.
+    for (j, joint) in go2.joints().enumerate() {
+        let want = if joint.name.contains("calf") {
+            35.55
+        } else {
+            23.7
+        };
+        assert_eq!(robot.effort[j], want, "{}", joint.name);
+    }
     assert_eq!(
         c.observation.command_scales,
         [2.0, 2.0, 0.25, 1.0, 1.0, 1.0]
@@ -225,8 +240,16 @@ fn the_seed_preset_is_the_spec() {
         (500.0, 100.0, 10.0, 0.5)
     );
     assert_eq!((c.episode.length_s, c.commands.resample_s), (20.0, 4.0));
-    assert_eq!(c.control.default_joint_angles["RL_thigh_joint"], 1.0);
-    assert_eq!(c.control.default_joint_angles["FR_calf_joint"], -1.5);
+    let angle =
+        |name: &str| robot.default_pose[robot.joint_names.iter().position(|n| n == name).unwrap()];
+    assert_eq!(angle("RL_thigh_joint"), 1.0);
+    assert_eq!(angle("FL_thigh_joint"), 0.8);
+    assert_eq!(angle("FR_calf_joint"), -1.5);
+    assert_eq!(angle("RR_hip_joint"), 0.0);
+    assert_eq!(
+        robot.joint_names[..3],
+        ["FR_hip_joint", "FR_thigh_joint", "FR_calf_joint"]
+    );
 }
 
 #[test]
@@ -339,13 +362,7 @@ fn the_same_seed_gives_the_same_numbers_for_any_thread_count() {
 fn action_latency_picks_the_action_of_its_step() {
     let go2 = gait_model::builtin::go2();
     let seed = EnvConfig::preset("seed").unwrap();
-    let default: Vec<f32> = {
-        let mut d = vec![0.0f32; 12];
-        for name in &seed.control.policy_joint_order {
-            d[go2.joint_index(name).unwrap()] = seed.control.default_joint_angles[name] as f32;
-        }
-        d
-    };
+    let default = model_default(&seed, &go2);
     let fr_hip = go2.joint_index("FR_hip_joint").unwrap();
     let action = |k: usize| -> Vec<f32> {
         let mut a = vec![0.0; 12];
@@ -436,15 +453,15 @@ fn randomisation_and_privileged_observations() {
     cfg.randomization.damping.range = [0.5, 2.5];
     cfg.randomization.latency_steps.enabled = true;
     cfg.randomization.latency_steps.range = [0.5, 1.5];
-    let (init, nominal) = (cfg.episode.init_height, cfg.commands.nominal_height);
+    let (init, nominal) = (cfg.robot.init_height, cfg.robot.nominal_height);
+    let layout = gait_env::privileged_layout(&cfg.robot.feet);
+    let dim = gait_env::privileged_len(cfg.robot.feet.len());
+    assert_eq!((layout.len(), dim), (20, 20));
     let e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
-    let column = |k: usize| -> Vec<f32> {
-        e.privileged()
-            .chunks(gait_env::PRIVILEGED_DIM)
-            .map(|p| p[k])
-            .collect()
-    };
-    let name = |k: usize| gait_env::PRIVILEGED_LAYOUT[k].0;
+    let column = |k: usize| -> Vec<f32> { e.privileged().chunks(dim).map(|p| p[k]).collect() };
+    let name = |k: usize| layout[k].0.as_str();
+    assert_eq!(name(4), "contact_FL");
+    assert_eq!(name(7), "contact_RR");
     let spread = |x: &[f32]| {
         x.iter().fold(f32::MIN, |m, &f| m.max(f)) - x.iter().fold(f32::MAX, |m, &f| m.min(f))
     };
@@ -471,7 +488,7 @@ fn randomisation_and_privileged_observations() {
     assert!(column(18).iter().all(|&a| (a - 9.0).abs() < 1e-5));
     // The robot starts in the air at rest: no foot contacts, zero base
     // velocity, the base (init − nominal) × 4 above the nominal height.
-    for p in e.privileged().chunks(gait_env::PRIVILEGED_DIM) {
+    for p in e.privileged().chunks(dim) {
         assert!(p[..3].iter().chain(&p[4..8]).all(|&x| x == 0.0), "{p:?}");
         assert!((p[3] as f64 - 4.0 * (init - nominal)).abs() < 1e-5, "{p:?}");
     }
@@ -497,7 +514,7 @@ fn each_environment_observes_and_actuates_its_own_robot() {
     }
     let obs = e.observations();
     for w in 0..n {
-        let hip = obs[w * gait_env::OBS_DIM + 12];
+        let hip = obs[w * OBS_DIM + 12];
         if w == 13 {
             assert!(
                 (hip - 0.25).abs() < 0.08,
@@ -522,7 +539,7 @@ fn held_commands_survive_resampling_and_resets() {
     cfg.episode.max_tilt_deg = 2.0;
     let mut e = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
     e.reset_all();
-    let nominal = e.config().commands.nominal_height;
+    let nominal = e.config().robot.nominal_height;
     assert_eq!(e.command(0), [0.0, 0.0, 0.0, nominal], "starts standing");
     let command = [0.7, -0.2, 0.4, 0.32];
     e.set_command(1, command);
@@ -598,9 +615,13 @@ fn a_jump_has_its_own_tilt_limit_and_the_task_can_change_between_steps() {
     }
     assert!(truncated_at.is_some_and(|s| s <= 5), "{truncated_at:?}");
     let mut rebuilt = task.clone();
-    rebuilt.sim.kp = 40.0;
+    rebuilt.sim.substeps = 8;
     let err = e.set_task(rebuilt).unwrap_err().to_string();
     assert!(err.contains("`sim`"), "{err}");
+    let mut other_robot = task.clone();
+    other_robot.robot.set_uniform_gains(40.0, 0.5);
+    let err = e.set_task(other_robot).unwrap_err().to_string();
+    assert!(err.contains("`robot`"), "{err}");
     let mut more = task;
     more.num_envs = 3;
     assert!(e
@@ -879,7 +900,7 @@ fn the_deploy_contract_lays_out_history_frames() {
     let mut cfg = EnvConfig::preset("seed").unwrap();
     cfg.observation.history_steps = 2;
     let go2 = gait_model::builtin::go2();
-    let c = gait_env::deploy::contract(&go2, &cfg, "go2", "0");
+    let c = gait_env::deploy::contract(&go2, &cfg).unwrap();
     assert_eq!(c.policy.obs_dim, 48 + 2 * 42);
     let mut owner = vec![None; c.policy.obs_dim];
     for (b, block) in c.observation.iter().enumerate() {

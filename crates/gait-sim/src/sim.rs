@@ -33,9 +33,11 @@ pub struct SimConfig {
     pub dt: f64,
     /// Physics substeps per policy step.
     pub substeps: usize,
-    /// PD gains (N·m/rad, N·m·s/rad).
+    /// PD gains (N·m/rad, N·m·s/rad) of every joint, unless `gains` is set.
     pub kp: f64,
     pub kd: f64,
+    /// Per-joint (Kp, Kd) in model order, over `kp` and `kd`.
+    pub gains: Option<Vec<[f64; 2]>>,
     /// Torque limit per joint in model order; `None`: the URDF's efforts.
     pub effort: Option<Vec<f64>>,
     /// Coulomb friction of contacts.
@@ -68,6 +70,7 @@ impl Default for SimConfig {
             substeps: 4,
             kp: 20.0,
             kd: 0.5,
+            gains: None,
             effort: None,
             friction: 1.0,
             cone: Cone::Pyramidal,
@@ -102,6 +105,8 @@ pub enum SimError {
     BadDt(f64),
     #[error("effort has {got} values, the robot has {joints} joints")]
     EffortLength { got: usize, joints: usize },
+    #[error("gains has {got} values, the robot has {joints} joints")]
+    GainsLength { got: usize, joints: usize },
     #[error("cannot start a pool of {threads} threads: {reason}")]
     ThreadPool { threads: usize, reason: String },
 }
@@ -111,9 +116,9 @@ pub enum SimError {
 pub struct WorldParams {
     /// Coulomb friction of this world's contacts.
     pub friction: f64,
-    /// PD gains.
-    pub kp: f64,
-    pub kd: f64,
+    /// Scales of every joint's PD gains (1: the configured ones).
+    pub kp_scale: f64,
+    pub kd_scale: f64,
     /// Scales the actuator torque and its limits (1: nominal motors).
     pub motor_strength: f64,
     /// Mass added to the base (kg), at the base's centre of mass.
@@ -130,8 +135,8 @@ pub struct WorldParams {
 }
 
 /// Everything that is the same for every world, in the simulator's scalar.
-/// Per-lane parameters stored per pack: friction, kp, kd, motor strength.
-const PARAMS: usize = 4;
+/// Per-lane parameters stored per pack: friction, motor strength.
+const PARAMS: usize = 2;
 
 struct Consts<S: Scalar> {
     tree: Tree<S>,
@@ -139,6 +144,9 @@ struct Consts<S: Scalar> {
     slots: usize,
     h: f64,
     effort: Vec<f64>,
+    /// The configured per-joint gains (the worlds' scaled ones are in their packs).
+    kp: Vec<f64>,
+    kd: Vec<f64>,
     /// The configured per-joint values (the worlds' own are in their packs).
     damping: Vec<f64>,
     frictionloss: Vec<f64>,
@@ -248,8 +256,11 @@ struct Pack<T: Real> {
     contacts: T,
     /// Per body: 1 where it touched the ground during the last step.
     body_contact: Vec<T>,
-    /// Friction, kp, kd, motor strength per lane.
+    /// Friction and motor strength per lane.
     params: [T; PARAMS],
+    /// Per joint and lane: the PD gains.
+    kp: Vec<T>,
+    kd: Vec<T>,
     /// Per joint and lane: damping, friction loss, and armature above the
     /// configured one (added to the mass matrix's diagonal).
     damping: Vec<T>,
@@ -439,8 +450,8 @@ impl<T: Real> Sim<T> {
     pub fn nominal_params(&self) -> WorldParams {
         WorldParams {
             friction: self.config.friction,
-            kp: self.config.kp,
-            kd: self.config.kd,
+            kp_scale: 1.0,
+            kd_scale: 1.0,
             motor_strength: 1.0,
             added_base_mass: 0.0,
             base_com_offset: [0.0; 3],
@@ -454,15 +465,13 @@ impl<T: Real> Sim<T> {
     pub fn set_world_params(&mut self, world: usize, p: &WorldParams) {
         let (pack, lane) = Self::locate(world);
         let pk = &mut self.packs[pack];
-        for (cell, x) in pk
-            .params
-            .iter_mut()
-            .zip([p.friction, p.kp, p.kd, p.motor_strength])
-        {
+        for (cell, x) in pk.params.iter_mut().zip([p.friction, p.motor_strength]) {
             cell.set_lane(lane, T::Scalar::of(x));
         }
         let c = &self.consts;
         for j in 0..c.effort.len() {
+            pk.kp[j].set_lane(lane, T::Scalar::of(c.kp[j] * p.kp_scale));
+            pk.kd[j].set_lane(lane, T::Scalar::of(c.kd[j] * p.kd_scale));
             let d = p.damping.unwrap_or(c.damping[j]);
             let f = p.frictionloss.unwrap_or(c.frictionloss[j]);
             let a = p.armature.map_or(0.0, |a| a - c.armature[j]);
@@ -616,6 +625,8 @@ impl<T: Real> Sim<T> {
                 + p.damping.len()
                 + p.frictionloss.len()
                 + p.armature_delta.len()
+                + p.kp.len()
+                + p.kd.len()
                 + 1
                 + p.torque.len()
                 + p.external.len()
@@ -788,6 +799,16 @@ fn compile_consts<T: Real>(
         Some(e) => e.clone(),
         None => model.joints().map(|j| j.limits.effort).collect(),
     };
+    let (kp, kd): (Vec<f64>, Vec<f64>) = match &config.gains {
+        Some(g) if g.len() != nj => {
+            return Err(SimError::GainsLength {
+                got: g.len(),
+                joints: nj,
+            })
+        }
+        Some(g) => g.iter().map(|&[p, d]| (p, d)).unzip(),
+        None => (vec![config.kp; nj], vec![config.kd; nj]),
+    };
     let mut tree = Tree::<T::Scalar>::new(model);
     // The configured gravity (it was ignored: the tree's default held).
     tree.gravity = config.gravity.map(T::Scalar::of);
@@ -806,6 +827,8 @@ fn compile_consts<T: Real>(
         slots,
         h,
         effort,
+        kp,
+        kd,
         damping: joints.iter().map(|j| j.dynamics.damping).collect(),
         frictionloss: joints.iter().map(|j| j.dynamics.friction).collect(),
         armature: joints.iter().map(|j| j.dynamics.armature).collect(),
@@ -885,6 +908,8 @@ impl<T: Real> Pack<T> {
             contacts: T::zero(),
             body_contact: vec![T::zero(); nb],
             params: [T::zero(); PARAMS],
+            kp: vec![T::zero(); nj],
+            kd: vec![T::zero(); nj],
             damping: vec![T::zero(); nj],
             frictionloss: vec![T::zero(); nj],
             armature_delta: vec![T::zero(); nj],
@@ -911,6 +936,8 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
         contacts,
         body_contact,
         params,
+        kp,
+        kd,
         damping,
         frictionloss,
         armature_delta,
@@ -919,7 +946,7 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
     } = pack;
     // Lanes whose new target has taken effect by this substep.
     let switched = (*switch - T::from_f64(index as f64 + 0.5)).negative_mask();
-    let [mu, kp, kd, strength] = *params;
+    let [mu, strength] = *params;
     s.dynamics.base_inertia = *base_inertia;
     let actuators = Actuators {
         target,
@@ -953,8 +980,8 @@ struct Actuators<'a, T> {
     target: &'a [T],
     next_target: &'a [T],
     switched: T,
-    kp: T,
-    kd: T,
+    kp: &'a [T],
+    kd: &'a [T],
     strength: T,
     damping: &'a [T],
 }
@@ -1010,14 +1037,14 @@ fn fwd_actuation<T: Real>(
         let qj = q[tree.q_index[j + 1]];
         // Motor strength scales the torque and its limit alike.
         let goal = T::select(a.switched, a.next_target[j], a.target[j]);
-        let raw = a.strength * (a.kp * (goal - qj) - a.kd * v[k]);
+        let raw = a.strength * (a.kp[j] * (goal - qj) - a.kd[j] * v[k]);
         let e = T::from_f64(c.effort[j]) * a.strength;
         let tau = raw.max(-e).min(e);
         torque[j] = tau;
         // The damping of a saturated actuator is not treated implicitly
         // (MuJoCo 4's implicitfast skips clamped actuators).
         let unsaturated = (raw.abs() - e).negative_mask();
-        s.kv_eff[k] = a.strength * a.kd * unsaturated;
+        s.kv_eff[k] = a.strength * a.kd[j] * unsaturated;
         s.f_smooth[k] = tau - a.damping[j] * v[k] - s.nle[k];
     }
     for k in 0..base {

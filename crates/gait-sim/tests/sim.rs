@@ -211,7 +211,7 @@ fn per_world_parameters_change_only_their_world() {
     sim.set_world_params(
         3,
         &WorldParams {
-            kp: 40.0,
+            kp_scale: 2.0,
             ..nominal
         },
     );

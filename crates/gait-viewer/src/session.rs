@@ -172,7 +172,9 @@ impl Session {
             clamp(vx, c.vx),
             clamp(vy, c.vy),
             clamp(wz, c.wz),
-            height.map_or(self.env.command(env)[3], |h| clamp(h, c.height)),
+            height.map_or(self.env.command(env)[3], |h| {
+                clamp(h, self.env.config().robot.height_range)
+            }),
         ]
     }
 
@@ -355,6 +357,7 @@ impl Session {
             })
             .collect();
         let c = &self.env.config().commands;
+        let robot = &self.env.config().robot;
         json!({
             "type": "model",
             "name": self.model.name,
@@ -362,8 +365,9 @@ impl Session {
             "dt": self.dt(),
             "bodies": bodies,
             "policy": self.policy.is_some(),
-            "ranges": {"vx": c.vx, "vy": c.vy, "wz": c.wz, "height": c.height},
-            "nominal_height": c.nominal_height,
+            "ranges": {"vx": c.vx, "vy": c.vy, "wz": c.wz, "height": robot.height_range},
+            "nominal_height": robot.nominal_height,
+            "feet": self.env.robot().foot_names,
         })
     }
 
@@ -391,7 +395,7 @@ impl Session {
                 "command": command,
                 "actual": actual,
                 "jump": jump,
-                "contacts": self.env.foot_contacts(e),
+                "contacts": self.env.foot_contacts(e).collect::<Vec<_>>(),
                 "falls": self.falls[e],
                 "dragged": self.drags[e].is_some(),
             }));

@@ -4,7 +4,7 @@ use std::fmt::Write;
 use std::time::Instant;
 
 use anyhow::Result;
-use gait_env::{EnvConfig, LocomotionEnv, OBS_DIM};
+use gait_env::{base_obs_len, EnvConfig, LocomotionEnv};
 use serde::Serialize;
 
 /// What `gait env --describe` prints: the observation, the rewards, the
@@ -20,14 +20,31 @@ pub fn describe(cfg: &EnvConfig) -> String {
 
 fn describe_observation(s: &mut String, cfg: &EnvConfig) {
     let o = &cfg.observation;
-    let nj = cfg.control.policy_joint_order.len();
+    let robot = &cfg.robot;
+    // Without the model, the joints are the robot file's order (empty: the
+    // URDF's, which `gait robot check` lists).
+    let nj = robot.joint_order.len().max(1);
     let frame = gait_env::env::history_frame_len(nj);
+    let base = base_obs_len(nj);
+    let _ = writeln!(
+        s,
+        "robot '{}' ({}): action scale {}, feet {}",
+        robot.name,
+        robot.urdf,
+        robot.action_scale,
+        robot.feet.join(", ")
+    );
     let _ = writeln!(
         s,
         "observation ({} numbers, joints in policy order):",
-        OBS_DIM + o.history_steps * frame
+        base + o.history_steps * frame
     );
-    let joints = cfg.control.policy_joint_order.join(", ");
+    let joints = if robot.joint_order.is_empty() {
+        "the URDF's order".to_string()
+    } else {
+        robot.joint_order.join(", ")
+    };
+    let span = |a: usize, b: usize| format!("{a}..{b}");
     let rows = [
         (
             "0..3",
@@ -45,17 +62,17 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
             format!("{:?}", o.command_scales),
         ),
         (
-            "12..24",
+            &*span(12, 12 + nj),
             "joint positions − default pose".to_string(),
             format!("{}", o.dof_pos_scale),
         ),
         (
-            "24..36",
+            &*span(12 + nj, 12 + 2 * nj),
             "joint velocities".to_string(),
             format!("{}", o.dof_vel_scale),
         ),
         (
-            "36..48",
+            &*span(12 + 2 * nj, base),
             "previous action".to_string(),
             format!("{}", o.action_scale),
         ),
@@ -64,7 +81,7 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
         let _ = writeln!(s, "  {slice:<7} {what:<52} × {scale}");
     }
     for k in 1..=o.history_steps {
-        let start = OBS_DIM + (k - 1) * frame;
+        let start = base + (k - 1) * frame;
         let _ = writeln!(
             s,
             "  {:<7} {:<52} × the same",
@@ -78,9 +95,9 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
         let _ = writeln!(
             s,
             "privileged observation (the critic's, after the policy's; {} numbers):",
-            gait_env::PRIVILEGED_DIM
+            gait_env::privileged_len(robot.feet.len())
         );
-        for (name, unit) in gait_env::PRIVILEGED_LAYOUT {
+        for (name, unit) in gait_env::privileged_layout(&robot.feet) {
             let _ = writeln!(s, "  {name:<18} {unit}");
         }
     } else {
@@ -123,6 +140,36 @@ fn describe_rewards(s: &mut String, cfg: &EnvConfig) {
         ),
         ("torque", r.torque, "Σ τ²".into()),
         ("orientation", r.orientation, "roll² + pitch²".into()),
+        (
+            "feet_air_time",
+            r.feet_air_time,
+            format!(
+                "Σ (air time − {} s) over feet landing, while moving",
+                r.air_time_target
+            ),
+        ),
+        (
+            "foot_slip",
+            r.foot_slip,
+            "Σ ‖v_foot,xy‖² over feet on the ground".into(),
+        ),
+        (
+            "penalised_contact",
+            r.penalised_contact,
+            format!(
+                "robot.penalise_contacts bodies on the ground ({:?})",
+                cfg.robot.penalise_contacts
+            ),
+        ),
+        (
+            "joint_limit",
+            r.joint_limit,
+            format!(
+                "Σ rad past the middle {} of each range",
+                r.soft_limit_fraction
+            ),
+        ),
+        ("joint_acceleration", r.joint_acceleration, "Σ q̈²".into()),
     ];
     for (name, w, what) in terms {
         let _ = writeln!(s, "  {name:<18} {w:>9} {what}");
@@ -155,8 +202,8 @@ fn describe_task(s: &mut String, cfg: &EnvConfig) {
     );
     let _ = writeln!(
         s,
-        "  vx {:?} m/s, vy {:?} m/s, ωz {:?} rad/s, height {:?} m",
-        c.vx, c.vy, c.wz, c.height
+        "  vx {:?} m/s, vy {:?} m/s, ωz {:?} rad/s, height {:?} m (standing {} m)",
+        c.vx, c.vy, c.wz, cfg.robot.height_range, cfg.robot.nominal_height
     );
     let _ = writeln!(
         s,
@@ -166,8 +213,8 @@ fn describe_task(s: &mut String, cfg: &EnvConfig) {
     let e = &cfg.episode;
     let _ = writeln!(
         s,
-        "\nepisodes: {} s; terminate beyond {}° roll or pitch, base contact {}, thigh contact {}, non-finite state",
-        e.length_s, e.max_tilt_deg, e.terminate_on_base_contact, e.terminate_on_thigh_contact
+        "\nepisodes: {} s; terminate beyond {}° roll or pitch, on ground contact of {:?}, or a non-finite state",
+        e.length_s, e.max_tilt_deg, cfg.robot.terminate_contacts
     );
 }
 

@@ -210,7 +210,7 @@ pub fn trained_task(checkpoint: &Path) -> Result<Option<EnvConfig>> {
 
 fn recorded_task(text: Option<&String>, checkpoint: &Path) -> Result<Option<EnvConfig>> {
     text.map(|text| {
-        toml::from_str::<EnvConfig>(text).with_context(|| {
+        EnvConfig::from_recorded(text, "env_config").with_context(|| {
             format!(
                 "{}: its env_config is not a task config",
                 checkpoint.display()
@@ -236,10 +236,10 @@ pub fn evaluate(
         None => EnvConfig::preset("seed")?,
     };
     let env_cfg = changes.apply(env_cfg.nominal())?;
-    let nominal = env_cfg.commands.nominal_height;
+    let nominal = env_cfg.robot.nominal_height;
     let dt = env_cfg.sim.dt;
     let run = Run {
-        list: scenarios(env_cfg.commands.height),
+        list: scenarios(env_cfg.robot.height_range),
         k: envs_per_scenario.max(1),
         nominal,
         dt,

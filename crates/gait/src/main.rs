@@ -9,12 +9,14 @@ mod dynamics_cmd;
 mod env_cmd;
 mod eval;
 mod plot;
+mod robot_cmd;
 mod train;
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use gait_env::RobotConfig;
 use gait_model::{LoadOptions, Model, RootChoice};
 
 #[derive(Parser)]
@@ -37,6 +39,9 @@ enum Command {
     Dynamics(DynamicsArgs),
     /// The locomotion task: its observation layout, reward terms and command ranges.
     Env(EnvArgs),
+    /// Robot files: what the task will use of a robot.
+    #[command(subcommand)]
+    Robot(RobotCommand),
     /// Measure speed against a reference timed in the same run.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -55,8 +60,85 @@ enum Command {
     Play(PlayArgs),
 }
 
+#[derive(Subcommand)]
+enum RobotCommand {
+    /// Load a robot file and print what the task will use: joints in policy
+    /// order with their gains and limits, feet, termination and penalty
+    /// bodies, mirror pairs, mass, and the height it settles to under PD.
+    Check {
+        /// A robot file, or a built-in robot's name (go2).
+        #[arg(value_name = "FILE|NAME")]
+        robot: String,
+        /// Folders where `package://` names are looked up (repeatable).
+        #[arg(long = "package-path", value_name = "DIR")]
+        package_paths: Vec<PathBuf>,
+    },
+}
+
+/// Which robot file to use.
+#[derive(Args, Clone, Default)]
+struct RobotFileArgs {
+    /// A robot file (TOML: the URDF, joints, gains, feet, contact bodies;
+    /// robots/go2/robot.toml is one) or a built-in robot's name (go2).
+    /// Default: the Go2, or the robot a checkpoint was trained on.
+    #[arg(long, value_name = "FILE|NAME")]
+    robot: Option<String>,
+    /// Folders where the URDF's `package://` names are looked up
+    /// (repeatable; GAIT_PACKAGE_PATH, ROS_PACKAGE_PATH and PyPI's
+    /// example-robot-data are searched too).
+    #[arg(long = "package-path", value_name = "DIR")]
+    package_paths: Vec<PathBuf>,
+}
+
+impl RobotFileArgs {
+    /// The robot file given, if any.
+    fn file(&self) -> Result<Option<RobotConfig>> {
+        Ok(self.robot.as_deref().map(RobotConfig::find).transpose()?)
+    }
+
+    /// The robot given, or the Go2.
+    fn file_or_go2(&self) -> Result<RobotConfig> {
+        Ok(self.file()?.unwrap_or_else(RobotConfig::go2))
+    }
+
+    /// `trained` (a checkpoint's robot), refusing a different `--robot`.
+    fn check_trained(&self, trained: &RobotConfig, checkpoint: &std::path::Path) -> Result<()> {
+        if let Some(given) = self.file()? {
+            if !given.same_robot(trained) {
+                anyhow::bail!(
+                    "{} was trained on robot '{}' (URDF SHA-256 {}), not on --robot {} ('{}'); \
+                     leave --robot out to use the checkpoint's robot",
+                    checkpoint.display(),
+                    trained.name,
+                    short_hash(&trained.urdf_sha256),
+                    self.robot.as_deref().unwrap_or_default(),
+                    given.name
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Loads the robot's model and records its URDF's hash in `robot`.
+    fn model(&self, robot: &mut RobotConfig) -> Result<Model> {
+        let (model, hash) = robot.load_model(&self.package_paths)?;
+        robot.urdf_sha256 = hash;
+        Ok(model)
+    }
+}
+
+fn short_hash(hash: &str) -> &str {
+    if hash.is_empty() {
+        "not recorded"
+    } else {
+        &hash[..hash.len().min(12)]
+    }
+}
+
 #[derive(Args)]
 struct TrainArgs {
+    #[command(flatten)]
+    robot: RobotFileArgs,
     /// `cpu` (the default: walks, turns and jumps after ~30 min on a 2-core
     /// CPU), `cpu-walk` (walking and turning only, with a bigger network),
     /// `seed` (SPEC exactly: 4096 environments, 1500 iterations) or `tiny`
@@ -95,6 +177,8 @@ struct EvalArgs {
     /// The checkpoint to test (default: the pretrained Go2 in policies/go2/).
     #[arg(long, value_name = "FILE", default_value_os_t = pretrained())]
     checkpoint: PathBuf,
+    #[command(flatten)]
+    robot: RobotFileArgs,
     /// Environments per scenario (14 scenarios).
     #[arg(long, default_value_t = 32)]
     envs: usize,
@@ -128,7 +212,7 @@ struct PlayArgs {
     #[arg(long, value_name = "FILE")]
     onnx: Option<PathBuf>,
     #[command(flatten)]
-    robot: RobotArgs,
+    robot: RobotFileArgs,
     #[command(flatten)]
     task: TaskArgs,
     /// Robots side by side.
@@ -155,6 +239,8 @@ struct ExportArgs {
     /// pretrained Go2 in policies/go2/).
     #[arg(long, value_name = "FILE", default_value_os_t = pretrained())]
     checkpoint: PathBuf,
+    #[command(flatten)]
+    robot: RobotFileArgs,
     /// Where to write the ONNX model.
     #[arg(long, value_name = "OUT.onnx")]
     onnx: PathBuf,
@@ -182,7 +268,8 @@ impl TaskArgs {
         self.preset.is_none() && self.config.is_none() && self.overrides.is_empty()
     }
 
-    fn load(&self) -> Result<gait_env::EnvConfig> {
+    /// The preset on `robot` (when given), the file, the overrides.
+    fn load(&self, robot: Option<RobotConfig>) -> Result<gait_env::EnvConfig> {
         let text = match &self.config {
             Some(path) => Some(
                 std::fs::read_to_string(path)
@@ -195,8 +282,12 @@ impl TaskArgs {
             .as_ref()
             .map(|p| p.display().to_string())
             .unwrap_or_default();
-        Ok(gait_env::EnvConfig::load(
-            self.preset.as_deref().unwrap_or("seed"),
+        let mut base = gait_env::EnvConfig::preset(self.preset.as_deref().unwrap_or("seed"))?;
+        if let Some(robot) = robot {
+            base = base.with_robot(robot);
+        }
+        Ok(gait_env::config::layered(
+            &base,
             text.as_deref().map(|t| (name.as_str(), t)),
             &self.overrides,
         )?)
@@ -205,6 +296,8 @@ impl TaskArgs {
 
 #[derive(Args)]
 struct EnvArgs {
+    #[command(flatten)]
+    robot: RobotFileArgs,
     #[command(flatten)]
     task: TaskArgs,
     /// Print the observation layout, the reward terms with their weights and the command ranges.
@@ -367,7 +460,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Env(args) => {
-            let cfg = args.task.load()?;
+            let cfg = args.task.load(args.robot.file()?)?;
             if args.print_config {
                 print!("{}", cfg.to_toml());
             } else {
@@ -386,8 +479,15 @@ fn main() -> Result<()> {
                 println!();
             }
         }
+        Command::Robot(RobotCommand::Check {
+            robot,
+            package_paths,
+        }) => {
+            let robot = RobotConfig::find(&robot)?;
+            print!("{}", robot_cmd::check(robot, &package_paths)?);
+        }
         Command::Bench(BenchCommand::Env { task, json }) => {
-            let cfg = task.load()?;
+            let cfg = task.load(None)?;
             print!("{}", env_cmd::bench(cfg, json)?);
             if json {
                 println!();
@@ -419,17 +519,13 @@ fn pretrained() -> PathBuf {
 
 fn export(args: &ExportArgs) -> Result<()> {
     let (policy, info) = gait_learner::ActorCritic::load(&args.checkpoint)?;
-    let task = match eval::trained_task(&args.checkpoint)? {
+    let mut task = match eval::trained_task(&args.checkpoint)? {
         Some(task) => task,
         None => gait_env::EnvConfig::preset("seed")?,
     };
-    let robot = gait_model::builtin::go2();
-    let contract = gait_env::deploy::contract(
-        &robot,
-        &task,
-        "go2",
-        &sha256_hex(gait_model::builtin::GO2_URDF.as_bytes()),
-    );
+    args.robot.check_trained(&task.robot, &args.checkpoint)?;
+    let model = args.robot.model(&mut task.robot)?;
+    let contract = gait_env::deploy::contract(&model, &task)?;
     if contract.policy.obs_dim != policy.num_obs() {
         anyhow::bail!(
             "{}: the policy reads {} observations, its task gives {}",
@@ -471,20 +567,11 @@ fn deploy_path(onnx: &std::path::Path) -> PathBuf {
     onnx.with_extension("deploy.json")
 }
 
-fn sha256_hex(bytes: &[u8]) -> String {
-    use sha2::Digest;
-    sha2::Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
 fn play(args: &PlayArgs) -> Result<()> {
     use gait_viewer::{Policy, Server, Session, Source};
     let source = match &args.replay {
         Some(path) => Source::Replay(gait_viewer::Replay::open(path)?),
         None => {
-            let model = args.robot.load()?;
             // A policy runs in the task it learned (armature, gains, control
             // rate), unless a task is asked for.
             let checkpoint = match (&args.checkpoint, &args.onnx, args.stand) {
@@ -496,11 +583,17 @@ fn play(args: &PlayArgs) -> Result<()> {
                 Some(c) if args.task.is_default() => eval::trained_task(c)?,
                 _ => None,
             };
-            let task = match trained {
+            let mut task = match trained {
                 // At its nominal physics: the randomisation is for training.
-                Some(task) => task.nominal(),
-                None => args.task.load()?,
+                Some(task) => {
+                    if let Some(c) = &checkpoint {
+                        args.robot.check_trained(&task.robot, c)?;
+                    }
+                    task.nominal()
+                }
+                None => args.task.load(Some(args.robot.file_or_go2()?))?,
             };
+            let model = args.robot.model(&mut task.robot)?;
             let cfg = gait_viewer::play_config(task, args.envs.max(1));
             let policy = match (&checkpoint, &args.onnx) {
                 (Some(c), _) => Some(Policy::from_checkpoint(c)?),
@@ -548,7 +641,6 @@ fn play(args: &PlayArgs) -> Result<()> {
 }
 
 fn train_cmd(args: &TrainArgs) -> Result<()> {
-    let model = gait_model::builtin::go2();
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -570,11 +662,16 @@ fn train_cmd(args: &TrainArgs) -> Result<()> {
             } else {
                 run.clone()
             };
-            train::Trainer::resume(&model, run, args.iterations)?
+            train::Trainer::resume(&args.robot.package_paths, run, args.iterations)?
         }
         None => {
-            let mut cfg =
-                train::TrainConfig::load(&args.preset, args.config.as_deref(), &args.overrides)?;
+            let robot = args.robot.file_or_go2()?;
+            let mut cfg = train::TrainConfig::load(
+                &args.preset,
+                &robot,
+                args.config.as_deref(),
+                &args.overrides,
+            )?;
             if let Some(n) = args.envs {
                 cfg.env.num_envs = n;
             }
@@ -593,6 +690,9 @@ fn train_cmd(args: &TrainArgs) -> Result<()> {
                 .run_dir
                 .clone()
                 .unwrap_or_else(|| train::default_run_dir(&args.preset));
+            // The run records the URDF's hash, so its checkpoints can tell
+            // their robot from another.
+            let model = args.robot.model(&mut cfg.env.robot)?;
             train::Trainer::new(&model, cfg, dir)?
         }
     };
@@ -610,7 +710,6 @@ fn train_cmd(args: &TrainArgs) -> Result<()> {
 }
 
 fn eval_cmd(args: &EvalArgs) -> Result<()> {
-    let model = gait_model::builtin::go2();
     let file = match &args.config {
         Some(path) => Some((
             path.display().to_string(),
@@ -623,6 +722,13 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
         file,
         overrides: args.overrides.clone(),
     };
+    // The checkpoint's robot (a different --robot is refused).
+    let mut trained = match eval::trained_task(&args.checkpoint)? {
+        Some(task) => task,
+        None => gait_env::EnvConfig::preset("seed")?,
+    };
+    args.robot.check_trained(&trained.robot, &args.checkpoint)?;
+    let model = args.robot.model(&mut trained.robot)?;
     let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
     let out = args.out.clone().unwrap_or_else(|| {
         args.checkpoint

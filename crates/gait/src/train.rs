@@ -8,7 +8,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use gait_env::{EnvConfig, LocomotionEnv, TERMS};
+use gait_env::robot::CommandRanges;
+use gait_env::{EnvConfig, LocomotionEnv, RobotConfig, TERMS};
 use gait_learner::{IterationRecord, Ppo, PpoConfig, TrainingLog};
 use gait_model::Model;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -82,6 +83,22 @@ impl Stage {
         }
     }
 
+    /// A built-in stage that sets the velocity command ranges.
+    fn commands(name: &str, from_iteration: u64, ranges: &CommandRanges) -> Self {
+        let range = |r: [f64; 2]| toml::Value::Array(r.map(toml::Value::Float).to_vec());
+        let mut commands = toml::Table::new();
+        commands.insert("vx".into(), range(ranges.vx));
+        commands.insert("vy".into(), range(ranges.vy));
+        commands.insert("wz".into(), range(ranges.wz));
+        let mut env = toml::Table::new();
+        env.insert("commands".into(), toml::Value::Table(commands));
+        Self {
+            name: name.into(),
+            from_iteration,
+            env,
+        }
+    }
+
     /// A built-in stage; `settings` is TOML in `[env]`'s layout (dotted keys).
     fn new(name: &str, from_iteration: u64, settings: &str) -> Self {
         Self {
@@ -125,13 +142,20 @@ impl TrainConfig {
     /// 512-256-128, the seed's rewards). `cpu` (the default): walking,
     /// turning and jumping in 30 minutes on a 2-core CPU. `cpu-walk`: what
     /// reaches the walking targets soonest, without jumps. `tiny`: a few
-    /// seconds of everything, for smoke tests.
+    /// seconds of everything, for smoke tests. On the Go2.
     pub fn preset(name: &str) -> Result<Self> {
+        Self::preset_for(name, &RobotConfig::go2())
+    }
+
+    /// A preset on a robot (`--robot`): the robot file's gains, action
+    /// scale and command ranges, except that `seed` (and `cpu-walk` and
+    /// `tiny`, built on it) drive it with SPEC's Kp 20, Kd 0.5 and scale 0.25.
+    pub fn preset_for(name: &str, robot: &RobotConfig) -> Result<Self> {
         Ok(match name {
-            "seed" => Self::seed_preset()?,
-            "cpu" => Self::cpu_preset()?,
-            "cpu-walk" => Self::cpu_walk_preset()?,
-            "tiny" => Self::tiny_preset()?,
+            "seed" => Self::seed_preset(robot)?,
+            "cpu" => Self::cpu_preset(robot)?,
+            "cpu-walk" => Self::cpu_walk_preset(robot)?,
+            "tiny" => Self::tiny_preset(robot)?,
             other => bail!(
                 "unknown training preset '{other}' (built in: {})",
                 PRESETS.join(", ")
@@ -140,18 +164,20 @@ impl TrainConfig {
     }
 
     /// SPEC exactly.
-    fn seed_preset() -> Result<Self> {
+    fn seed_preset(robot: &RobotConfig) -> Result<Self> {
+        let mut env = EnvConfig::preset("seed")?.with_robot(robot.clone());
+        gait_env::config::spec_actuation(&mut env.robot);
         Ok(Self {
             run: RunConfig::default(),
-            env: EnvConfig::preset("seed")?,
+            env,
             ppo: PpoConfig::preset("seed").expect("built in"),
         })
     }
 
     /// The default: `cpu-walk` with a smaller network, an asymmetric critic,
     /// a history frame, jumps and training for transfer.
-    fn cpu_preset() -> Result<Self> {
-        let mut c = Self::cpu_walk_preset()?;
+    fn cpu_preset(robot: &RobotConfig) -> Result<Self> {
+        let mut c = Self::cpu_walk_preset(robot)?;
         // Half the network width: 128-64-32 for the actor and the
         // critic. Learning is three quarters of an iteration on two
         // cores, and this halves it (1.0 s instead of 2.0 s for
@@ -182,7 +208,7 @@ impl TrainConfig {
             500,
             "rewards.kernel = \"sigma_squared\"",
         ));
-        c.train_for_transfer();
+        c.train_for_transfer(robot);
         // 950 iterations: 1,567 s (26 min) for the README's run, 1,836 s
         // for one before it; this machine's speed drifts by a third
         // from hour to hour (1.4–2.2 s an iteration).
@@ -238,7 +264,7 @@ impl TrainConfig {
 
     /// Training for transfer: stiffer PD, a smaller action noise, and the
     /// randomisation in stages once a gait is found.
-    fn train_for_transfer(&mut self) {
+    fn train_for_transfer(&mut self, robot: &RobotConfig) {
         let c = self;
         // Training for transfer: a policy must walk on actuators and
         // ground it never saw exactly. Without this the policy
@@ -246,7 +272,8 @@ impl TrainConfig {
         // Menagerie's Go2 (damping 2, friction loss 0.2; 0.04 m/s for
         // a 1.0 m/s command). Every range covers Menagerie's value
         // with margin (the README's transfer table).
-        // Stiffer joints and a wider action: Kp 35, action scale 0.5
+        // The robot file's gains and action scale, not SPEC's: for the
+        // Go2, stiffer joints and a wider action, Kp 35 and scale 0.5
         // (MuJoCo Playground's Go2 joystick), not SPEC's 20 and 0.25.
         // Menagerie's joint damping of 2 N·m·s/rad against Kp 20 lags a
         // leg by (2 + 0.5) / 20 = 0.125 s, half a trot's step, and a
@@ -257,8 +284,8 @@ impl TrainConfig {
         // Kp 35 the lag is 0.07 s, and half an action unit moves a
         // target as far as a whole one did. The deploy contract
         // carries the gains and the scale.
-        c.env.sim.kp = 35.0;
-        c.env.control.action_scale = 0.5;
+        c.env.robot.actuators = robot.actuators.clone();
+        c.env.robot.action_scale = robot.action_scale;
         // The same torque noise as at Kp 20 and scale 0.25 (std 1.0
         // there: 5 N·m): std 0.3, its bound falling to 0.15. With
         // std 1.0 here (17.5 N·m of noise) a run learned to walk by
@@ -302,8 +329,8 @@ impl TrainConfig {
     }
 
     /// Walking and turning only, with a bigger network.
-    fn cpu_walk_preset() -> Result<Self> {
-        let mut c = Self::seed_preset()?;
+    fn cpu_walk_preset(robot: &RobotConfig) -> Result<Self> {
+        let mut c = Self::seed_preset(robot)?;
         // Joint armature 0.01 kg·m² (MuJoCo Menagerie's Go2, near the
         // real motors' reflected inertia) instead of Genesis' 0.1: with
         // 0.1 and Kp 20 the legs answer the policy too slowly to find a
@@ -343,19 +370,13 @@ impl TrainConfig {
         //    start, commands the robot cannot yet reach (1.5 m/s) earn
         //    nothing and teach nothing, and forward walking came last,
         //    after 400+ iterations;
-        c.env.commands.vx = [-0.5, 1.0];
-        c.env.commands.vy = [-0.4, 0.4];
-        c.env.commands.wz = [-0.75, 0.75];
-        c.run.stages = vec![
-            // 2. the seed's full command ranges.
-            Stage::new(
-                "full commands",
-                150,
-                "commands.vx = [-1.0, 2.0]\n\
-                 commands.vy = [-0.8, 0.8]\n\
-                 commands.wz = [-1.5, 1.5]",
-            ),
-        ];
+        let full = robot.commands;
+        let half = |r: [f64; 2]| r.map(|x| x / 2.0);
+        c.env.commands.vx = half(full.vx);
+        c.env.commands.vy = half(full.vy);
+        c.env.commands.wz = half(full.wz);
+        // 2. the robot's full command ranges.
+        c.run.stages = vec![Stage::commands("full commands", 150, &full)];
         // No jumps (see `cpu`).
         c.env.commands.jump_rate = 0.0;
         // About 27 minutes on a 2-core machine (~2.1 s an iteration).
@@ -366,8 +387,8 @@ impl TrainConfig {
     }
 
     /// A smoke test.
-    fn tiny_preset() -> Result<Self> {
-        let mut c = Self::seed_preset()?;
+    fn tiny_preset(robot: &RobotConfig) -> Result<Self> {
+        let mut c = Self::seed_preset(robot)?;
         c.env.num_envs = 16;
         c.ppo.steps_per_env = 8;
         c.ppo.actor_hidden = vec![32, 32];
@@ -382,8 +403,13 @@ impl TrainConfig {
 
     /// The preset, a TOML file over it (sections `[run]`, `[env]`, `[ppo]`),
     /// then `key.path=value` overrides.
-    pub fn load(preset: &str, file: Option<&Path>, overrides: &[String]) -> Result<Self> {
-        let base = Self::preset(preset)?;
+    pub fn load(
+        preset: &str,
+        robot: &RobotConfig,
+        file: Option<&Path>,
+        overrides: &[String],
+    ) -> Result<Self> {
+        let base = Self::preset_for(preset, robot)?;
         let text = match file {
             Some(path) => Some(
                 std::fs::read_to_string(path)
@@ -590,7 +616,7 @@ impl Trainer {
         // `observation.privileged`: an asymmetric critic that also reads the
         // episode's physics, which the policy has to infer from what it sees.
         let privileged = if cfg.env.observation.privileged {
-            gait_env::PRIVILEGED_DIM
+            env.privileged_dim()
         } else {
             0
         };
@@ -607,7 +633,12 @@ impl Trainer {
     /// Goes on with the run in `run_dir` from its newest checkpoint (the
     /// environments start afresh, as rsl_rl's do). `iterations`, when given,
     /// moves the end.
-    pub fn resume(model: &Model, run_dir: PathBuf, iterations: Option<u64>) -> Result<Self> {
+    /// `package_paths`: where the robot's `package://` names are looked up.
+    pub fn resume(
+        package_paths: &[PathBuf],
+        run_dir: PathBuf,
+        iterations: Option<u64>,
+    ) -> Result<Self> {
         let config_path = run_dir.join("config.toml");
         let text = std::fs::read_to_string(&config_path)
             .with_context(|| format!("cannot read {}", config_path.display()))?;
@@ -626,7 +657,13 @@ impl Trainer {
                 .and_then(|v| v.parse::<f64>().ok())
                 .unwrap_or(0.0)
         };
-        let env = LocomotionEnv::new(model, cfg.env.clone())?;
+        // The run's robot, its URDF checked against the recorded hash.
+        let (model, _) = cfg
+            .env
+            .robot
+            .load_model(package_paths)
+            .with_context(|| format!("the robot of {}", config_path.display()))?;
+        let env = LocomotionEnv::new(&model, cfg.env.clone())?;
         tracing::info!(
             "resuming {} from {} (iteration {})",
             run_dir.display(),
@@ -978,8 +1015,16 @@ mod tests {
         let seed = TrainConfig::preset("seed").unwrap();
         assert!(seed.run.stages.is_empty() && !seed.env.randomization.damping.enabled);
         assert_eq!(
-            (seed.env.sim.kp, seed.env.control.action_scale),
+            (
+                seed.env.robot.actuators[".*"].kp,
+                seed.env.robot.action_scale
+            ),
             (20.0, 0.25)
+        );
+        // The default trains the Go2 at its robot file's Kp 35 and scale 0.5.
+        assert_eq!(
+            (cpu.env.robot.actuators[".*"].kp, cpu.env.robot.action_scale),
+            (35.0, 0.5)
         );
     }
 }

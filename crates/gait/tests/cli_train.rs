@@ -317,7 +317,7 @@ fn training_stages_change_the_task_from_their_iteration() {
     // A stage may not rebuild the robot: refused before any training.
     let err = refused(
         "[[run.stages]]\nname = \"stiff\"\nfrom_iteration = 1\n\
-         [run.stages.env]\nsim.kp = 40.0\n",
+         [run.stages.env]\nsim.substeps = 8\n",
     );
     assert!(err.contains("`sim`"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);

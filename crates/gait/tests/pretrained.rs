@@ -116,7 +116,13 @@ fn eval_and_export_take_the_pretrained_policy_by_default() {
 #[test]
 fn eval_changes_apply_over_the_checkpoints_task() {
     let dir = std::env::temp_dir().join(format!("gait-pretrained-set-{}", std::process::id()));
-    let out = eval(&dir, &["sim.kp=0.0", "sim.kd=0.0"]);
+    let out = eval(
+        &dir,
+        &[
+            "robot.actuators.\".*\".kp=0.0",
+            "robot.actuators.\".*\".kd=0.0",
+        ],
+    );
     assert!(
         out.status.success(),
         "{}",

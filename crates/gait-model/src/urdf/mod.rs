@@ -29,6 +29,12 @@ pub struct LoadOptions {
     pub root: RootChoice,
 }
 
+/// Finds a `package://NAME/REST` file in `package_paths` (a folder `NAME`
+/// in one of them, or one of them called `NAME`), as URDF file names are.
+pub fn resolve_package(uri: &str, package_paths: &[PathBuf]) -> Option<PathBuf> {
+    paths::Resolver::new(None, package_paths).resolve(uri).path
+}
+
 /// Reads a URDF file. File names inside it resolve relative to its folder.
 pub fn load_file(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Model, UrdfError> {
     let path = path.as_ref();

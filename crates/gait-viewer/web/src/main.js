@@ -242,6 +242,13 @@ function onFrame(frame) {
 }
 
 // The connection (reconnects on its own; the simulation never waits for it).
+// One contact dot per foot of this robot, labelled with the feet's names.
+function buildFeet(feet) {
+  const dots = $("feet");
+  dots.replaceChildren(...feet.map(() => Object.assign(document.createElement("i"), { className: "dot" })));
+  $("foot-names").textContent = feet.map((f) => f.replace(/_?foot$/i, "")).join(" ");
+}
+
 function connect() {
   const socket = new WebSocket(`ws://${location.host}/ws`);
   gait.socket = socket;
@@ -259,6 +266,7 @@ function connect() {
     if (msg.type === "model") {
       gait.model = msg;
       buildRobots(msg);
+      buildFeet(msg.feet || []);
       keys.setModel(msg);
     } else if (msg.type === "frame") {
       onFrame(msg);
