@@ -22,8 +22,14 @@ use regex_lite::Regex;
 use serde::{Deserialize, Serialize};
 
 /// The robot files built into gait (`--robot NAME`), and their text.
-pub const BUILTIN_ROBOTS: [(&str, &str); 1] =
-    [("go2", include_str!("../../../robots/go2/robot.toml"))];
+/// The Go2's URDF is built in too; the others' come from PyPI's
+/// `example-robot-data`, found where it installs.
+pub const BUILTIN_ROBOTS: [(&str, &str); 4] = [
+    ("go2", include_str!("../../../robots/go2/robot.toml")),
+    ("a1", include_str!("../../../robots/a1/robot.toml")),
+    ("anymal_b", include_str!("../../../robots/anymal_b/robot.toml")),
+    ("b1", include_str!("../../../robots/b1/robot.toml")),
+];
 
 /// The URDF of a built-in robot file (`urdf = "builtin:NAME"`).
 fn builtin_urdf(name: &str) -> Option<&'static str> {
@@ -134,7 +140,7 @@ pub struct CommandRanges {
 pub enum RobotError {
     #[error("{origin}: {message}")]
     File { origin: String, message: String },
-    #[error("unknown robot '{0}': not a file, and not a built-in robot (built in: go2)")]
+    #[error("unknown robot '{0}': not a file, and not a built-in robot (built in: go2, a1, anymal_b, b1)")]
     Unknown(String),
     #[error("{origin}: urdf = \"{urdf}\": {message}")]
     Urdf {

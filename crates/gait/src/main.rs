@@ -141,8 +141,9 @@ struct TrainArgs {
     robot: RobotFileArgs,
     /// `cpu` (the default: walks, turns and jumps after ~30 min on a 2-core
     /// CPU), `cpu-walk` (walking and turning only, with a bigger network),
-    /// `seed` (SPEC exactly: 4096 environments, 1500 iterations) or `tiny`
-    /// (a smoke test).
+    /// `seed` (SPEC exactly: 4096 environments, 1500 iterations), `tiny`
+    /// (a smoke test), `walk` (the default without jumps, for any
+    /// --robot), or a robot's own: `a1`, `anymal-b`, `b1`.
     #[arg(long, default_value = "cpu")]
     preset: String,
     /// A TOML file over the preset: sections [run], [env] and [ppo]
@@ -665,7 +666,13 @@ fn train_cmd(args: &TrainArgs) -> Result<()> {
             train::Trainer::resume(&args.robot.package_paths, run, args.iterations)?
         }
         None => {
-            let robot = args.robot.file_or_go2()?;
+            // A robot's own preset (`--preset a1`) trains that robot
+            // unless --robot names another.
+            let robot = match (args.robot.file()?, train::preset_robot(&args.preset)) {
+                (Some(robot), _) => robot,
+                (None, Some(name)) => RobotConfig::builtin(name)?,
+                (None, None) => RobotConfig::go2(),
+            };
             let mut cfg = train::TrainConfig::load(
                 &args.preset,
                 &robot,

@@ -122,7 +122,19 @@ impl Default for RunConfig {
     }
 }
 
-pub const PRESETS: [&str; 4] = ["cpu", "cpu-walk", "seed", "tiny"];
+pub const PRESETS: [&str; 8] = [
+    "cpu", "cpu-walk", "seed", "tiny", "walk", "a1", "anymal-b", "b1",
+];
+
+/// The robot a robot's own preset trains (when no `--robot` is given).
+pub fn preset_robot(preset: &str) -> Option<&'static str> {
+    match preset {
+        "a1" => Some("a1"),
+        "anymal-b" => Some("anymal_b"),
+        "b1" => Some("b1"),
+        _ => None,
+    }
+}
 
 impl RunConfig {
     /// The bound on the action noise at `iteration` (0-based), if any.
@@ -156,6 +168,7 @@ impl TrainConfig {
             "cpu" => Self::cpu_preset(robot)?,
             "cpu-walk" => Self::cpu_walk_preset(robot)?,
             "tiny" => Self::tiny_preset(robot)?,
+            "walk" | "a1" | "anymal-b" | "b1" => Self::walk_preset(robot)?,
             other => bail!(
                 "unknown training preset '{other}' (built in: {})",
                 PRESETS.join(", ")
@@ -326,6 +339,22 @@ impl TrainConfig {
             "randomization.damping.range = [0.0, 2.5]",
         ));
         c.run.stages.sort_by_key(|s| s.from_iteration);
+    }
+
+    /// `walk`, for any robot (and the presets named after the robots it
+    /// trains: `a1`, `anymal-b`, `b1`): the default's training (the
+    /// asymmetric critic, a history frame, the transfer randomisation in
+    /// stages, the seed's kernel from iteration 500) on the robot file's
+    /// gains, without jumps (their apex range is the Go2's).
+    fn walk_preset(robot: &RobotConfig) -> Result<Self> {
+        let mut c = Self::cpu_preset(robot)?;
+        c.run.stages.retain(|s| s.name != "jumps");
+        c.env.commands.jump_rate = 0.0;
+        // legged_gym's torque weight, a tenth of SPEC's: Σ τ² grows with
+        // the robot (a B1 holding 40 N·m in each joint: 19,000 N²·m², 1.9
+        // a second at SPEC's 1e-4, more than the whole tracking reward).
+        c.env.rewards.torque = -1e-5;
+        Ok(c)
     }
 
     /// Walking and turning only, with a bigger network.
