@@ -27,7 +27,10 @@ use serde::{Deserialize, Serialize};
 pub const BUILTIN_ROBOTS: [(&str, &str); 4] = [
     ("go2", include_str!("../../../robots/go2/robot.toml")),
     ("a1", include_str!("../../../robots/a1/robot.toml")),
-    ("anymal_b", include_str!("../../../robots/anymal_b/robot.toml")),
+    (
+        "anymal_b",
+        include_str!("../../../robots/anymal_b/robot.toml"),
+    ),
     ("b1", include_str!("../../../robots/b1/robot.toml")),
 ];
 

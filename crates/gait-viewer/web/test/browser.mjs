@@ -102,6 +102,15 @@ try {
 
   const state = () => page.evaluate(() => window.gait.frame);
   const before = await state();
+
+  // The foot read-outs follow the robot's feet: one dot and one name each.
+  const feet = await page.evaluate(() => ({
+    dots: document.querySelectorAll("#feet .dot").length,
+    names: document.getElementById("foot-names").textContent,
+    model: window.gait.model.feet.length,
+  }));
+  check(feet.dots === feet.model && feet.model === before.envs[0].contacts.length, `one contact dot per foot (${feet.dots})`);
+  check(feet.names === "FL FR RL RR", `the feet are named from the robot file (${feet.names})`);
   check(before.envs[0].command[0] === 0, "commanded vx starts at 0");
 
   // W held: the commanded vx (as the server reports it) rises.
