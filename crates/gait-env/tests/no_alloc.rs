@@ -39,6 +39,12 @@ fn an_environment_step_allocates_nothing() {
     cfg.observation.noise = true;
     cfg.observation.privileged = true;
     cfg.observation.history_steps = 2;
+    // The terms other robots need, the feet's forward kinematics among them.
+    cfg.rewards.feet_air_time = 1.0;
+    cfg.rewards.foot_slip = -0.1;
+    cfg.rewards.penalised_contact = -1.0;
+    cfg.rewards.joint_limit = -1.0;
+    cfg.rewards.joint_acceleration = -1e-7;
     cfg.episode.length_s = 0.1;
     let mut env = LocomotionEnv::new(&gait_model::builtin::go2(), cfg).unwrap();
     let actions = vec![0.3f32; 256 * 12];
