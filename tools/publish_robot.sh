@@ -22,5 +22,5 @@ cp "$run/learning_curve.png" "$out/learning_curve.png"
 tmp=$(mktemp -d)
 "$gait" eval --checkpoint "$out/model.safetensors" --json --out "$tmp" > "$out/eval.json"
 cp "$tmp"/eval_model_velocity.png "$out/eval_velocity.png"
+"$gait" eval --checkpoint "$out/model.safetensors" --out "$tmp" | tail -12
 rm -rf "$tmp"
-"$gait" eval --checkpoint "$out/model.safetensors" --envs 32 | tail -12
