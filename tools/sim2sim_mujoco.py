@@ -327,6 +327,20 @@ def scenarios(height_range):
     ]
 
 
+def trained_scenarios(height_range, ranges):
+    """The scenarios whose velocity command lies in the trained ranges (gait
+    eval leaves the others out), and the names of those left out."""
+    def inside(x, r):
+        return r[0] - 1e-9 <= x <= r[1] + 1e-9
+
+    kept, left = [], []
+    for s in scenarios(height_range):
+        vx, vy, wz = s["command"]
+        ok = inside(vx, ranges["vx"]) and inside(vy, ranges["vy"]) and inside(wz, ranges["wz"])
+        (kept if ok else left).append(s if ok else s["name"])
+    return kept, left
+
+
 class Env:
     """One robot: MuJoCo state, gait's random stream, the delayed action."""
 
@@ -431,7 +445,7 @@ def run_scenarios(session, contract, robot, k, seed, indices, progress=False):
     nominal = cmd["nominal_height"]
     dt = contract["control"]["dt"]
     jump_cfg = cmd["jump"]
-    listing = scenarios(cmd["ranges"]["height"])
+    listing, _ = trained_scenarios(cmd["ranges"]["height"], cmd["ranges"])
     apex_command = 0.5 * (cmd["jump_apex"][0] + cmd["jump_apex"][1])
     envs, owner = [], []
     for s in indices:
@@ -568,7 +582,7 @@ def evaluate(onnx, mjcf, changes, envs_per, seed, jobs=1, progress=True):
     robot = Robot(mjcf, contract, changes_namespace(changes))
     cmd = contract["commands"]
     nominal = cmd["nominal_height"]
-    listing = scenarios(cmd["ranges"]["height"])
+    listing, _ = trained_scenarios(cmd["ranges"]["height"], cmd["ranges"])
     k = max(1, envs_per)
     everything = list(range(len(listing)))
     if jobs > 1:

@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use gait_env::config::CommandConfig;
 use gait_env::{EnvConfig, LocomotionEnv};
 use gait_learner::ActorCritic;
 use serde::Serialize;
@@ -69,6 +70,18 @@ fn scenarios(height_range: [f64; 2]) -> Vec<Scenario> {
     ]
 }
 
+/// The scenarios a policy was trained for, and the names of those left
+/// out: a velocity command outside the trained ranges (a robot trained up to
+/// 1.5 m/s is not asked for 2.0; every scenario lies inside the Go2's).
+fn trained_scenarios(height_range: [f64; 2], c: &CommandConfig) -> (Vec<Scenario>, Vec<String>) {
+    let inside = |x: f64, r: [f64; 2]| r[0] - 1e-9 <= x && x <= r[1] + 1e-9;
+    let (kept, left): (Vec<_>, Vec<_>) = scenarios(height_range).into_iter().partition(|s| {
+        let [vx, vy, wz] = s.command;
+        inside(vx, c.vx) && inside(vy, c.vy) && inside(wz, c.wz)
+    });
+    (kept, left.into_iter().map(|s| s.name.to_string()).collect())
+}
+
 const EPISODE_S: f64 = 20.0;
 /// Tracking is scored after this settling time (and after a reset).
 const SETTLE_S: f64 = 2.0;
@@ -131,6 +144,9 @@ pub struct EvalReport {
     pub targets: Targets,
     pub meets_targets: bool,
     pub scenarios: Vec<ScenarioResult>,
+    /// Scenarios left out: their command lies outside the trained ranges.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skipped_scenarios: Vec<String>,
     /// Mean commanded and actual (vx, vy, ωz) over time, per scenario (for the plots).
     #[serde(skip)]
     pub traces: Vec<Vec<[f64; 6]>>,
@@ -237,9 +253,10 @@ pub fn evaluate(
     };
     let env_cfg = changes.apply(env_cfg.nominal())?;
     let nominal = env_cfg.robot.nominal_height;
+    let (listed, skipped) = trained_scenarios(env_cfg.robot.height_range, &env_cfg.commands);
     let dt = env_cfg.sim.dt;
     let run = Run {
-        list: scenarios(env_cfg.robot.height_range),
+        list: listed,
         k: envs_per_scenario.max(1),
         nominal,
         dt,
@@ -267,6 +284,7 @@ pub fn evaluate(
     let results = scenario_results(&run, &tally, mass);
     let mut report = summarise(&run, tally, results);
     report.checkpoint = checkpoint.display().to_string();
+    report.skipped_scenarios = skipped;
     report.iteration = info.iteration;
     report.seed = seed;
     report.meets_targets = report.checks().iter().all(Check::holds);
@@ -612,6 +630,7 @@ fn summarise(run: &Run, t: Tally, mut results: Vec<ScenarioResult>) -> EvalRepor
         targets,
         meets_targets: false,
         scenarios: results,
+        skipped_scenarios: Vec::new(),
         trace_interval_s: TRACE_INTERVAL_S,
         velocity_traces: t
             .traces
@@ -729,6 +748,13 @@ impl EvalReport {
                 r.fall_rate * 100.0,
                 r.mechanical_power_w,
                 r.cost_of_transport.map_or("–".into(), |c| format!("{c:.2}"))
+            );
+        }
+        if !self.skipped_scenarios.is_empty() {
+            let _ = writeln!(
+                s,
+                "left out (commands outside the trained ranges): {}",
+                self.skipped_scenarios.join(", ")
             );
         }
         let _ = writeln!(s);

@@ -168,7 +168,15 @@ impl TrainConfig {
             "cpu" => Self::cpu_preset(robot)?,
             "cpu-walk" => Self::cpu_walk_preset(robot)?,
             "tiny" => Self::tiny_preset(robot)?,
-            "walk" | "a1" | "anymal-b" | "b1" => Self::walk_preset(robot)?,
+            "walk" | "a1" | "b1" => Self::walk_preset(robot)?,
+            "anymal-b" => {
+                // 700 iterations: the ANYmal's many collision shapes make
+                // its steps the dearest (2.5 s an iteration by 400 on two
+                // cores), and it meets the walking targets by then.
+                let mut c = Self::walk_preset(robot)?;
+                c.run.iterations = 700;
+                c
+            }
             other => bail!(
                 "unknown training preset '{other}' (built in: {})",
                 PRESETS.join(", ")
