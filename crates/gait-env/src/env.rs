@@ -1118,6 +1118,7 @@ fn reward_terms(
         JumpPhase::Landing => (1.0, jc.landing_orientation_scale),
         _ => (1.0, 1.0),
     };
+    let tracking_scale = if jumping { jc.tracking_scale } else { 1.0 };
     let (vb, world_v, height) = (ws.vb, ws.world_v, ws.height);
     let joint_acceleration = if rc.joint_acceleration != 0.0 {
         rewards::joint_acceleration(&ws.joint_v[..nj], &e.last_dof_vel, cfg.sim.dt)
@@ -1131,14 +1132,17 @@ fn reward_terms(
         0.0
     };
     [
-        rc.lin_vel
+        tracking_scale
+            * rc.lin_vel
             * rewards::lin_vel_tracking(
                 [e.command[0], e.command[1]],
                 [vb[0], vb[1]],
                 rc.lin_vel_sigma,
                 form,
             ),
-        rc.yaw_rate * rewards::yaw_rate_tracking(e.command[2], ws.wz, rc.yaw_rate_sigma, form),
+        tracking_scale
+            * rc.yaw_rate
+            * rewards::yaw_rate_tracking(e.command[2], ws.wz, rc.yaw_rate_sigma, form),
         rc.height * rewards::height_tracking(h_cmd, height, rc.height_sigma, form),
         rc.action_rate * rewards::action_rate(&a_now[..nj], &a_prev[..nj]),
         pose_scale * rc.pose * rewards::pose_deviation(&ws.joint_q[..nj], default),
@@ -1193,7 +1197,7 @@ fn add_rewards(
     }
     // The apex bonus is paid once, not per second; it counts as take-off reward.
     if jc.apex_weight != 0.0 && jump::took_off(before, &e.jump) {
-        let bonus = rewards::apex(e.jump.apex, e.jump.peak, jc.apex_sigma, jc.apex_weight);
+        let bonus = jump::apex_bonus(&e.jump, jc);
         e.terms[TAKEOFF_TERM] += bonus;
         total += bonus;
     }

@@ -73,12 +73,20 @@ pub struct JumpConfig {
     /// tall also earns; this pays for how high the jump went.
     pub apex_weight: f64,
     pub apex_sigma: f64,
+    /// Pay the apex bonus only for a take-off in which every foot left the
+    /// ground: a jump, not a stretch of the legs (false in the seed).
+    pub apex_needs_flight: bool,
     /// Landing: soft-landing weight (per second) and speed σ.
     pub landing_weight: f64,
     pub landing_sigma: f64,
     /// Penalty scales: pose and orientation while preparing, orientation while landing.
     pub prepare_penalty_scale: f64,
     pub landing_orientation_scale: f64,
+    /// Scale of the velocity- and yaw-tracking rewards while a jump is
+    /// active (1 in the seed). Below 1, a jump no longer costs tracking
+    /// reward: a robot in the air cannot follow a walking command, and
+    /// with full tracking the safest jump was the smallest hop.
+    pub tracking_scale: f64,
 }
 
 impl Default for JumpConfig {
@@ -98,10 +106,12 @@ impl Default for JumpConfig {
             velocity_to_apex: false,
             apex_weight: 0.0,
             apex_sigma: 0.1,
+            apex_needs_flight: false,
             landing_weight: 10.0,
             landing_sigma: 0.5,
             prepare_penalty_scale: 0.1,
             landing_orientation_scale: 2.0,
+            tracking_scale: 1.0,
         }
     }
 }
@@ -122,6 +132,8 @@ pub struct JumpState {
     pub apex: f64,
     /// The highest base height of this take-off so far (m).
     pub peak: f64,
+    /// Whether every foot has been off the ground in this take-off.
+    pub flew: bool,
 }
 
 /// What the machine reads of the robot each step.
@@ -165,6 +177,14 @@ pub fn took_off(before: &JumpState, after: &JumpState) -> bool {
     before.phase == JumpPhase::TakeOff && after.phase != JumpPhase::TakeOff
 }
 
+/// The apex bonus the take-off that just ended in `s` earns (once per jump).
+pub fn apex_bonus(s: &JumpState, cfg: &JumpConfig) -> f64 {
+    if cfg.apex_weight == 0.0 || (cfg.apex_needs_flight && !s.flew) {
+        return 0.0;
+    }
+    crate::rewards::apex(s.apex, s.peak, cfg.apex_sigma, cfg.apex_weight)
+}
+
 /// Advances the machine by `dt` (pure).
 pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) -> JumpState {
     let mut s = state;
@@ -187,6 +207,7 @@ pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) ->
         }
         JumpPhase::TakeOff => {
             s.rose |= inputs.vz > cfg.rise_speed;
+            s.flew |= inputs.feet_on_ground == 0;
             s.peak = s.peak.max(inputs.height);
             let touchdown = s.rose && inputs.vz <= 0.0 && inputs.feet_on_ground > 0;
             let never_rose = !s.rose && s.in_phase >= cfg.takeoff_s;
@@ -208,6 +229,52 @@ pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A take-off with one foot down throughout is a stretch: with
+    /// `apex_needs_flight` it earns no bonus; once every foot is up it earns
+    /// `w exp(−(apex − peak)²/σ²)`.
+    #[test]
+    fn the_apex_bonus_can_require_a_flight() {
+        let cfg = JumpConfig {
+            prepare_s: 0.0,
+            apex_weight: 10.0,
+            apex_sigma: 0.1,
+            apex_needs_flight: true,
+            ..JumpConfig::default()
+        };
+        let mut s = JumpState::default();
+        s.trigger(0.5);
+        let run = |mut s: JumpState, feet: usize| {
+            for (vz, h) in [(0.0, 0.3), (1.0, 0.35), (0.5, 0.4), (-0.1, 0.39)] {
+                s = step(
+                    s,
+                    &JumpInputs {
+                        vz,
+                        height: h,
+                        speed: vz.abs(),
+                        feet_on_ground: if vz > 0.0 { feet } else { 1 },
+                    },
+                    &cfg,
+                    0.02,
+                );
+            }
+            s
+        };
+        let stretched = run(s, 1);
+        assert_eq!(stretched.phase, JumpPhase::Landing);
+        assert!(!stretched.flew);
+        assert_eq!(apex_bonus(&stretched, &cfg), 0.0);
+        let jumped = run(s, 0);
+        assert!(jumped.flew);
+        assert!((jumped.peak - 0.4).abs() < 1e-12);
+        let expected = 10.0 * (-(0.1f64 * 0.1) / 0.01).exp();
+        assert!((apex_bonus(&jumped, &cfg) - expected).abs() < 1e-12);
+        let ungated = JumpConfig {
+            apex_needs_flight: false,
+            ..cfg.clone()
+        };
+        assert!((apex_bonus(&stretched, &ungated) - expected).abs() < 1e-12);
+    }
 
     /// A scripted jump: crouch, push off, rise, fall, touch down, settle.
     #[test]

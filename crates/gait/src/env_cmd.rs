@@ -184,6 +184,19 @@ fn describe_task(s: &mut String, cfg: &EnvConfig) {
         "  jump_takeoff       {:>9} exp(−(h_jump − h)²/σ²), σ {}, + {} · 1[v_z > 0] v_z",
         j.height_weight, j.height_sigma, j.velocity_weight
     );
+    if j.apex_weight != 0.0 {
+        let _ = writeln!(
+            s,
+            "  + apex bonus       {:>9} exp(−(h_jump − h_peak)²/σ²), σ {}, once per jump{}",
+            j.apex_weight,
+            j.apex_sigma,
+            if j.apex_needs_flight {
+                ", only after every foot left the ground"
+            } else {
+                ""
+            }
+        );
+    }
     let _ = writeln!(
         s,
         "  jump_landing       {:>9} exp(−‖v‖²/σ²), σ {}",
@@ -191,8 +204,13 @@ fn describe_task(s: &mut String, cfg: &EnvConfig) {
     );
     let _ = writeln!(
         s,
-        "  jump states: prepare {} s (pose, orientation × {}), take-off ≤ {} s, landing ≤ {} s (orientation × {})",
-        j.prepare_s, j.prepare_penalty_scale, j.takeoff_s, j.landing_s, j.landing_orientation_scale
+        "  jump states: prepare {} s (pose, orientation × {}), take-off ≤ {} s, landing ≤ {} s (orientation × {}); tracking × {} while jumping",
+        j.prepare_s,
+        j.prepare_penalty_scale,
+        j.takeoff_s,
+        j.landing_s,
+        j.landing_orientation_scale,
+        j.tracking_scale
     );
     let c = &cfg.commands;
     let _ = writeln!(
