@@ -4,7 +4,12 @@
     python3 tools/sim2sim_mujoco.py POLICY.onnx [--mjcf SCENE.xml] [--json]
         [--gait-eval eval_model_950.json] [--envs 32] [--seed 7]
         [--damping X] [--frictionloss X] [--friction X] [--payload KG]
-        [--cone pyramidal|elliptic] [--impratio X] [--plot OUT.png]
+        [--cone pyramidal|elliptic] [--impratio X] [--plot OUT.png] [--out REPORT.json]
+
+The plot (commanded against actual velocity in both simulators) is drawn by
+`gait plot sim2sim` from the JSON report; the script finds gait's binary
+(--gait, $GAIT, this checkout's target/release/gait, or PATH) and does
+without the plot, saying so, when there is none.
 
 Needs `pip install mujoco onnxruntime` (numpy comes with them) and nothing else.
 
@@ -38,9 +43,10 @@ import argparse
 import json
 import math
 import os
-import struct
+import shutil
+import subprocess
 import sys
-import zlib
+import tempfile
 
 import numpy as np
 
@@ -708,70 +714,37 @@ def table(mj, gait, header):
     return "\n".join(lines)
 
 
-def write_png(path, width, height, pixels):
-    """An RGB image as PNG, with the standard library only."""
-    raw = b"".join(b"\x00" + bytes(pixels[y * width * 3 : (y + 1) * width * 3]) for y in range(height))
-
-    def chunk(kind, data):
-        body = kind + data
-        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body) & 0xFFFFFFFF)
-
-    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
-    png += chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b"")
-    tmp = path + ".tmp"
-    with open(tmp, "wb") as f:
-        f.write(png)
-    os.replace(tmp, path)
+TRACE_INTERVAL_S = 0.2  # gait eval's velocity_traces resolution
 
 
-def velocity_plot(path, listing, traces, gait=None):
-    """Commanded (yellow) against actual velocity in MuJoCo (red) and, given
-    gait eval's report, in gait (blue): one panel per tracking scenario (vx,
-    vy or ωz, whichever the scenario commands), 20 s across, grid every 0.5
-    from −1.25 to 2.5 (m/s or rad/s)."""
-    panels = [(s, sc) for s, sc in enumerate(listing) if sc["kind"] == "track" and any(sc["command"])]
-    cols, pw, ph = 3, 300, 150
-    rows = (len(panels) + cols - 1) // cols
-    W, H = cols * pw, rows * ph
-    px = bytearray([255] * (W * H * 3))
-    lo, hi = -1.25, 2.5
-    gait_traces = {}
-    if gait and gait.get("velocity_traces"):
-        names = [sc["name"] for sc in gait["scenarios"]]
-        for s, sc in enumerate(listing):
-            if sc["name"] in names:
-                gait_traces[s] = np.array(gait["velocity_traces"][names.index(sc["name"])])
+def interval_means(traces, dt):
+    """Per-step traces [scenario, step, 6] as means over TRACE_INTERVAL_S, gait eval's JSON layout."""
+    per = max(int(round(TRACE_INTERVAL_S / dt)), 1)
+    n = traces.shape[1] // per
+    return traces[:, : n * per].reshape(traces.shape[0], n, per, 6).mean(axis=2)
 
-    def put(x, y, rgb):
-        if 0 <= x < W and 0 <= y < H:
-            px[(y * W + x) * 3 : (y * W + x) * 3 + 3] = bytes(rgb)
 
-    def line(ox, ys, series, color):
-        n, prev = len(series), None
-        for t in range(n):
-            x0 = ox + 4 + int(t / max(n - 1, 1) * (pw - 9))
-            y = ys(series[t])
-            if prev is not None:
-                px0, py0 = prev
-                for x in range(px0, x0 + 1):
-                    yy = py0 + (y - py0) * (x - px0) // max(x0 - px0, 1)
-                    for yv in range(min(yy, y if x == x0 else yy), max(yy, y if x == x0 else yy) + 1):
-                        put(x, yv, color)
-            put(x0, y, color)
-            prev = (x0, y)
+def find_gait(given):
+    """The gait binary that draws the plot: --gait, $GAIT, this checkout's
+    target/release/gait, or `gait` on PATH."""
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "target", "release", "gait")
+    for c in [given, os.environ.get("GAIT"), here, shutil.which("gait")]:
+        if c and os.path.isfile(c) and os.access(c, os.X_OK):
+            return c
+    return None
 
-    for p, (s, sc) in enumerate(panels):
-        ox, oy = (p % cols) * pw, (p // cols) * ph
-        axis = int(np.argmax(np.abs(sc["command"])))
-        ys = lambda v, oy=oy: oy + ph - 6 - int((min(max(v, lo), hi) - lo) / (hi - lo) * (ph - 12))
-        for g in np.arange(lo, hi + 1e-9, 0.5):
-            for x in range(ox + 4, ox + pw - 4):
-                put(x, ys(g), (225, 225, 225) if abs(g) > 1e-9 else (150, 150, 150))
-        line(ox, ys, traces[s, :, axis], (230, 180, 0))
-        if s in gait_traces:
-            line(ox, ys, gait_traces[s][:, 3 + axis], (40, 90, 220))
-        line(ox, ys, traces[s, :, 3 + axis], (200, 40, 40))
-    write_png(path, W, H, px)
+
+def velocity_plot(path, report_path, gait_eval, gait_bin):
+    """Commanded against actual velocity in MuJoCo and, given gait eval's
+    JSON, in gait: drawn by `gait plot sim2sim` (plotters, with a title, axes
+    and a legend). Returns an error message, or None."""
+    if gait_bin is None:
+        return "no gait binary to draw the plot (pass --gait or build it: cargo build --release)"
+    cmd = [gait_bin, "plot", "sim2sim", report_path, "--out", path]
+    if gait_eval:
+        cmd += ["--gait-eval", gait_eval]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    return None if done.returncode == 0 else f"{' '.join(cmd)}: {done.stderr.strip()}"
 
 
 def plain(x):
@@ -805,6 +778,8 @@ def main(argv=None):
                     help="PNG of commanded against actual velocity (default: POLICY_sim2sim.png beside the policy; "
                     "'' for none)")
     ap.add_argument("--out", default=None, help="write the JSON report here too")
+    ap.add_argument("--gait", default=None,
+                    help="the gait binary that draws the plot (default: $GAIT, target/release/gait, or gait on PATH)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                     help="processes to share the scenarios out over (default: every core)")
     args = ap.parse_args(argv)
@@ -838,16 +813,27 @@ def main(argv=None):
     report["meets_targets"] = all(c["ok"] for c in report["checks"])
     if gait is not None:
         report["gait"] = {k: gait[k] for k in ["lin_vel_error", "yaw_rate_error", "fall_rate", "push_survival"]}
-    plot = os.path.splitext(args.policy)[0] + "_sim2sim.png" if args.plot is None else args.plot
-    if plot:
-        velocity_plot(plot, listing, traces, gait)
-        report["plot"] = plot
+    report["trace_interval_s"] = TRACE_INTERVAL_S
+    report["velocity_traces"] = interval_means(traces, contract["control"]["dt"])
     report = plain(report)
     if args.out:
         tmp = args.out + ".tmp"
         with open(tmp, "w") as f:
             json.dump(report, f, indent=2)
         os.replace(tmp, args.out)
+    plot = os.path.splitext(args.policy)[0] + "_sim2sim.png" if args.plot is None else args.plot
+    plot_error = None
+    if plot:
+        with tempfile.TemporaryDirectory() as d:
+            report_path = args.out or os.path.join(d, "sim2sim.json")
+            if not args.out:
+                with open(report_path, "w") as f:
+                    json.dump(report, f)
+            plot_error = velocity_plot(plot, report_path, args.gait_eval, find_gait(args.gait))
+        if plot_error:
+            print(f"sim2sim_mujoco: no plot: {plot_error}", file=sys.stderr)
+        else:
+            report["plot"] = plot
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -858,8 +844,8 @@ def main(argv=None):
             f"PD at every {robot.m.opt.timestep * 1000:g} ms step"
         )
         print(table(report, gait, header))
-        if plot:
-            print(f"wrote {plot} (commanded yellow, gait blue, MuJoCo red)")
+        if plot and not plot_error:
+            print(f"wrote {plot}")
     return 0 if report["meets_targets"] else 1
 
 

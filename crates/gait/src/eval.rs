@@ -785,44 +785,30 @@ impl EvalReport {
     }
 }
 
-/// A PNG of commanded (yellow) against actual (blue) velocity over the
-/// episode, one panel per tracking scenario (3 × 3: forward 0.5 … 2.0,
-/// backward, strafe left and right, turn left and right): vx for forward
-/// and backward, vy for strafing, ωz for turning. Grey lines every 0.5
-/// (m/s or rad/s) from −1.25 to 2.5, the zero line brighter; time 0–20 s
-/// left to right. Means over the scenario's environments.
-pub fn velocity_plot(report: &EvalReport) -> Vec<u8> {
-    use crate::plot::{Canvas, Panel, BLUE, YELLOW};
-    const PANEL: (usize, usize) = (300, 200);
-    let mut canvas = Canvas::new(PANEL.0 * 3, PANEL.1 * 3);
-    let panels = report.scenarios.iter().enumerate().filter_map(|(i, r)| {
-        let component = if r.name.starts_with("strafe") {
-            1
-        } else if r.name.starts_with("turn") {
-            2
-        } else if r.name.starts_with("forward") || r.name.starts_with("backward") {
-            0
-        } else {
-            return None;
-        };
-        Some((i, component))
-    });
-    for (p, (s, comp)) in panels.enumerate().take(9) {
-        let trace = &report.traces[s];
-        let panel = Panel {
-            x: (p % 3) * PANEL.0 + 10,
-            y: (p / 3) * PANEL.1 + 10,
-            w: PANEL.0 - 20,
-            h: PANEL.1 - 20,
-            x_range: (0.0, trace.len() as f64),
-            y_range: (-1.25, 2.5),
-        };
-        canvas.grid(&panel, 0.5);
-        let series = |k: usize| trace.iter().enumerate().map(move |(t, v)| (t as f64, v[k]));
-        canvas.line(&panel, series(comp), YELLOW);
-        canvas.line(&panel, series(comp + 3), BLUE);
-    }
-    canvas.to_png()
+/// A PNG of commanded against actual velocity over the episode, one panel
+/// per scenario that commands a velocity, the commanded component of each
+/// (vx, vy or ωz); means over the scenario's environments.
+pub fn velocity_plot(report: &EvalReport) -> anyhow::Result<Vec<u8>> {
+    let dt = |n: usize| report.episode_s / n.max(1) as f64;
+    let scenarios: Vec<_> = report
+        .scenarios
+        .iter()
+        .zip(&report.traces)
+        .map(|(r, trace)| crate::plot::ScenarioTraces {
+            name: r.name.clone(),
+            command: [r.command[0], r.command[1], r.command[2]],
+            dt: dt(trace.len()),
+            commanded: trace.clone(),
+            actual: vec![("gait".into(), crate::plot::GAIT, trace.clone())],
+        })
+        .collect();
+    crate::plot::velocity_figure(
+        &format!(
+            "gait eval: commanded and actual velocity, mean of {} environments ({})",
+            report.envs_per_scenario, report.checkpoint
+        ),
+        &scenarios,
+    )
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@ mod dynamics_cmd;
 mod env_cmd;
 mod eval;
 mod plot;
+mod plot_cmd;
 mod robot_cmd;
 mod train;
 
@@ -55,6 +56,10 @@ enum Command {
     /// Test a checkpoint on a fixed, seeded set of commands, pushes and
     /// jumps: a table, eval.json and eval_velocity.png.
     Eval(EvalArgs),
+    /// Redraw a figure from its files: a run's learning curve, an eval's
+    /// velocity panels, or the sim-to-sim comparison.
+    #[command(subcommand)]
+    Plot(plot_cmd::PlotCommand),
     /// Run the robot live in real time and serve a page to drive it from a
     /// browser (W/S, A/D, Q/E, J; pushes and mouse drags; live plots).
     Play(PlayArgs),
@@ -498,6 +503,7 @@ fn main() -> Result<()> {
         Command::Play(args) => play(&args)?,
         Command::Train(args) => train_cmd(&args)?,
         Command::Eval(args) => eval_cmd(&args)?,
+        Command::Plot(cmd) => println!("wrote {}", plot_cmd::run(&cmd)?.display()),
         Command::Bench(BenchCommand::Sim { robot, json }) => {
             let model = robot.load()?;
             print!("{}", bench::sim(&model, json)?);
@@ -754,7 +760,7 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
     let png_path = out.join(format!("eval_{stem}_velocity.png"));
     gait_learner::checkpoint::write_atomic(&json_path, json.as_bytes())
         .with_context(|| format!("cannot write {}", json_path.display()))?;
-    gait_learner::checkpoint::write_atomic(&png_path, &eval::velocity_plot(&report))
+    gait_learner::checkpoint::write_atomic(&png_path, &eval::velocity_plot(&report)?)
         .with_context(|| format!("cannot write {}", png_path.display()))?;
     if args.json {
         println!("{json}");

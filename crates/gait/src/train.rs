@@ -882,10 +882,20 @@ impl Trainer {
     /// from `metrics.csv`); returns the checkpoint's path.
     pub fn save(&self) -> Result<PathBuf> {
         let csv = std::fs::read_to_string(self.log.csv_file()).unwrap_or_default();
-        if let Some(png) = crate::plot::learning_curve(&csv) {
-            let path = self.run_dir.join("learning_curve.png");
-            gait_learner::checkpoint::write_atomic(&path, &png)
-                .with_context(|| format!("cannot write {}", path.display()))?;
+        let run = self
+            .run_dir
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy();
+        // The plot is a convenience: a failure to draw it must not cost the checkpoint.
+        match crate::plot::learning_curve(&csv, &run) {
+            Ok(Some(png)) => {
+                let path = self.run_dir.join("learning_curve.png");
+                gait_learner::checkpoint::write_atomic(&path, &png)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            Ok(None) => {}
+            Err(e) => tracing::warn!("learning_curve.png not drawn: {e:#}"),
         }
         let path = checkpoint_path(&self.run_dir, self.iteration);
         let extra = BTreeMap::from([

@@ -110,9 +110,64 @@ fn train_resume_and_eval_the_tiny_preset() {
         assert!(report[key].as_f64().unwrap().is_finite(), "{key}");
     }
     assert!(dir.join("eval_model_4.json").exists());
-    let png = std::fs::read(dir.join("eval_model_4_velocity.png")).unwrap();
-    assert_eq!(&png[1..4], b"PNG");
+    let (w, h) = png_size(&dir.join("eval_model_4_velocity.png"));
+    // 3 columns of 400 px; one row of 270 px per 3 velocity scenarios and a title.
+    assert_eq!(w, 1200);
+    assert!(h > 270 * 3 && (h - 34) % 270 == 0, "{h}");
+    // `gait plot` redraws both figures from the files (eval's 0.2 s traces).
+    let redrawn = dir.join("redrawn.png");
+    run_ok(
+        gait()
+            .args(["plot", "eval"])
+            .arg(dir.join("eval_model_4.json"))
+            .arg("-o")
+            .arg(&redrawn),
+    );
+    assert_eq!(png_size(&redrawn), (w, h));
+    run_ok(
+        gait()
+            .args(["plot", "curve"])
+            .arg(&dir)
+            .arg("-o")
+            .arg(&redrawn),
+    );
+    assert_eq!(
+        png_size(&redrawn).0,
+        3 * 460,
+        "return, length and tracking panels"
+    );
+    // A file that is not an eval report is named, with what it lacks.
+    let bad = dir.join("config.toml");
+    let out = gait().args(["plot", "eval"]).arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("config.toml") && err.contains("not JSON"),
+        "{err}"
+    );
+    let metrics_only = dir.join("eval_model_4.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&metrics_only).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("velocity_traces");
+    let stripped = dir.join("stripped.json");
+    std::fs::write(&stripped, v.to_string()).unwrap();
+    let out = gait()
+        .args(["plot", "eval"])
+        .arg(&stripped)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("stripped.json") && err.contains("velocity_traces"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+    let info = decoder.read_info().unwrap().info().clone();
+    (info.width, info.height)
 }
 
 #[test]

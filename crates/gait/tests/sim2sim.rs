@@ -145,7 +145,10 @@ fn sim2sim_refuses_bad_input_and_stands_like_gait() {
         .arg(&onnx)
         .arg("--mjcf")
         .arg(&scene)
-        .args(["--envs", "1", "--json"])
+        .args(["--envs", "1", "--json", "--gait"])
+        .arg(env!("CARGO_BIN_EXE_gait"))
+        .arg("--gait-eval")
+        .arg(dir.join("eval_model_1.json"))
         .output()
         .unwrap();
     // Standing still misses the tracking targets: exit 1, with a report.
@@ -175,5 +178,19 @@ fn sim2sim_refuses_bad_input_and_stands_like_gait() {
             .unwrap()
     };
     assert_eq!((stand(&gait), stand(&mj)), (0.0, 0.0));
+    // The plot: `gait plot sim2sim` drew both simulators' traces, a panel
+    // per velocity scenario, from the report's 0.2 s traces.
+    let traces = mj["velocity_traces"].as_array().unwrap();
+    assert_eq!(traces.len(), mj["scenarios"].as_array().unwrap().len());
+    assert_eq!(
+        traces[0].as_array().unwrap().len(),
+        100,
+        "20 s in 0.2 s means"
+    );
+    let plot = mj["plot"].as_str().expect("a plot in the report");
+    let png = std::fs::read(plot).unwrap();
+    let decoder = png::Decoder::new(std::io::Cursor::new(&png));
+    let info = decoder.read_info().unwrap().info().clone();
+    assert_eq!(info.width, 3 * 400, "three columns of panels");
     let _ = std::fs::remove_dir_all(&dir);
 }
