@@ -43,5 +43,5 @@ pub mod tree;
 
 pub use batch::{Batch, BatchError, Single};
 pub use real::{F32x8, F64x4, Real, Scalar};
-pub use sim::{Sim, SimConfig, SimError};
+pub use sim::{Sim, SimConfig, SimError, STAGES};
 pub use tree::Tree;

@@ -730,7 +730,7 @@ impl<T: Real> Sim<T> {
             let mut s = scratch[thread].lock().expect("scratch lock");
             pack.body_contact.iter_mut().for_each(|x| *x = T::zero());
             for i in 0..substeps {
-                substep(c, &mut s, pack, i);
+                substep(c, &mut s, pack, i, &mut NoClock);
             }
         };
         if self.pool.current_num_threads() == 1 || self.packs.len() <= 2 {
@@ -740,7 +740,31 @@ impl<T: Real> Sim<T> {
             self.pool
                 .install(|| packs.par_iter_mut().with_min_len(2).for_each(work));
         }
-        // Flag worlds whose state is no longer finite.
+        self.flag_nonfinite();
+    }
+
+    /// [`Sim::step`] on the calling thread alone, timing each stage of the
+    /// substep ([`STAGES`]): seconds per stage, summed over every pack and
+    /// substep. The same arithmetic as `step` (the results are identical);
+    /// for `gait bench sim`, which reports where a substep's time goes.
+    pub fn step_timed(&mut self) -> [f64; STAGES.len()] {
+        let mut clock = Laps::default();
+        let substeps = self.config.substeps;
+        let mut s = self.scratch[0].lock().expect("scratch lock");
+        for pack in self.packs.iter_mut() {
+            pack.body_contact.iter_mut().for_each(|x| *x = T::zero());
+            for i in 0..substeps {
+                clock.start();
+                substep(&self.consts, &mut s, pack, i, &mut clock);
+            }
+        }
+        drop(s);
+        self.flag_nonfinite();
+        clock.seconds
+    }
+
+    /// Flags worlds whose state is no longer finite.
+    fn flag_nonfinite(&mut self) {
         for w in 0..self.worlds {
             let (pack, lane) = Self::locate(w);
             let pk = &self.packs[pack];
@@ -922,7 +946,61 @@ impl<T: Real> Pack<T> {
 /// One substep of one pack, in MuJoCo's order (`mj_step`): what depends on
 /// position, then on velocity, the actuators' and passive forces, collision,
 /// the constraint rows and their solve, then the semi-implicit integration.
-fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T>, index: usize) {
+/// The stages of a substep, in order, as [`Sim::step_timed`] reports them.
+pub const STAGES: [&str; 8] = [
+    "kinematics and mass matrix",
+    "bias forces",
+    "actuation and passive forces",
+    "unconstrained acceleration",
+    "collision",
+    "constraint rows",
+    "constraint solve",
+    "integration",
+];
+
+/// What a substep tells about its stages' ends: nothing in `step`.
+trait StageClock {
+    /// Stage `k` of [`STAGES`] has just ended.
+    fn lap(&mut self, k: usize);
+}
+
+struct NoClock;
+
+impl StageClock for NoClock {
+    #[inline(always)]
+    fn lap(&mut self, _: usize) {}
+}
+
+/// Seconds per stage, accumulated.
+#[derive(Default)]
+struct Laps {
+    last: Option<std::time::Instant>,
+    seconds: [f64; STAGES.len()],
+}
+
+impl Laps {
+    fn start(&mut self) {
+        self.last = Some(std::time::Instant::now());
+    }
+}
+
+impl StageClock for Laps {
+    fn lap(&mut self, k: usize) {
+        let now = std::time::Instant::now();
+        if let Some(last) = self.last {
+            self.seconds[k] += (now - last).as_secs_f64();
+        }
+        self.last = Some(now);
+    }
+}
+
+fn substep<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    pack: &mut Pack<T>,
+    index: usize,
+    clock: &mut impl StageClock,
+) {
     let Pack {
         q,
         v,
@@ -959,19 +1037,27 @@ fn substep<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, pack: &mut Pack<T
     };
 
     fwd_position(c, s, q, armature_delta);
+    clock.lap(0);
     fwd_velocity(c, s, v);
+    clock.lap(1);
     fwd_actuation(c, s, q, v, &actuators, torque);
     if *any_external {
         apply_external_wrenches(c, s, external);
     }
+    clock.lap(2);
     smooth_acceleration(c, s);
+    clock.lap(3);
     find_contacts(c, s);
+    clock.lap(4);
     s.rows.n = 0;
     *contacts = contact_rows(c, s, v, mu, body_contact);
     joint_rows(c, s, q, v, frictionloss);
+    clock.lap(5);
     solve_constraints(c, s, warm);
+    clock.lap(6);
     integrate(c, s, q, v, damping);
     *dropped += s.dropped;
+    clock.lap(7);
 }
 
 /// What the actuation stage reads of a pack: the PD targets before and after

@@ -58,6 +58,28 @@ fn thread_count_does_not_change_the_numbers() {
     assert_ne!(a.q(0), a.q(99));
 }
 
+/// The timed step (`gait bench sim`'s stage breakdown) is the same
+/// arithmetic as the step: identical states, and every stage takes time.
+#[test]
+fn the_timed_step_gives_the_same_numbers_and_times_every_stage() {
+    let mut a = dropped::<F32x8>(20, 2, 5);
+    let mut b = dropped::<F32x8>(20, 2, 5);
+    let mut total = [0.0; gait_sim::STAGES.len()];
+    for _ in 0..10 {
+        a.step();
+        for (t, x) in total.iter_mut().zip(b.step_timed()) {
+            *t += x;
+        }
+    }
+    for w in 0..20 {
+        assert_eq!(a.q(w), b.q(w), "world {w}");
+        assert_eq!(a.v(w), b.v(w), "world {w}");
+    }
+    for (name, t) in gait_sim::STAGES.iter().zip(total) {
+        assert!(t > 0.0, "{name}: {t} s");
+    }
+}
+
 fn free_box() -> Model {
     gait_model::load_file(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/box.urdf"),

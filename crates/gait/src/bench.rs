@@ -287,14 +287,19 @@ struct SimReport {
     /// MuJoCo's time per substep over gait's core time per world-substep
     /// (f32, 4096 worlds, 1 thread).
     ratio_per_core_vs_mujoco: Option<f64>,
+    /// Where the time goes (4096 worlds, 1 thread, timed stage by stage).
+    stages: Vec<StageRow>,
 }
 
-fn bench_sim_one(
+/// `worlds` standing Go2s and eight sets of random PD targets around the
+/// standing pose, one per policy step (drawn beforehand, so that the timing
+/// is the simulator's).
+fn bench_worlds(
     model: &Model,
     config: &SimConfig,
     worlds: usize,
     threads: usize,
-) -> Result<(SimRow, usize)> {
+) -> Result<(Sim<F32x8>, Vec<Vec<f32>>)> {
     let mut sim = Sim::<F32x8>::new(model, config.clone(), worlds, threads)?;
     let stand: Vec<f64> = gait_model::builtin::go2_default_pose(model);
     let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
@@ -304,8 +309,6 @@ fn bench_sim_one(
     for w in 0..worlds {
         sim.set_state(w, &q, &zeros);
     }
-    // Random PD targets around the standing pose, fresh every policy step
-    // (drawn beforehand, so that the timing is the simulator's).
     let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
     let target_sets: Vec<Vec<f32>> = (0..8)
         .map(|_| {
@@ -320,6 +323,16 @@ fn bench_sim_one(
                 .collect()
         })
         .collect();
+    Ok((sim, target_sets))
+}
+
+fn bench_sim_one(
+    model: &Model,
+    config: &SimConfig,
+    worlds: usize,
+    threads: usize,
+) -> Result<(SimRow, usize)> {
+    let (mut sim, target_sets) = bench_worlds(model, config, worlds, threads)?;
     let mut n = 0usize;
     let per_step = median_call_time(|| {
         sim.set_all_targets(&target_sets[n % target_sets.len()]);
@@ -339,6 +352,45 @@ fn bench_sim_one(
         },
         sim.memory_per_world(),
     ))
+}
+
+/// Where a substep's time goes: each stage's core time per world-substep
+/// (µs; medians over 15 timed steps on one thread, after 5 untimed).
+fn stage_times(model: &Model, config: &SimConfig, worlds: usize) -> Result<Vec<StageRow>> {
+    let (mut sim, target_sets) = bench_worlds(model, config, worlds, 1)?;
+    let mut samples: Vec<[f64; gait_sim::STAGES.len()]> = Vec::new();
+    for n in 0..20 {
+        sim.set_all_targets(&target_sets[n % target_sets.len()]);
+        let t = sim.step_timed();
+        if n >= 5 {
+            samples.push(t);
+        }
+    }
+    let per = 1e6 / (worlds * config.substeps) as f64;
+    let medians: Vec<f64> = (0..gait_sim::STAGES.len())
+        .map(|k| {
+            let mut v: Vec<f64> = samples.iter().map(|t| t[k]).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2] * per
+        })
+        .collect();
+    let total: f64 = medians.iter().sum();
+    Ok(gait_sim::STAGES
+        .iter()
+        .zip(medians)
+        .map(|(name, us)| StageRow {
+            stage: name,
+            us_per_world_substep: us,
+            share: us / total,
+        })
+        .collect())
+}
+
+#[derive(Serialize)]
+struct StageRow {
+    stage: &'static str,
+    us_per_world_substep: f64,
+    share: f64,
 }
 
 pub fn sim(model: &Model, json: bool) -> Result<String> {
@@ -367,6 +419,8 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         rows.push(row);
         progress.inc(1);
     }
+    progress.set_message("stages");
+    let stages = stage_times(model, &config, 4096)?;
     progress.set_message("MuJoCo");
     let mujoco = run_python(
         model,
@@ -394,6 +448,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         mujoco: mujoco.as_ref().ok().cloned(),
         mujoco_not_measured: mujoco.err(),
         rows,
+        stages,
     };
     if json {
         return Ok(serde_json::to_string_pretty(&report)?);
@@ -425,6 +480,19 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         "memory per world (4096 worlds): {} bytes",
         report.memory_bytes_per_world
     )?;
+    writeln!(
+        s,
+        "where a substep's time goes (4096 worlds, 1 thread, each stage timed):"
+    )?;
+    for r in &report.stages {
+        writeln!(
+            s,
+            "  {:<30} {:>7.3} µs/world-substep {:>5.1} %",
+            r.stage,
+            r.us_per_world_substep,
+            100.0 * r.share
+        )?;
+    }
     match (&report.mujoco, &report.mujoco_not_measured) {
         (Some(m), _) => {
             writeln!(
@@ -459,13 +527,92 @@ struct LearnRow {
     torch_inference_4096_ms: Option<f64>,
     /// PyTorch's time over gait's for the learning iteration (> 1: gait is faster).
     ratio_vs_pytorch: Option<f64>,
+    /// The matrix products' flops (6 per weight per sample per epoch:
+    /// forward, and the input and weight gradients) over the time.
+    gflop_per_s: f64,
+    torch_gflop_per_s: Option<f64>,
+    /// `gflop_per_s` over the f32 peak of `threads` cores.
+    f32_peak_fraction: Option<f64>,
 }
 
 #[derive(Serialize)]
 struct LearnReport {
     what: &'static str,
+    cpu: CpuPeak,
     rows: Vec<LearnRow>,
     torch_not_measured: Option<String>,
+}
+
+/// This CPU's arithmetic peak per core, from its clock and vector units.
+#[derive(Serialize, Clone)]
+pub struct CpuPeak {
+    pub ghz: Option<f64>,
+    /// f32 flops per cycle: 2 FMA ports × lanes × 2 (AVX-512: 64; AVX2: 32).
+    pub f32_flop_per_cycle: f64,
+    /// bf16 flops per cycle with AMX tiles (1024), when present.
+    pub amx_bf16_flop_per_cycle: Option<f64>,
+}
+
+impl CpuPeak {
+    /// Read from /proc/cpuinfo (Linux); the clock is unknown elsewhere.
+    pub fn detect() -> Self {
+        let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        let field = |name: &str| {
+            info.lines()
+                .find(|l| l.starts_with(name))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|v| v.trim().to_string())
+        };
+        let ghz = field("cpu MHz")
+            .and_then(|v| v.parse::<f64>().ok())
+            .map(|mhz| mhz / 1e3);
+        let flags = field("flags").unwrap_or_default();
+        let has = |f: &str| flags.split_whitespace().any(|x| x == f);
+        let f32_flop_per_cycle = if has("avx512f") {
+            64.0
+        } else if has("fma") {
+            32.0
+        } else {
+            8.0
+        };
+        Self {
+            ghz,
+            f32_flop_per_cycle,
+            amx_bf16_flop_per_cycle: has("amx_bf16").then_some(1024.0),
+        }
+    }
+    /// f32 GFLOP/s of one core.
+    pub fn f32_gflops(&self) -> Option<f64> {
+        self.ghz.map(|g| g * self.f32_flop_per_cycle)
+    }
+    pub fn describe(&self) -> String {
+        match self.ghz {
+            None => "CPU clock unknown: no peak".into(),
+            Some(g) => {
+                let mut s = format!(
+                    "CPU at {g:.2} GHz: f32 peak {:.0} GFLOP/s per core ({} flop/cycle",
+                    g * self.f32_flop_per_cycle,
+                    self.f32_flop_per_cycle
+                );
+                if self.f32_flop_per_cycle == 64.0 {
+                    s.push_str(": AVX-512, 2 FMA ports");
+                }
+                s.push(')');
+                if let Some(b) = self.amx_bf16_flop_per_cycle {
+                    s.push_str(&format!("; AMX-BF16 peak {:.0} GFLOP/s per core", g * b));
+                }
+                s
+            }
+        }
+    }
+}
+
+/// Weights of an MLP's matrices (biases aside).
+fn mlp_weights(input: usize, hidden: &[usize], output: usize) -> usize {
+    let mut dims = vec![input];
+    dims.extend(hidden);
+    dims.push(output);
+    dims.windows(2).map(|w| w[0] * w[1]).sum()
 }
 
 fn run_torch(args: &[String]) -> std::result::Result<serde_json::Value, String> {
@@ -510,6 +657,7 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
             .progress_chars("=> "),
     );
     progress.set_prefix("bench learn");
+    let cpu = CpuPeak::detect();
     let mut rows = Vec::new();
     let mut torch_error = None;
     for (name, hidden) in &networks {
@@ -553,14 +701,18 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
                     (None, None)
                 }
             };
+            let row_samples = if quick {
+                samples / minibatches
+            } else {
+                samples
+            };
+            // Actor and critic (the critic here sees the same observations).
+            let weights = mlp_weights(obs, hidden, actions) + mlp_weights(obs, hidden, 1);
+            let gflop = 6.0 * (weights * row_samples * epochs) as f64 / 1e9;
             rows.push(LearnRow {
                 network: name.to_string(),
                 threads,
-                samples: if quick {
-                    samples / minibatches
-                } else {
-                    samples
-                },
+                samples: row_samples,
                 epochs,
                 mini_batches: if quick { 1 } else { minibatches },
                 learn_iteration_s: learn_s,
@@ -568,6 +720,11 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
                 torch_learn_iteration_s: torch_learn,
                 torch_inference_4096_ms: torch_infer.map(|x| x * 1e3),
                 ratio_vs_pytorch: torch_learn.map(|t| t / learn_s),
+                gflop_per_s: gflop / learn_s,
+                torch_gflop_per_s: torch_learn.map(|t| gflop / t),
+                f32_peak_fraction: cpu
+                    .f32_gflops()
+                    .map(|p| gflop / learn_s / (p * threads as f64)),
             });
             progress.inc(1);
         }
@@ -579,6 +736,7 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
         } else {
             "one learning iteration: 5 epochs × 1 mini-batch of 204,800 samples"
         },
+        cpu,
         rows,
         torch_not_measured: torch_error,
     };
@@ -637,25 +795,40 @@ fn learn_table(report: &LearnReport) -> Result<String> {
         "PPO learning ({}); rollout inference over 4096 observations",
         report.what
     )?;
+    writeln!(s, "{}", report.cpu.describe())?;
     writeln!(
         s,
-        "{:<20} {:>7} {:>12} {:>14} {:>12} {:>14} {:>10}",
-        "network", "threads", "learn s", "infer ms", "torch s", "torch infer", "ratio"
+        "{:<20} {:>7} {:>9} {:>9} {:>9} {:>9} {:>12} {:>11} {:>7}",
+        "network",
+        "threads",
+        "learn s",
+        "GFLOP/s",
+        "% peak",
+        "infer ms",
+        "torch s",
+        "torch GF/s",
+        "ratio"
     )?;
     for r in &report.rows {
         let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
         writeln!(
             s,
-            "{:<20} {:>7} {:>12.3} {:>14.2} {:>12} {:>14} {:>10}",
+            "{:<20} {:>7} {:>9.3} {:>9.1} {:>9} {:>9.2} {:>12} {:>11} {:>7}",
             r.network,
             r.threads,
             r.learn_iteration_s,
+            r.gflop_per_s,
+            opt(r.f32_peak_fraction.map(|f| 100.0 * f), 1),
             r.inference_4096_ms,
             opt(r.torch_learn_iteration_s, 3),
-            opt(r.torch_inference_4096_ms, 2),
+            opt(r.torch_gflop_per_s, 1),
             opt(r.ratio_vs_pytorch, 2)
         )?;
     }
+    writeln!(
+        s,
+        "GFLOP/s: the matrix products' flops (6 per weight per sample per epoch) over the time; % peak: of the f32 peak of the threads' cores"
+    )?;
     if let Some(why) = &report.torch_not_measured {
         writeln!(s, "PyTorch: not measured: {why}")?;
     }
@@ -773,4 +946,33 @@ pub fn train(iterations: usize, json: bool) -> Result<String> {
          earlier and quoted, not re-measured in this run."
     )?;
     Ok(String::from_utf8(s)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_mlp_counts_its_weight_matrices() {
+        // 48·512 + 512·256 + 256·128 + 128·12, by hand.
+        assert_eq!(mlp_weights(48, &[512, 256, 128], 12), 189_952);
+        assert_eq!(mlp_weights(3, &[], 2), 6);
+    }
+
+    #[test]
+    fn the_peak_is_clock_times_flops_per_cycle() {
+        let cpu = CpuPeak {
+            ghz: Some(2.6),
+            f32_flop_per_cycle: 64.0,
+            amx_bf16_flop_per_cycle: Some(1024.0),
+        };
+        assert!((cpu.f32_gflops().unwrap() - 166.4).abs() < 1e-9);
+        let text = cpu.describe();
+        assert!(
+            text.contains("166 GFLOP/s") && text.contains("AMX-BF16 peak 2662"),
+            "{text}"
+        );
+        let unknown = CpuPeak { ghz: None, ..cpu };
+        assert!(unknown.f32_gflops().is_none());
+    }
 }
