@@ -1196,7 +1196,8 @@ fn add_rewards(
         total += step_value;
     }
     // The apex bonus is paid once, not per second; it counts as take-off reward.
-    if jc.apex_weight != 0.0 && jump::took_off(before, &e.jump) {
+    if (jc.apex_weight != 0.0 || jc.takeoff_speed_weight != 0.0) && jump::took_off(before, &e.jump)
+    {
         let bonus = jump::apex_bonus(&e.jump, jc);
         e.terms[TAKEOFF_TERM] += bonus;
         total += bonus;

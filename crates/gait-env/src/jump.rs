@@ -76,6 +76,14 @@ pub struct JumpConfig {
     /// Pay the apex bonus only for a take-off in which every foot left the
     /// ground: a jump, not a stretch of the legs (false in the seed).
     pub apex_needs_flight: bool,
+    /// Take-off speed bonus, paid once when the take-off ends:
+    /// `w min(v_peak / v_needed, 1)`, with `v_peak` the fastest upward
+    /// speed of the take-off and `v_needed = √(2 g (h_jump − h_start))` the
+    /// speed a ballistic rise from the take-off's start height needs to
+    /// reach the commanded apex. It pays for the push that a jump needs and
+    /// a slow stretch lacks, and grows smoothly from a stretch to a jump
+    /// (0 in the seed).
+    pub takeoff_speed_weight: f64,
     /// Landing: soft-landing weight (per second) and speed σ.
     pub landing_weight: f64,
     pub landing_sigma: f64,
@@ -107,6 +115,7 @@ impl Default for JumpConfig {
             apex_weight: 0.0,
             apex_sigma: 0.1,
             apex_needs_flight: false,
+            takeoff_speed_weight: 0.0,
             landing_weight: 10.0,
             landing_sigma: 0.5,
             prepare_penalty_scale: 0.1,
@@ -134,6 +143,10 @@ pub struct JumpState {
     pub peak: f64,
     /// Whether every foot has been off the ground in this take-off.
     pub flew: bool,
+    /// The base height when the take-off began (m).
+    pub start: f64,
+    /// The fastest upward base speed of this take-off so far (m/s).
+    pub vz_peak: f64,
 }
 
 /// What the machine reads of the robot each step.
@@ -177,12 +190,25 @@ pub fn took_off(before: &JumpState, after: &JumpState) -> bool {
     before.phase == JumpPhase::TakeOff && after.phase != JumpPhase::TakeOff
 }
 
-/// The apex bonus the take-off that just ended in `s` earns (once per jump).
+/// Standard gravity (m/s²), for the take-off speed a jump needs.
+const G: f64 = 9.81;
+
+/// The bonuses the take-off that just ended in `s` earns (once per jump):
+/// the apex bonus and the take-off speed bonus.
 pub fn apex_bonus(s: &JumpState, cfg: &JumpConfig) -> f64 {
-    if cfg.apex_weight == 0.0 || (cfg.apex_needs_flight && !s.flew) {
-        return 0.0;
-    }
-    crate::rewards::apex(s.apex, s.peak, cfg.apex_sigma, cfg.apex_weight)
+    let apex = if cfg.apex_weight == 0.0 || (cfg.apex_needs_flight && !s.flew) {
+        0.0
+    } else {
+        crate::rewards::apex(s.apex, s.peak, cfg.apex_sigma, cfg.apex_weight)
+    };
+    let speed = if cfg.takeoff_speed_weight == 0.0 {
+        0.0
+    } else {
+        // At least 1 cm to rise, so a start above the apex asks for a hop.
+        let needed = (2.0 * G * (s.apex - s.start).max(0.01)).sqrt();
+        cfg.takeoff_speed_weight * (s.vz_peak.max(0.0) / needed).min(1.0)
+    };
+    apex + speed
 }
 
 /// Advances the machine by `dt` (pure).
@@ -203,11 +229,13 @@ pub fn step(state: JumpState, inputs: &JumpInputs, cfg: &JumpConfig, dt: f64) ->
             if s.in_phase >= cfg.prepare_s {
                 enter(&mut s, JumpPhase::TakeOff);
                 s.peak = inputs.height;
+                s.start = inputs.height;
             }
         }
         JumpPhase::TakeOff => {
             s.rose |= inputs.vz > cfg.rise_speed;
             s.flew |= inputs.feet_on_ground == 0;
+            s.vz_peak = s.vz_peak.max(inputs.vz);
             s.peak = s.peak.max(inputs.height);
             let touchdown = s.rose && inputs.vz <= 0.0 && inputs.feet_on_ground > 0;
             let never_rose = !s.rose && s.in_phase >= cfg.takeoff_s;
@@ -271,9 +299,39 @@ mod tests {
         assert!((apex_bonus(&jumped, &cfg) - expected).abs() < 1e-12);
         let ungated = JumpConfig {
             apex_needs_flight: false,
+            takeoff_speed_weight: 0.0,
             ..cfg.clone()
         };
         assert!((apex_bonus(&stretched, &ungated) - expected).abs() < 1e-12);
+    }
+
+    /// The take-off speed bonus: `w min(v_peak / √(2 g (apex − start)), 1)`.
+    #[test]
+    fn the_takeoff_speed_bonus_pays_for_the_push_a_jump_needs() {
+        let cfg = JumpConfig {
+            prepare_s: 0.0,
+            apex_weight: 0.0,
+            takeoff_speed_weight: 4.0,
+            ..JumpConfig::default()
+        };
+        let mut s = JumpState::default();
+        s.trigger(0.5);
+        let inputs = |vz: f64, height: f64| JumpInputs {
+            vz,
+            height,
+            speed: vz.abs(),
+            feet_on_ground: 4,
+        };
+        s = step(s, &inputs(0.0, 0.3), &cfg, 0.02);
+        assert_eq!((s.phase, s.start), (JumpPhase::TakeOff, 0.3));
+        s = step(s, &inputs(0.8, 0.32), &cfg, 0.02);
+        s = step(s, &inputs(0.6, 0.34), &cfg, 0.02);
+        assert_eq!(s.vz_peak, 0.8);
+        // v_needed = √(2 · 9.81 · 0.2) = 1.981 m/s.
+        let expected = 4.0 * 0.8 / (2.0f64 * 9.81 * 0.2).sqrt();
+        assert!((apex_bonus(&s, &cfg) - expected).abs() < 1e-12);
+        s.vz_peak = 3.0;
+        assert_eq!(apex_bonus(&s, &cfg), 4.0, "capped at the weight");
     }
 
     /// A scripted jump: crouch, push off, rise, fall, touch down, settle.

@@ -197,6 +197,13 @@ fn describe_task(s: &mut String, cfg: &EnvConfig) {
             }
         );
     }
+    if j.takeoff_speed_weight != 0.0 {
+        let _ = writeln!(
+            s,
+            "  + take-off speed   {:>9} min(v_peak / √(2 g (h_jump − h_start)), 1), once per jump",
+            j.takeoff_speed_weight
+        );
+    }
     let _ = writeln!(
         s,
         "  jump_landing       {:>9} exp(−‖v‖²/σ²), σ {}",
