@@ -35,6 +35,36 @@ pub struct Geom {
     pub shape: Shape,
     /// Index of its first slot.
     pub first_slot: usize,
+    /// Radius of the smallest sphere about its origin that holds it (m).
+    pub bound: f64,
+}
+
+/// The radius of the sphere about a shape's origin that holds it.
+pub fn bounding_radius(shape: &Shape) -> f64 {
+    match *shape {
+        Shape::Sphere { radius } => radius,
+        Shape::Capsule { radius, length } => radius + 0.5 * length,
+        Shape::Box { size } => 0.5 * (size.x * size.x + size.y * size.y + size.z * size.z).sqrt(),
+        Shape::Cylinder { radius, length } => (radius * radius + 0.25 * length * length).sqrt(),
+    }
+}
+
+/// Whether a geom on a body at `body` (world) is clear of the ground in
+/// every lane: its bounding sphere above the plane. Then none of its slots
+/// can be active and the narrow phase is skipped (a broad phase: most of
+/// a standing robot is well above the ground).
+#[inline(always)]
+pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain) -> bool {
+    let Terrain::Plane { height } = *terrain;
+    let r = &body.rot.0[2];
+    let p = geom.pos;
+    let z = r[0] * T::from_f64(p[0])
+        + r[1] * T::from_f64(p[1])
+        + r[2] * T::from_f64(p[2])
+        + body.pos.0[2];
+    !(z - T::from_f64(height + geom.bound))
+        .negative_mask()
+        .any_positive()
 }
 
 /// The number of contact slots a shape has.
@@ -64,6 +94,7 @@ pub fn compile_geoms(model: &Model) -> (Vec<Geom>, usize) {
                 pos: c.placement.translation.to_array(),
                 shape: c.shape,
                 first_slot: slots,
+                bound: bounding_radius(&c.shape),
             };
             slots += slots_of(&c.shape);
             g

@@ -1180,14 +1180,15 @@ fn smooth_acceleration<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
 /// in some lane (up to `max_contacts`; the rest are counted as dropped).
 fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
     for g in &c.geoms {
-        let pose = collision::geom_pose(g, &s.dynamics.world[g.body]);
+        let body = &s.dynamics.world[g.body];
         let n = collision::slots_of(&g.shape);
-        collision::candidates(
-            g,
-            &pose,
-            &c.terrain,
-            &mut s.candidates[g.first_slot..g.first_slot + n],
-        );
+        let out = &mut s.candidates[g.first_slot..g.first_slot + n];
+        if collision::clear_of_ground(g, body, &c.terrain) {
+            out.iter_mut().for_each(|slot| slot.active = T::zero());
+            continue;
+        }
+        let pose = collision::geom_pose(g, body);
+        collision::candidates(g, &pose, &c.terrain, out);
     }
     s.active.clear();
     s.dropped = 0;

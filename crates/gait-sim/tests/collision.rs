@@ -3,7 +3,9 @@
 //! surfaces, at most four points for a box or a cylinder).
 
 use gait_model::{Pose, Shape};
-use gait_sim::collision::{candidates, geom_pose, slots_of, Candidate, Geom, Terrain};
+use gait_sim::collision::{
+    bounding_radius, candidates, clear_of_ground, geom_pose, slots_of, Candidate, Geom, Terrain,
+};
 use gait_sim::spatial::{Xform, M3, V3};
 use glam::{DMat3, DVec3};
 
@@ -14,6 +16,7 @@ fn geom(shape: Shape) -> Geom {
         pos: [0.0; 3],
         shape,
         first_slot: 0,
+        bound: bounding_radius(&shape),
     }
 }
 
@@ -148,4 +151,61 @@ fn a_standing_cylinder_touches_at_four_rim_points_and_a_lying_one_along_a_line()
             && ends.iter().any(|x| (x + 0.15).abs() < 1e-9),
         "{ends:?}"
     );
+}
+
+/// The broad phase never skips a geom that touches: over poses swept
+/// through the ground, whenever `clear_of_ground` says so the narrow phase
+/// finds nothing, and it says so once the bounding sphere is above.
+#[test]
+fn the_broad_phase_skips_only_geoms_clear_of_the_ground() {
+    let shapes = [
+        Shape::Sphere { radius: 0.02 },
+        Shape::Capsule {
+            radius: 0.03,
+            length: 0.2,
+        },
+        Shape::Box {
+            size: DVec3::new(0.3, 0.1, 0.05),
+        },
+        Shape::Cylinder {
+            radius: 0.05,
+            length: 0.04,
+        },
+    ];
+    // Hand-derived radii: r; r + L/2; half the diagonal; √(r² + (L/2)²).
+    let radii = [
+        0.02,
+        0.13,
+        0.5 * (0.09f64 + 0.01 + 0.0025).sqrt(),
+        (0.0025f64 + 0.0004).sqrt(),
+    ];
+    let terrain = Terrain::Plane { height: 0.0 };
+    for (shape, r) in shapes.into_iter().zip(radii) {
+        assert!((bounding_radius(&shape) - r).abs() < 1e-15);
+        let mut skipped = 0;
+        for k in 0..400 {
+            let (a, b) = (k as f64 * 0.37, k as f64 * 0.61);
+            let rot = DMat3::from_euler(glam::EulerRot::XYZ, a, b, 0.5 * a);
+            let z = -0.05 + 0.3 * (k as f64 / 400.0);
+            let pose = Pose::new(rot, DVec3::new(0.1, -0.2, z));
+            let g = geom(shape);
+            let body = Xform {
+                rot: M3([
+                    [rot.x_axis.x, rot.y_axis.x, rot.z_axis.x],
+                    [rot.x_axis.y, rot.y_axis.y, rot.z_axis.y],
+                    [rot.x_axis.z, rot.y_axis.z, rot.z_axis.z],
+                ]),
+                pos: V3([0.1, -0.2, z]),
+            };
+            let clear = clear_of_ground(&g, &body, &terrain);
+            if (z - r).abs() > 1e-12 {
+                assert_eq!(clear, z > r, "{shape:?} at z {z}");
+            }
+            if clear {
+                skipped += 1;
+                assert!(contacts(shape, pose).is_empty(), "{shape:?} at z {z}");
+            }
+        }
+        assert!(skipped > 0 && skipped < 400);
+    }
 }
