@@ -15,6 +15,7 @@ pub mod mirror;
 pub mod rewards;
 mod rng;
 pub mod robot;
+pub mod terrain;
 
 pub use config::{ConfigError, EnvConfig};
 pub use env::{

@@ -35,6 +35,7 @@ pub mod collision;
 pub mod constraint;
 pub mod conventions;
 pub mod dynamics;
+pub mod heightfield;
 pub mod real;
 pub mod sim;
 pub mod soa;

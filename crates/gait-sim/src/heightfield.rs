@@ -1,0 +1,307 @@
+//! A height field: ground as a regular grid of heights, shared by every
+//! world, in MuJoCo's conventions so that a field exported to MJCF is the
+//! same surface (`mjc_ConvexHField`, `mj_rayHfield`, the renderer):
+//!
+//! - columns run along x, rows along y, stored row-major: sample (r, c)
+//!   is `heights[r * cols + c]`, at `(x0 + c·s, y0 + r·s)`;
+//! - each cell is split into two triangles along its diagonal from
+//!   (c, r) to (c + 1, r + 1), and the surface is flat on each triangle.
+//!
+//! Queries outside the grid see the edge extended outwards.
+
+use thiserror::Error;
+
+#[derive(Debug, Error, PartialEq)]
+pub enum HeightFieldError {
+    #[error("a height field needs at least 2 × 2 samples, got {rows} × {cols}")]
+    TooSmall { rows: usize, cols: usize },
+    #[error("{rows} × {cols} samples need {expected} heights, got {got}")]
+    Length {
+        rows: usize,
+        cols: usize,
+        expected: usize,
+        got: usize,
+    },
+    #[error("the sample spacing must be positive and finite, got {0}")]
+    Spacing(f64),
+    #[error("height {index} (row {row}, column {col}) is not finite")]
+    NotFinite {
+        index: usize,
+        row: usize,
+        col: usize,
+    },
+}
+
+/// Ground heights on a regular grid (m).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeightField {
+    rows: usize,
+    cols: usize,
+    spacing: f64,
+    origin: [f64; 2],
+    heights: Vec<f32>,
+}
+
+/// Where a point falls on the grid: its cell, the position inside it
+/// (0 ≤ u, v ≤ 1 along x and y), and the triangle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Cell {
+    r: usize,
+    c: usize,
+    u: f64,
+    v: f64,
+}
+
+impl HeightField {
+    /// A field of `rows × cols` heights (row-major, rows along y), sample
+    /// (0, 0) at `origin`, `spacing` apart in x and y.
+    pub fn new(
+        rows: usize,
+        cols: usize,
+        spacing: f64,
+        origin: [f64; 2],
+        heights: Vec<f32>,
+    ) -> Result<Self, HeightFieldError> {
+        if rows < 2 || cols < 2 {
+            return Err(HeightFieldError::TooSmall { rows, cols });
+        }
+        if heights.len() != rows * cols {
+            return Err(HeightFieldError::Length {
+                rows,
+                cols,
+                expected: rows * cols,
+                got: heights.len(),
+            });
+        }
+        if !(spacing > 0.0 && spacing.is_finite()) {
+            return Err(HeightFieldError::Spacing(spacing));
+        }
+        if let Some(index) = heights.iter().position(|h| !h.is_finite()) {
+            return Err(HeightFieldError::NotFinite {
+                index,
+                row: index / cols,
+                col: index % cols,
+            });
+        }
+        Ok(Self {
+            rows,
+            cols,
+            spacing,
+            origin,
+            heights,
+        })
+    }
+
+    /// A flat field at height `z` over `[x0, x1] × [y0, y1]`.
+    pub fn flat(x: [f64; 2], y: [f64; 2], spacing: f64, z: f32) -> Result<Self, HeightFieldError> {
+        let cols = ((x[1] - x[0]) / spacing).round() as usize + 1;
+        let rows = ((y[1] - y[0]) / spacing).round() as usize + 1;
+        Self::new(rows, cols, spacing, [x[0], y[0]], vec![z; rows * cols])
+    }
+
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+    pub fn spacing(&self) -> f64 {
+        self.spacing
+    }
+    pub fn origin(&self) -> [f64; 2] {
+        self.origin
+    }
+    /// The far corner: the position of sample (rows − 1, cols − 1).
+    pub fn extent(&self) -> [f64; 2] {
+        [
+            self.origin[0] + (self.cols - 1) as f64 * self.spacing,
+            self.origin[1] + (self.rows - 1) as f64 * self.spacing,
+        ]
+    }
+    /// Row-major heights (m), rows along y.
+    pub fn heights(&self) -> &[f32] {
+        &self.heights
+    }
+    /// Sample (r, c), clamped to the grid.
+    pub fn sample(&self, r: usize, c: usize) -> f64 {
+        let (r, c) = (r.min(self.rows - 1), c.min(self.cols - 1));
+        f64::from(self.heights[r * self.cols + c])
+    }
+    /// The lowest and highest sample (m).
+    pub fn range(&self) -> [f64; 2] {
+        self.heights
+            .iter()
+            .fold([f64::MAX, f64::MIN], |[lo, hi], &h| {
+                [lo.min(f64::from(h)), hi.max(f64::from(h))]
+            })
+    }
+
+    fn cell(&self, x: f64, y: f64) -> Cell {
+        let along = |p: f64, o: f64, n: usize| {
+            let t = ((p - o) / self.spacing).clamp(0.0, (n - 1) as f64);
+            // The last sample belongs to the last cell (u = 1).
+            let i = (t.floor() as usize).min(n - 2);
+            (i, t - i as f64)
+        };
+        let (c, u) = along(x, self.origin[0], self.cols);
+        let (r, v) = along(y, self.origin[1], self.rows);
+        Cell { r, c, u, v }
+    }
+
+    /// The plane of the triangle under (x, y): height there and the slopes
+    /// (∂z/∂x, ∂z/∂y).
+    fn plane(&self, x: f64, y: f64) -> (f64, [f64; 2]) {
+        let Cell { r, c, u, v } = self.cell(x, y);
+        let h00 = self.sample(r, c);
+        let h10 = self.sample(r, c + 1);
+        let h01 = self.sample(r + 1, c);
+        let h11 = self.sample(r + 1, c + 1);
+        // Below the diagonal (u ≥ v): the triangle (c, r), (c+1, r), (c+1, r+1);
+        // above it: (c, r), (c+1, r+1), (c, r+1).
+        let (du, dv) = if u >= v {
+            (h10 - h00, h11 - h10)
+        } else {
+            (h11 - h01, h01 - h00)
+        };
+        (
+            h00 + du * u + dv * v,
+            [du / self.spacing, dv / self.spacing],
+        )
+    }
+
+    /// The surface's height under (x, y) (m).
+    pub fn height(&self, x: f64, y: f64) -> f64 {
+        self.plane(x, y).0
+    }
+
+    /// The surface's height and its upward unit normal under (x, y).
+    pub fn height_and_normal(&self, x: f64, y: f64) -> (f64, [f64; 3]) {
+        let (h, [gx, gy]) = self.plane(x, y);
+        let inv = 1.0 / (1.0 + gx * gx + gy * gy).sqrt();
+        (h, [-gx * inv, -gy * inv, inv])
+    }
+
+    /// The highest sample of the cells a disc of `radius` around (x, y)
+    /// overlaps (m): an upper bound of the surface there, for a broad phase.
+    pub fn max_near(&self, x: f64, y: f64, radius: f64) -> f64 {
+        let s = self.spacing;
+        let index =
+            |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 1) as f64) as usize;
+        let (c0, c1) = (
+            index(x - radius, self.origin[0], self.cols),
+            (index(x + radius, self.origin[0], self.cols) + 1).min(self.cols - 1),
+        );
+        let (r0, r1) = (
+            index(y - radius, self.origin[1], self.rows),
+            (index(y + radius, self.origin[1], self.rows) + 1).min(self.rows - 1),
+        );
+        let mut top = f64::MIN;
+        for r in r0..=r1 {
+            for &h in &self.heights[r * self.cols + c0..=r * self.cols + c1] {
+                top = top.max(f64::from(h));
+            }
+        }
+        top
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// z = 0.1 + 0.2 x − 0.3 y on a 5 × 4 grid at 0.5 m from (−1, 2).
+    fn tilted() -> HeightField {
+        let (rows, cols, s, o) = (5, 4, 0.5, [-1.0, 2.0]);
+        let mut h = Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                let (x, y) = (o[0] + c as f64 * s, o[1] + r as f64 * s);
+                h.push((0.1 + 0.2 * x - 0.3 * y) as f32);
+            }
+        }
+        HeightField::new(rows, cols, s, o, h).unwrap()
+    }
+
+    #[test]
+    fn a_plane_is_exact_everywhere_on_the_grid_with_its_normal() {
+        let f = tilted();
+        // The normal of z = a + b x + c y is (−b, −c, 1)/‖·‖.
+        let n = 1.0 / (1.0f64 + 0.04 + 0.09).sqrt();
+        for k in 0..50 {
+            let (x, y) = (
+                -1.0 + 1.5 * (k as f64 / 49.0),
+                2.0 + 2.0 * ((k * 7 % 50) as f64 / 49.0),
+            );
+            let (h, normal) = f.height_and_normal(x, y);
+            assert!(
+                (h - (0.1 + 0.2 * x - 0.3 * y)).abs() < 1e-6,
+                "({x}, {y}): {h}"
+            );
+            for (got, want) in normal.iter().zip([-0.2 * n, 0.3 * n, n]) {
+                assert!((got - want).abs() < 1e-6, "{normal:?}");
+            }
+        }
+        assert_eq!(f.extent(), [0.5, 4.0]);
+    }
+
+    /// One raised sample: the two triangles of each cell it touches, on the
+    /// diagonal from (c, r) to (c + 1, r + 1) (MuJoCo's).
+    #[test]
+    fn cells_split_along_the_rising_diagonal() {
+        let mut h = vec![0.0f32; 9];
+        h[4] = 1.0; // row 1, column 1 (3 · 1 + 1), at (1, 1)
+        let f = HeightField::new(3, 3, 1.0, [0.0, 0.0], h).unwrap();
+        // Cell (0, 0): its diagonal ends at the raised sample, so the
+        // height rises linearly along the diagonal, and each triangle is a
+        // plane through it: below the diagonal z = v, above it z = u.
+        assert!((f.height(0.5, 0.5) - 0.5).abs() < 1e-12);
+        assert!((f.height(0.75, 0.25) - 0.25).abs() < 1e-12);
+        assert!((f.height(0.25, 0.75) - 0.25).abs() < 1e-12);
+        // Cell (0, 1) (x from 1 to 2): the raised sample is its (c, r+1)
+        // corner, off the diagonal: the lower triangle is flat at 0.
+        assert_eq!(f.height(1.75, 0.25), 0.0);
+        assert!((f.height(1.25, 0.75) - 0.5).abs() < 1e-12);
+        let (_, n) = f.height_and_normal(1.25, 0.75);
+        // Above the diagonal of that cell z = v − u: slopes (−1, 1).
+        let k = 1.0 / 3.0f64.sqrt();
+        assert!(
+            (n[0] - k).abs() < 1e-12 && (n[1] + k).abs() < 1e-12 && (n[2] - k).abs() < 1e-12,
+            "{n:?}"
+        );
+        // At samples the surface passes through the data.
+        assert_eq!(f.height(1.0, 1.0), 1.0);
+        assert_eq!(f.height(2.0, 2.0), 0.0);
+    }
+
+    #[test]
+    fn outside_the_grid_the_edge_extends_and_the_broad_bound_holds() {
+        let f = tilted();
+        assert!((f.height(-5.0, 2.0) - f.height(-1.0, 2.0)).abs() < 1e-12);
+        assert!((f.height(0.5, 10.0) - f.height(0.5, 4.0)).abs() < 1e-12);
+        for k in 0..40 {
+            let (x, y) = (-1.2 + 0.05 * k as f64, 1.9 + 0.06 * k as f64);
+            let top = f.max_near(x, y, 0.3);
+            for (dx, dy) in [(0.0, 0.0), (0.3, 0.0), (0.0, -0.3), (0.2, 0.2)] {
+                assert!(f.height(x + dx, y + dy) <= top + 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn bad_fields_say_what_is_wrong() {
+        assert_eq!(
+            HeightField::new(1, 3, 0.1, [0.0; 2], vec![0.0; 3]),
+            Err(HeightFieldError::TooSmall { rows: 1, cols: 3 })
+        );
+        let e = HeightField::new(2, 3, 0.1, [0.0; 2], vec![0.0; 5]).unwrap_err();
+        assert_eq!(e.to_string(), "2 × 3 samples need 6 heights, got 5");
+        let mut h = vec![0.0; 6];
+        h[4] = f32::NAN;
+        let e = HeightField::new(2, 3, 0.1, [0.0; 2], h).unwrap_err();
+        assert_eq!(e.to_string(), "height 4 (row 1, column 1) is not finite");
+        assert_eq!(
+            HeightField::new(2, 2, 0.0, [0.0; 2], vec![0.0; 4]),
+            Err(HeightFieldError::Spacing(0.0))
+        );
+    }
+}
