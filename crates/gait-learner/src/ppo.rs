@@ -323,14 +323,19 @@ impl ActorCritic {
 
     /// The standard deviation of each action.
     pub fn sigma(&self) -> Vec<f32> {
+        let mut out = Vec::new();
+        self.sigma_into(&mut out);
+        out
+    }
+
+    /// [`ActorCritic::sigma`] into a buffer (no allocation once it has room).
+    pub fn sigma_into(&self, out: &mut Vec<f32>) {
         let (_, c) = self.split();
-        self.params[c..]
-            .iter()
-            .map(|&p| match self.std_type {
-                StdType::Scalar => p.max(MIN_STD),
-                StdType::Log => p.exp(),
-            })
-            .collect()
+        out.clear();
+        out.extend(self.params[c..].iter().map(|&p| match self.std_type {
+            StdType::Scalar => p.max(MIN_STD),
+            StdType::Log => p.exp(),
+        }));
     }
 
     /// The deterministic action (the mean) of `batch` raw observations: what
@@ -395,6 +400,8 @@ pub struct Ppo {
     actor_tape: Tape,
     critic_tape: Tape,
     grads: Vec<f32>,
+    /// The action std of the current parameters (a buffer, so that acting allocates nothing).
+    sigma: Vec<f32>,
     action_out: Vec<f32>,
     /// The critic's input rows of one step (observation, then privileged).
     critic_input: Vec<f32>,
@@ -456,6 +463,7 @@ impl Ppo {
             actor_tape: Tape::default(),
             critic_tape: Tape::default(),
             grads: vec![0.0; ac.params.len()],
+            sigma: Vec::with_capacity(actions),
             action_out: vec![0.0; envs * actions],
             critic_input: Vec::new(),
             minibatch: None,
@@ -557,7 +565,8 @@ impl Ppo {
         }
         self.critic_extra[base * ce..(base + n) * ce].copy_from_slice(privileged);
         let critic_input = critic_rows(stored, privileged, n, &mut self.critic_input);
-        let sigma = self.ac.sigma();
+        self.ac.sigma_into(&mut self.sigma);
+        let sigma = &self.sigma;
         self.ac.forward(
             stored,
             critic_input,
