@@ -1389,30 +1389,43 @@ fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, warm: &
     let nv = tree.nv;
     let zero = T::zero();
     let rows = &mut s.rows;
-    // M⁻¹ Jᵀ, the Delassus matrix J M⁻¹ Jᵀ + R and b = J a₀ − a_ref.
+    // The Delassus matrix J M⁻¹ Jᵀ + R and b = J a₀ − a_ref. With
+    // M = Lᵀ D L, J M⁻¹ Jᵀ = Yᵀ D⁻¹ Y for Y = L⁻ᵀ Jᵀ (MuJoCo's half solve,
+    // `mj_solveM2`). A row's Jacobian lies on one root path of the tree
+    // (a leg and the base), and L⁻ᵀ keeps it there: each row costs a solve
+    // along its path, not a full solve, and each entry a product along it.
     let n = rows.n;
     for i in 0..n {
-        let (src, dst) = (
+        let (src, y) = (
             &rows.j[i * nv..(i + 1) * nv],
             &mut rows.minv_j[i * nv..(i + 1) * nv],
         );
-        dst.copy_from_slice(src);
-        dynamics::solve(tree, &s.factor, &s.inv_d, dst);
+        y.copy_from_slice(src);
+        let path = root_path(tree, &rows.support[i * nv..i * nv + rows.support_len[i]]);
+        // Lᵀ y = j, leaves first: the path is in decreasing dof order.
+        for k in path.clone() {
+            let yk = y[k];
+            for &a in &tree.ancestors[k] {
+                y[a] -= s.factor[k * nv + a] * yk;
+            }
+        }
     }
     for i in 0..n {
-        // Row i's Jacobian is non-zero only on its support (a leg and the base).
-        let ji = &rows.j[i * nv..(i + 1) * nv];
-        let support = &rows.support[i * nv..i * nv + rows.support_len[i]];
+        let path = root_path(tree, &rows.support[i * nv..i * nv + rows.support_len[i]]);
+        let yi = &rows.minv_j[i * nv..(i + 1) * nv];
         for jdx in i..n {
-            let mj = &rows.minv_j[jdx * nv..(jdx + 1) * nv];
+            let yj = &rows.minv_j[jdx * nv..(jdx + 1) * nv];
             let mut acc = zero;
-            for &k in support {
-                acc += ji[k] * mj[k];
+            for k in path.clone() {
+                acc += yi[k] * s.inv_d[k] * yj[k];
             }
             rows.a[i * rows.cap + jdx] = acc;
             rows.a[jdx * rows.cap + i] = acc;
         }
         rows.a[i * rows.cap + i] += rows.r[i];
+        // Row i's Jacobian is non-zero only on its support.
+        let ji = &rows.j[i * nv..(i + 1) * nv];
+        let support = &rows.support[i * nv..i * nv + rows.support_len[i]];
         let mut ja0 = zero;
         for &k in support {
             ja0 += ji[k] * s.a0[k];
@@ -1481,6 +1494,16 @@ fn integrate<T: Real>(
         }
         integrate_quaternion(q, [v[3], v[4], v[5]], h);
     }
+}
+
+/// The root path through a row's support (which lies on one): its deepest
+/// dof, then that dof's ancestors, nearest first, so in decreasing order.
+fn root_path<'a, S: Scalar>(
+    tree: &'a Tree<S>,
+    support: &[usize],
+) -> std::iter::Chain<std::iter::Once<usize>, std::iter::Copied<std::slice::Iter<'a, usize>>> {
+    let deepest = support.iter().copied().max().unwrap_or(0);
+    std::iter::once(deepest).chain(tree.ancestors[deepest].iter().copied())
 }
 
 /// The dofs that move body `b`: its own, its ancestors', the base's.
