@@ -257,6 +257,12 @@ impl TrainConfig {
         // - the upward velocity, only below the commanded apex (its
         //   integral is the rise to the apex);
         // - a bonus once per jump for the highest point reached;
+        // - a bonus once per jump for the push: the fastest upward
+        //   speed over the speed a ballistic rise to the apex needs
+        //   (weight 8; the README's t13). It grows smoothly from a
+        //   stretch of the legs to a jump, which the apex bonus alone
+        //   did not reward enough: without it the robot rose 6 cm (t7),
+        //   with weight 20 it rose 10 cm and stopped walking (t12);
         // - one jump every 10 s, so walking keeps most of the time;
         // - 40° of tilt while jumping and for 1 s after.
         // The weights are small on purpose: at 60/15/3 (velocity,
@@ -270,6 +276,7 @@ impl TrainConfig {
         c.env.jump.velocity_to_apex = true;
         c.env.jump.apex_weight = 10.0;
         c.env.jump.apex_sigma = 0.1;
+        c.env.jump.takeoff_speed_weight = 8.0;
         c.env.jump.landing_weight = 1.0;
         c.env.episode.jump_max_tilt_deg = 40.0;
         c.env.episode.jump_recovery_s = 1.0;
