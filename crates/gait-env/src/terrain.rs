@@ -203,19 +203,18 @@ impl TerrainConfig {
         let total: f64 = shares.iter().sum();
         let at = (column as f64 + 0.5) / self.columns.max(1) as f64 * total;
         let mut acc = 0.0;
+        let mut last = TileKind::SlopeUp;
         for (kind, share) in TileKind::ALL.into_iter().zip(shares) {
+            if share > 0.0 {
+                last = kind;
+            }
             acc += share;
             if at < acc {
                 return kind;
             }
         }
-        *TileKind::ALL
-            .iter()
-            .zip(shares)
-            .rev()
-            .find(|(_, s)| *s > 0.0)
-            .map(|(k, _)| k)
-            .unwrap_or(&TileKind::SlopeUp)
+        // Rounding past the last share: the last kind that has one.
+        last
     }
     /// 0 at level 0, 1 at the top level.
     pub fn difficulty(&self, level: usize) -> f64 {

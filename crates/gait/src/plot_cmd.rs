@@ -63,10 +63,7 @@ pub fn run(cmd: &PlotCommand) -> Result<PathBuf> {
         }
         PlotCommand::Eval { eval, out } => {
             let report = read_json(eval)?;
-            let mut scenarios = traces_of(&report, eval)?;
-            for s in &mut scenarios {
-                s.actual[0].0 = "gait".into();
-            }
+            let scenarios = traces_of(&report, eval, "gait", GAIT)?;
             let title = format!(
                 "gait eval: commanded and actual velocity, mean of {} environments ({})",
                 number(&report, "envs_per_scenario", eval)?,
@@ -86,14 +83,10 @@ pub fn run(cmd: &PlotCommand) -> Result<PathBuf> {
             let mj = read_json(report)?;
             let gait = gait_eval.as_ref().map(|p| read_json(p).map(|v| (v, p)));
             let gait = gait.transpose()?;
-            let mut scenarios = traces_of(&mj, report)?;
-            for s in &mut scenarios {
-                s.actual[0].0 = "MuJoCo".into();
-                s.actual[0].1 = MUJOCO;
-            }
+            let mut scenarios = traces_of(&mj, report, "MuJoCo", MUJOCO)?;
             if let Some((g, path)) = &gait {
                 // gait's traces of the same scenarios, matched by name.
-                let gs = traces_of(g, path)?;
+                let gs = traces_of(g, path, "gait", GAIT)?;
                 for s in &mut scenarios {
                     if let Some(t) = gs.iter().find(|t| t.name == s.name) {
                         let rows = resample(&t.actual[0].2, t.dt, s.dt);
@@ -139,8 +132,14 @@ fn number(v: &Value, key: &str, path: &Path) -> Result<f64> {
 }
 
 /// The scenarios' names, commands and `velocity_traces` of an eval-shaped
-/// report (gait eval's JSON or the sim-to-sim tool's).
-fn traces_of(v: &Value, path: &Path) -> Result<Vec<ScenarioTraces>> {
+/// report (gait eval's JSON or the sim-to-sim tool's), its traces labelled
+/// as the actual velocity of `label`, drawn in `color`.
+fn traces_of(
+    v: &Value,
+    path: &Path,
+    label: &str,
+    color: plotters::style::RGBColor,
+) -> Result<Vec<ScenarioTraces>> {
     let at = |what: &str| format!("{}: {what}", path.display());
     let dt = number(v, "trace_interval_s", path)?;
     if dt <= 0.0 {
@@ -197,7 +196,7 @@ fn traces_of(v: &Value, path: &Path) -> Result<Vec<ScenarioTraces>> {
                 command,
                 dt,
                 commanded: rows.clone(),
-                actual: vec![(String::new(), GAIT, rows)],
+                actual: vec![(label.to_string(), color, rows)],
             })
         })
         .collect()
