@@ -190,6 +190,9 @@ pub fn disk_qp<T: Real>(a: [T; 3], c: [T; 2], radius: T) -> [T; 2] {
 /// Projected Gauss–Seidel over `n` rows. `a` is the dense `n × n` matrix
 /// `J M⁻¹ Jᵀ + R` (row-major, `stride` wide), `b = J a₀ − a_ref`; `f` holds the
 /// warm start and receives the forces. Inactive lanes (`mask` 0) stay at 0.
+/// `work` (at least `2 n` long) keeps the residuals `A f + b`, updated by a
+/// column after each row's change (as each row's own dot product would need a
+/// chain of `n` dependent additions), and the diagonal's inverse.
 #[allow(clippy::too_many_arguments)]
 pub fn pgs<T: Real>(
     n: usize,
@@ -200,19 +203,27 @@ pub fn pgs<T: Real>(
     limit: &[T],
     mask: &[T],
     f: &mut [T],
+    work: &mut [T],
     sweeps: usize,
 ) {
     let zero = T::zero();
+    let (res, inv_diag) = work[..2 * n].split_at_mut(n);
+    let row = |i: usize| &a[i * stride..i * stride + n];
     for i in 0..n {
         f[i] *= mask[i];
+        inv_diag[i] = T::from_f64(1.0) / a[i * stride + i];
     }
-    let residual = |i: usize, f: &[T]| {
-        let row = &a[i * stride..i * stride + n];
-        let mut res = b[i];
-        for (aij, fj) in row.iter().zip(&f[..n]) {
-            res += *aij * *fj;
+    for i in 0..n {
+        res[i] = row(i)
+            .iter()
+            .zip(&f[..n])
+            .fold(b[i], |acc, (aij, fj)| aij.mul_add(*fj, acc));
+    }
+    // f_i changes by `delta`: every residual moves by A's column i (= row i).
+    let moved = |res: &mut [T], i: usize, delta: T| {
+        for (r, aij) in res.iter_mut().zip(row(i)) {
+            *r = aij.mul_add(delta, *r);
         }
-        res
     };
     for _ in 0..sweeps {
         let mut i = 0;
@@ -222,16 +233,18 @@ pub fn pgs<T: Real>(
                     // Normal with the friction held, then the friction on
                     // the disk ‖f_t‖ ≤ μ f_n with the normal held (MuJoCo's
                     // PGS does the same split).
-                    let res = residual(i, f);
-                    let fnorm = (f[i] - res / a[i * stride + i]).max(zero) * mask[i];
+                    let old = f[i];
+                    let fnorm = (-res[i]).mul_add(inv_diag[i], old).max(zero) * mask[i];
                     f[i] = fnorm;
+                    moved(res, i, fnorm - old);
                     let (t1, t2) = (i + 1, i + 2);
                     let a11 = a[t1 * stride + t1];
                     let a12 = a[t1 * stride + t2];
                     let a22 = a[t2 * stride + t2];
+                    let (f1, f2) = (f[t1], f[t2]);
                     // Residual without the block's own friction.
-                    let c1 = residual(t1, f) - a11 * f[t1] - a12 * f[t2];
-                    let c2 = residual(t2, f) - a12 * f[t1] - a22 * f[t2];
+                    let c1 = res[t1] - a11 * f1 - a12 * f2;
+                    let c2 = res[t2] - a12 * f1 - a22 * f2;
                     let x = disk_qp(
                         [a11, a12, a22],
                         [c1, c2],
@@ -239,17 +252,20 @@ pub fn pgs<T: Real>(
                     );
                     f[t1] = x[0] * mask[i];
                     f[t2] = x[1] * mask[i];
+                    moved(res, t1, f[t1] - f1);
+                    moved(res, t2, f[t2] - f2);
                     i += 3;
                 }
                 RowBound::EllipticFriction => i += 1,
                 kind => {
-                    let res = residual(i, f);
-                    let mut fi = f[i] - res / a[i * stride + i];
+                    let old = f[i];
+                    let mut fi = (-res[i]).mul_add(inv_diag[i], old);
                     fi = match kind {
                         RowBound::Box => fi.max(-limit[i]).min(limit[i]),
                         _ => fi.max(zero),
                     };
                     f[i] = fi * mask[i];
+                    moved(res, i, f[i] - old);
                     i += 1;
                 }
             }
@@ -334,6 +350,7 @@ mod tests {
             &[0.0; 2],
             &[1.0; 2],
             &mut f,
+            &mut [0.0; 4],
             50,
         );
         // f1 = 0, f0 = 1/2 solves 2 f0 − 1 = 0 with the second row's residual 0.25 + 0.3 > 0.

@@ -302,7 +302,7 @@ pub fn factor<T: Real>(tree: &Tree<T::Scalar>, m: &mut [T], inv_d: &mut [T]) {
             let a = m[k * nv + i] * inv;
             for &j in &anc[n..] {
                 let mkj = m[k * nv + j];
-                m[i * nv + j] -= a * mkj;
+                m[i * nv + j] = (-a).mul_add(mkj, m[i * nv + j]);
             }
             m[k * nv + i] = a;
         }
@@ -315,7 +315,7 @@ pub fn solve<T: Real>(tree: &Tree<T::Scalar>, l: &[T], inv_d: &[T], b: &mut [T])
     for k in (0..nv).rev() {
         let bk = b[k];
         for &i in &tree.ancestors[k] {
-            b[i] -= l[k * nv + i] * bk;
+            b[i] = (-l[k * nv + i]).mul_add(bk, b[i]);
         }
     }
     for k in 0..nv {
@@ -324,7 +324,7 @@ pub fn solve<T: Real>(tree: &Tree<T::Scalar>, l: &[T], inv_d: &[T], b: &mut [T])
     for k in 0..nv {
         let mut acc = b[k];
         for &i in &tree.ancestors[k] {
-            acc -= l[k * nv + i] * b[i];
+            acc = (-l[k * nv + i]).mul_add(b[i], acc);
         }
         b[k] = acc;
     }

@@ -35,6 +35,9 @@ pub trait Real:
     fn lane(&self, i: usize) -> Self::Scalar;
     fn set_lane(&mut self, i: usize, v: Self::Scalar);
     fn sqrt(self) -> Self;
+    /// `self · a + b` with one rounding (a fused multiply-add: one
+    /// instruction where the CPU has FMA, and the same result where not).
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// Sine and cosine, lane by lane.
     fn sin_cos(self) -> (Self, Self);
     /// True in every lane where the value is finite.
@@ -93,6 +96,10 @@ macro_rules! impl_scalar {
             #[inline(always)]
             fn sqrt(self) -> Self {
                 <$t>::sqrt(self)
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_add(self, a, b)
             }
             #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
@@ -158,7 +165,7 @@ impl_scalar!(f32, F32x8, "f32");
 impl_scalar!(f64, F64x4, "f64");
 
 macro_rules! pack {
-    ($(#[$doc:meta])* $name:ident, $s:ty, $lanes:literal, $align:literal, $sin_cos:path) => {
+    ($(#[$doc:meta])* $name:ident, $s:ty, $lanes:literal, $align:literal, $sin_cos:path, $fma:path) => {
         $(#[$doc])*
         #[derive(Clone, Copy, Debug, PartialEq)]
         #[repr(C, align($align))]
@@ -264,6 +271,10 @@ macro_rules! pack {
                 Self(out)
             }
             #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                $fma(self, a, b)
+            }
+            #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
                 let mut s = [0.0; $lanes];
                 let mut c = [0.0; $lanes];
@@ -313,12 +324,54 @@ macro_rules! pack {
 
 pack!(
     /// Eight `f32` worlds, one per lane of a 256-bit vector.
-    F32x8, f32, 8, 32, sin_cos_f32
+    F32x8, f32, 8, 32, sin_cos_f32, fma_f32x8
 );
 pack!(
     /// Four `f64` worlds, one per lane of a 256-bit vector.
-    F64x4, f64, 4, 32, f64::sin_cos
+    F64x4, f64, 4, 32, f64::sin_cos, fma_f64x4
 );
+
+/// The packs' fused multiply-add: one `vfmadd` where the build targets FMA
+/// (a plain loop over the lanes lets the auto-vectoriser regroup lanes of
+/// neighbouring packs, with shuffles), else the lanes' own `mul_add`.
+#[inline(always)]
+fn fma_f32x8(x: F32x8, a: F32x8, b: F32x8) -> F32x8 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "fma"))]
+    // SAFETY: the build's target has FMA (and with it AVX); the arrays are
+    // 32-byte aligned, and the unaligned load and store need no alignment anyway.
+    unsafe {
+        use std::arch::x86_64::*;
+        let r = _mm256_fmadd_ps(
+            _mm256_loadu_ps(x.0.as_ptr()),
+            _mm256_loadu_ps(a.0.as_ptr()),
+            _mm256_loadu_ps(b.0.as_ptr()),
+        );
+        let mut out = [0.0; 8];
+        _mm256_storeu_ps(out.as_mut_ptr(), r);
+        F32x8(out)
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "fma")))]
+    F32x8(std::array::from_fn(|i| x.0[i].mul_add(a.0[i], b.0[i])))
+}
+
+#[inline(always)]
+fn fma_f64x4(x: F64x4, a: F64x4, b: F64x4) -> F64x4 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "fma"))]
+    // SAFETY: as in `fma_f32x8`.
+    unsafe {
+        use std::arch::x86_64::*;
+        let r = _mm256_fmadd_pd(
+            _mm256_loadu_pd(x.0.as_ptr()),
+            _mm256_loadu_pd(a.0.as_ptr()),
+            _mm256_loadu_pd(b.0.as_ptr()),
+        );
+        let mut out = [0.0; 4];
+        _mm256_storeu_pd(out.as_mut_ptr(), r);
+        F64x4(out)
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "fma")))]
+    F64x4(std::array::from_fn(|i| x.0[i].mul_add(a.0[i], b.0[i])))
+}
 
 /// Branch-free single-precision sine and cosine, so that a loop over lanes
 /// vectorises (the C library's `sinf` does not). Cody–Waite reduction by π/2,
@@ -378,6 +431,12 @@ mod tests {
         let b = F32x8::splat(2.0);
         assert_eq!((a * b - a).0, a.0);
         assert_eq!((a / b).lane(3), 2.0);
+        // Fused: (1 + 2⁻²³)² is 1 + 2⁻²² + 2⁻⁴⁶; minus 1 + 2⁻²² leaves
+        // 2⁻⁴⁶ only without the intermediate rounding.
+        let x = F32x8::splat(1.0 + f32::EPSILON);
+        let c = F32x8::splat(-(1.0 + 2.0 * f32::EPSILON));
+        assert_eq!(x.mul_add(x, c).lane(5), 2f32.powi(-46));
+        assert_eq!((x * x + c).lane(5), 0.0);
         let (s, c) = F64x4([0.0, 1.0, 2.0, 3.0]).sin_cos();
         assert_eq!(s.lane(2), 2.0_f64.sin());
         assert_eq!(c.lane(3), 3.0_f64.cos());

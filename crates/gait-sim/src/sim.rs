@@ -199,7 +199,11 @@ struct Rows<T: Real> {
     n: usize,
     cap: usize,
     j: Vec<T>,
-    minv_j: Vec<T>,
+    /// Y = L⁻ᵀ Jᵀ and D⁻¹ Y per row, compressed to the row's root path.
+    y: Vec<T>,
+    z: Vec<T>,
+    /// The deepest dof of each row's support: its root path's end.
+    path_end: Vec<usize>,
     aref: Vec<T>,
     r: Vec<T>,
     bound: Vec<RowBound>,
@@ -212,6 +216,8 @@ struct Rows<T: Real> {
     a: Vec<T>,
     b: Vec<T>,
     f: Vec<T>,
+    /// The solver's residuals and inverse diagonal.
+    pgs_work: Vec<T>,
 }
 
 impl<T: Real> Rows<T> {
@@ -220,7 +226,9 @@ impl<T: Real> Rows<T> {
             n: 0,
             cap,
             j: vec![T::zero(); cap * nv],
-            minv_j: vec![T::zero(); cap * nv],
+            y: vec![T::zero(); cap * nv],
+            z: vec![T::zero(); cap * nv],
+            path_end: vec![0; cap],
             aref: vec![T::zero(); cap],
             r: vec![T::zero(); cap],
             bound: vec![RowBound::NonNegative; cap],
@@ -232,6 +240,7 @@ impl<T: Real> Rows<T> {
             a: vec![T::zero(); cap * cap],
             b: vec![T::zero(); cap],
             f: vec![T::zero(); cap],
+            pgs_work: vec![T::zero(); 2 * cap],
         }
     }
 }
@@ -1385,50 +1394,18 @@ fn joint_rows<T: Real>(
 /// b = J a₀ − a_ref, solved by projected Gauss–Seidel from last substep's
 /// forces, which are kept for the next.
 fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, warm: &mut [T]) {
-    let tree = &c.tree;
-    let nv = tree.nv;
-    let zero = T::zero();
     let rows = &mut s.rows;
-    // The Delassus matrix J M⁻¹ Jᵀ + R and b = J a₀ − a_ref. With
-    // M = Lᵀ D L, J M⁻¹ Jᵀ = Yᵀ D⁻¹ Y for Y = L⁻ᵀ Jᵀ (MuJoCo's half solve,
-    // `mj_solveM2`). A row's Jacobian lies on one root path of the tree
-    // (a leg and the base), and L⁻ᵀ keeps it there: each row costs a solve
-    // along its path, not a full solve, and each entry a product along it.
     let n = rows.n;
+    delassus_half_solve(&c.tree, &s.factor, &s.inv_d, rows);
+    delassus_matrix(&c.tree, rows);
+    let nv = c.tree.nv;
     for i in 0..n {
-        let (src, y) = (
-            &rows.j[i * nv..(i + 1) * nv],
-            &mut rows.minv_j[i * nv..(i + 1) * nv],
-        );
-        y.copy_from_slice(src);
-        let path = root_path(tree, &rows.support[i * nv..i * nv + rows.support_len[i]]);
-        // Lᵀ y = j, leaves first: the path is in decreasing dof order.
-        for k in path.clone() {
-            let yk = y[k];
-            for &a in &tree.ancestors[k] {
-                y[a] -= s.factor[k * nv + a] * yk;
-            }
-        }
-    }
-    for i in 0..n {
-        let path = root_path(tree, &rows.support[i * nv..i * nv + rows.support_len[i]]);
-        let yi = &rows.minv_j[i * nv..(i + 1) * nv];
-        for jdx in i..n {
-            let yj = &rows.minv_j[jdx * nv..(jdx + 1) * nv];
-            let mut acc = zero;
-            for k in path.clone() {
-                acc += yi[k] * s.inv_d[k] * yj[k];
-            }
-            rows.a[i * rows.cap + jdx] = acc;
-            rows.a[jdx * rows.cap + i] = acc;
-        }
-        rows.a[i * rows.cap + i] += rows.r[i];
         // Row i's Jacobian is non-zero only on its support.
         let ji = &rows.j[i * nv..(i + 1) * nv];
         let support = &rows.support[i * nv..i * nv + rows.support_len[i]];
-        let mut ja0 = zero;
+        let mut ja0 = T::zero();
         for &k in support {
-            ja0 += ji[k] * s.a0[k];
+            ja0 = ji[k].mul_add(s.a0[k], ja0);
         }
         rows.b[i] = ja0 - rows.aref[i];
         rows.f[i] = warm[rows.warm[i]];
@@ -1442,11 +1419,72 @@ fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, warm: &
         &rows.limit,
         &rows.mask,
         &mut rows.f,
+        &mut rows.pgs_work,
         c.sweeps,
     );
-    warm.iter_mut().for_each(|x| *x = zero);
+    warm.iter_mut().for_each(|x| *x = T::zero());
     for i in 0..n {
         warm[rows.warm[i]] = rows.f[i];
+    }
+}
+
+/// The first half of the Delassus matrix J M⁻¹ Jᵀ: with M = Lᵀ D L it is
+/// Yᵀ D⁻¹ Y for Y = L⁻ᵀ Jᵀ (MuJoCo's half solve, `mj_solveM2`). A row's
+/// Jacobian lies on one root path of the tree (a leg and the base), and L⁻ᵀ
+/// keeps it there, so each row is solved along its path only and kept
+/// compressed to it, root first: `y` and `z = D⁻¹ y`.
+fn delassus_half_solve<T: Real>(
+    tree: &Tree<T::Scalar>,
+    factor: &[T],
+    inv_d: &[T],
+    rows: &mut Rows<T>,
+) {
+    let nv = tree.nv;
+    for i in 0..rows.n {
+        let support = &rows.support[i * nv..i * nv + rows.support_len[i]];
+        let deepest = support.iter().copied().max().unwrap_or(0);
+        rows.path_end[i] = deepest;
+        let path = &tree.root_path[deepest];
+        let j = &rows.j[i * nv..(i + 1) * nv];
+        let y = &mut rows.y[i * nv..i * nv + path.len()];
+        for (ym, &k) in y.iter_mut().zip(path) {
+            *ym = j[k];
+        }
+        // Lᵀ y = j, leaves first; the ancestors of path[m] are path[..m].
+        for m in (1..path.len()).rev() {
+            let (above, rest) = y.split_at_mut(m);
+            let ym = rest[0];
+            let l = &factor[path[m] * nv..(path[m] + 1) * nv];
+            for (ya, &a) in above.iter_mut().zip(path) {
+                *ya = (-l[a]).mul_add(ym, *ya);
+            }
+        }
+        let z = &mut rows.z[i * nv..i * nv + path.len()];
+        for ((zm, ym), &k) in z.iter_mut().zip(&*y).zip(path) {
+            *zm = *ym * inv_d[k];
+        }
+    }
+}
+
+/// A = Yᵀ D⁻¹ Y + R from [`delassus_half_solve`]'s compressed rows: two
+/// rows' entry sums over the dofs their paths share, a common prefix (the
+/// base alone for two legs).
+fn delassus_matrix<T: Real>(tree: &Tree<T::Scalar>, rows: &mut Rows<T>) {
+    let (nv, n, cap) = (tree.nv, rows.n, rows.cap);
+    for i in 0..n {
+        let zi = &rows.z[i * nv..(i + 1) * nv];
+        let shared = &tree.shared_path[rows.path_end[i] * nv..(rows.path_end[i] + 1) * nv];
+        for jdx in i..n {
+            let len = shared[rows.path_end[jdx]];
+            let yj = &rows.y[jdx * nv..jdx * nv + len];
+            let mut acc = T::zero();
+            for (z, y) in zi.iter().zip(yj) {
+                acc = z.mul_add(*y, acc);
+            }
+            rows.a[i * cap + jdx] = acc;
+            rows.a[jdx * cap + i] = acc;
+        }
+        rows.a[i * cap + i] += rows.r[i];
     }
 }
 
@@ -1494,16 +1532,6 @@ fn integrate<T: Real>(
         }
         integrate_quaternion(q, [v[3], v[4], v[5]], h);
     }
-}
-
-/// The root path through a row's support (which lies on one): its deepest
-/// dof, then that dof's ancestors, nearest first, so in decreasing order.
-fn root_path<'a, S: Scalar>(
-    tree: &'a Tree<S>,
-    support: &[usize],
-) -> std::iter::Chain<std::iter::Once<usize>, std::iter::Copied<std::slice::Iter<'a, usize>>> {
-    let deepest = support.iter().copied().max().unwrap_or(0);
-    std::iter::once(deepest).chain(tree.ancestors[deepest].iter().copied())
 }
 
 /// The dofs that move body `b`: its own, its ancestors', the base's.

@@ -48,6 +48,13 @@ pub struct Tree<S> {
     /// first (the floating base's six dofs form a chain): the sparsity
     /// pattern of the mass matrix and its factor.
     pub ancestors: Vec<Vec<usize>>,
+    /// For each dof, the path from the root down to it: its ancestors,
+    /// farthest first, then itself. Dofs are numbered parents first, so the
+    /// path is increasing and two dofs' paths share a prefix.
+    pub root_path: Vec<Vec<usize>>,
+    /// `shared_path[a * nv + b]`: the length of the prefix that the root
+    /// paths of `a` and `b` share (the dofs that move both).
+    pub shared_path: Vec<usize>,
     /// Added to the mass matrix diagonal, per dof (zero on the base).
     pub armature: Vec<S>,
     /// Gravity in the world frame.
@@ -76,6 +83,8 @@ impl<S: Scalar> Tree<S> {
             dof: Vec::with_capacity(nb),
             q_index: Vec::with_capacity(nb),
             ancestors: vec![Vec::new(); nv],
+            root_path: Vec::with_capacity(nv),
+            shared_path: vec![0; nv * nv],
             armature: vec![S::ZERO; nv],
             gravity: [S::ZERO, S::ZERO, S::of(-9.81)],
         };
@@ -155,6 +164,17 @@ impl<S: Scalar> Tree<S> {
             while j != NONE {
                 tree.ancestors[k].push(j);
                 j = dof_parent[j];
+            }
+            let mut path = tree.ancestors[k].clone();
+            path.reverse();
+            path.push(k);
+            tree.root_path.push(path);
+        }
+        for a in 0..nv {
+            for b in 0..nv {
+                let (pa, pb) = (&tree.root_path[a], &tree.root_path[b]);
+                tree.shared_path[a * nv + b] =
+                    pa.iter().zip(pb).take_while(|(x, y)| x == y).count();
             }
         }
         tree
