@@ -8,6 +8,12 @@ use std::ops::{Add, AddAssign, Mul, Neg, Sub};
 
 use crate::real::Real;
 
+/// `a · b` with fused multiply-adds (two roundings fewer than `*` and `+`).
+#[inline(always)]
+pub fn dot3<T: Real>(a: [T; 3], b: [T; 3]) -> T {
+    a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]))
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 pub struct V3<T>(pub [T; 3]);
 
@@ -26,13 +32,17 @@ impl<T: Real> V3<T> {
     }
     #[inline(always)]
     pub fn dot(self, o: Self) -> T {
-        self.0[0] * o.0[0] + self.0[1] * o.0[1] + self.0[2] * o.0[2]
+        dot3(self.0, o.0)
     }
     #[inline(always)]
     pub fn cross(self, o: Self) -> Self {
         let [a, b, c] = self.0;
         let [x, y, z] = o.0;
-        Self([b * z - c * y, c * x - a * z, a * y - b * x])
+        Self([
+            b.mul_add(z, -(c * y)),
+            c.mul_add(x, -(a * z)),
+            a.mul_add(y, -(b * x)),
+        ])
     }
     #[inline(always)]
     pub fn scale(self, s: T) -> Self {
@@ -85,21 +95,14 @@ impl<T: Real> M3<T> {
     #[inline(always)]
     pub fn mul_vec(&self, v: V3<T>) -> V3<T> {
         let m = &self.0;
-        V3([
-            m[0][0] * v.0[0] + m[0][1] * v.0[1] + m[0][2] * v.0[2],
-            m[1][0] * v.0[0] + m[1][1] * v.0[1] + m[1][2] * v.0[2],
-            m[2][0] * v.0[0] + m[2][1] * v.0[1] + m[2][2] * v.0[2],
-        ])
+        V3([dot3(m[0], v.0), dot3(m[1], v.0), dot3(m[2], v.0)])
     }
     /// `selfᵀ v`
     #[inline(always)]
     pub fn tmul_vec(&self, v: V3<T>) -> V3<T> {
         let m = &self.0;
-        V3([
-            m[0][0] * v.0[0] + m[1][0] * v.0[1] + m[2][0] * v.0[2],
-            m[0][1] * v.0[0] + m[1][1] * v.0[1] + m[2][1] * v.0[2],
-            m[0][2] * v.0[0] + m[1][2] * v.0[1] + m[2][2] * v.0[2],
-        ])
+        let col = |j: usize| [m[0][j], m[1][j], m[2][j]];
+        V3([dot3(col(0), v.0), dot3(col(1), v.0), dot3(col(2), v.0)])
     }
 }
 
@@ -110,7 +113,7 @@ impl<T: Real> Mul for M3<T> {
         let mut out = [[T::zero(); 3]; 3];
         for (i, row) in out.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = self.0[i][0] * o.0[0][j] + self.0[i][1] * o.0[1][j] + self.0[i][2] * o.0[2][j];
+                *v = dot3(self.0[i], [o.0[0][j], o.0[1][j], o.0[2][j]]);
             }
         }
         Self(out)
@@ -125,11 +128,11 @@ impl<T: Real> Sym3<T> {
     #[inline(always)]
     pub fn mul_vec(&self, v: V3<T>) -> V3<T> {
         let [xx, yy, zz, xy, xz, yz] = self.0;
-        let [x, y, z] = v.0;
+
         V3([
-            xx * x + xy * y + xz * z,
-            xy * x + yy * y + yz * z,
-            xz * x + yz * y + zz * z,
+            dot3([xx, xy, xz], v.0),
+            dot3([xy, yy, yz], v.0),
+            dot3([xz, yz, zz], v.0),
         ])
     }
 

@@ -273,6 +273,16 @@ struct SimRow {
     mean_contacts: f64,
 }
 
+/// Rounds of gait (4096 worlds, 1 thread) and MuJoCo timed one after the other.
+const MUJOCO_ROUNDS: usize = 5;
+
+#[derive(Serialize)]
+struct MujocoRound {
+    gait_us: f64,
+    mujoco_us: f64,
+    ratio: f64,
+}
+
 #[derive(Serialize)]
 struct SimReport {
     robot: String,
@@ -285,8 +295,12 @@ struct SimReport {
     mujoco: Option<serde_json::Value>,
     mujoco_not_measured: Option<String>,
     /// MuJoCo's time per substep over gait's core time per world-substep
-    /// (f32, 4096 worlds, 1 thread).
+    /// (f32, 4096 worlds, 1 thread): the median over alternating rounds.
     ratio_per_core_vs_mujoco: Option<f64>,
+    /// The rounds' medians of each side alone.
+    mujoco_us_per_substep: Option<f64>,
+    gait_us_per_world_substep: Option<f64>,
+    mujoco_rounds: Vec<MujocoRound>,
     /// Where the time goes (4096 worlds, 1 thread, timed stage by stage).
     stages: Vec<StageRow>,
 }
@@ -421,22 +435,41 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
     }
     progress.set_message("stages");
     let stages = stage_times(model, &config, 4096)?;
-    progress.set_message("MuJoCo");
-    let mujoco = run_python(
-        model,
-        &[
-            ("bench_mujoco.py", MUJOCO_SCRIPT),
-            ("mujoco_go2.py", MUJOCO_MODEL_SCRIPT),
-        ],
-        &[config.timestep().to_string(), config.substeps.to_string()],
-    )
-    .map_err(|e| format!("{e}; pip install mujoco"));
+    // The machine's speed drifts (a shared VM), so gait and MuJoCo are
+    // timed in alternation, and the ratio is the median of the rounds'.
+    let mut rounds = Vec::new();
+    let mut mujoco = Err(String::new());
+    for round in 0..MUJOCO_ROUNDS {
+        progress.set_message(format!("MuJoCo, round {} of {MUJOCO_ROUNDS}", round + 1));
+        let (gait, _) = bench_sim_one(model, &config, 4096, 1)?;
+        mujoco = run_python(
+            model,
+            &[
+                ("bench_mujoco.py", MUJOCO_SCRIPT),
+                ("mujoco_go2.py", MUJOCO_MODEL_SCRIPT),
+            ],
+            &[config.timestep().to_string(), config.substeps.to_string()],
+        )
+        .map_err(|e| format!("{e}; pip install mujoco"));
+        match mujoco
+            .as_ref()
+            .ok()
+            .and_then(|m| m["us_per_substep"].as_f64())
+        {
+            Some(mj) => rounds.push(MujocoRound {
+                gait_us: gait.us_per_world_substep_per_core,
+                mujoco_us: mj,
+                ratio: mj / gait.us_per_world_substep_per_core,
+            }),
+            None => break,
+        }
+    }
     progress.finish_and_clear();
-    let reference = rows.iter().find(|r| r.worlds == 4096 && r.threads == 1);
-    let mj_us = mujoco
-        .as_ref()
-        .ok()
-        .and_then(|m| m["us_per_substep"].as_f64());
+    let median_of = |f: fn(&MujocoRound) -> f64| {
+        let mut v: Vec<f64> = rounds.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
     let report = SimReport {
         robot: model.name.clone(),
         dt: config.dt,
@@ -444,7 +477,10 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         scalar: "f32",
         what: "policy steps of PD control, contacts (pyramidal cone, PGS) and implicit-damping Euler, random PD targets",
         memory_bytes_per_world: memory,
-        ratio_per_core_vs_mujoco: mj_us.zip(reference).map(|(m, r)| m / r.us_per_world_substep_per_core),
+        ratio_per_core_vs_mujoco: median_of(|r| r.ratio),
+        mujoco_us_per_substep: median_of(|r| r.mujoco_us),
+        gait_us_per_world_substep: median_of(|r| r.gait_us),
+        mujoco_rounds: rounds,
         mujoco: mujoco.as_ref().ok().cloned(),
         mujoco_not_measured: mujoco.err(),
         rows,
@@ -497,14 +533,33 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         (Some(m), _) => {
             writeln!(
                 s,
-                "MuJoCo {} (same model and substep, 1 thread, same run): {:.3} µs per substep",
+                "MuJoCo {} (same model and substep, 1 thread, {} rounds alternating with gait at 4096 worlds, 1 thread):",
                 m["mujoco_version"].as_str().unwrap_or("?"),
-                m["us_per_substep"].as_f64().unwrap_or(f64::NAN)
+                report.mujoco_rounds.len()
             )?;
+            let list = |f: fn(&MujocoRound) -> f64, digits: usize| {
+                let v: Vec<String> = report
+                    .mujoco_rounds
+                    .iter()
+                    .map(|r| format!("{:.digits$}", f(r)))
+                    .collect();
+                v.join(", ")
+            };
+            writeln!(
+                s,
+                "  MuJoCo µs per substep:      {}",
+                list(|r| r.mujoco_us, 2)
+            )?;
+            writeln!(
+                s,
+                "  gait µs per world-substep:  {}",
+                list(|r| r.gait_us, 3)
+            )?;
+            writeln!(s, "  ratio:                      {}", list(|r| r.ratio, 2))?;
             if let Some(x) = report.ratio_per_core_vs_mujoco {
                 writeln!(
                     s,
-                    "ratio per core vs MuJoCo (4096 worlds, 1 thread): {x:.2}×"
+                    "ratio per core vs MuJoCo (4096 worlds, 1 thread, median of the rounds): {x:.2}×"
                 )?;
             }
         }
