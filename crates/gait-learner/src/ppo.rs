@@ -402,6 +402,8 @@ pub struct Ppo {
     grads: Vec<f32>,
     /// The action std of the current parameters (a buffer, so that acting allocates nothing).
     sigma: Vec<f32>,
+    /// Per-thread buffers of the sharded mini-batch step.
+    shards: Vec<Shard>,
     action_out: Vec<f32>,
     /// The critic's input rows of one step (observation, then privileged).
     critic_input: Vec<f32>,
@@ -464,6 +466,7 @@ impl Ppo {
             critic_tape: Tape::default(),
             grads: vec![0.0; ac.params.len()],
             sigma: Vec::with_capacity(actions),
+            shards: Vec::new(),
             action_out: vec![0.0; envs * actions],
             critic_input: Vec::new(),
             minibatch: None,
@@ -721,8 +724,92 @@ impl Ppo {
         ((updates + 1) as f64 * share).floor() > (updates as f64 * share).floor()
     }
 
-    /// Losses and their gradients on one mini-batch, then an Adam step.
+    /// Losses and their gradients on one mini-batch, then an Adam step:
+    /// on one thread, or on `threads` shards of its rows.
     fn minibatch_step(&mut self, mb: &mut MiniBatch, with_mirror: bool) -> UpdateStats {
+        if self.threads > 1 && mb.size >= 2 * SHARD_MIN_ROWS {
+            return self.sharded_step(mb, with_mirror);
+        }
+        self.serial_step(mb, with_mirror)
+    }
+
+    /// [`Ppo::minibatch_step`] on `threads` shards of rows, in parallel.
+    fn sharded_step(&mut self, mb: &mut MiniBatch, with_mirror: bool) -> UpdateStats {
+        use rayon::prelude::*;
+        let na = self.ac.num_actions();
+        let (_, c_end) = self.ac.split();
+        let shards = self.threads.min(mb.size / SHARD_MIN_ROWS).max(1);
+        self.shards.resize_with(shards, Shard::default);
+        self.ac.sigma_into(&mut self.sigma);
+        let per = mb.size.div_ceil(shards);
+        {
+            let input = ShardInput {
+                ac: &self.ac,
+                cfg: &self.cfg,
+                symmetry: self.symmetry.as_ref(),
+                mb,
+                sigma: &self.sigma,
+                with_mirror,
+            };
+            let size = mb.size;
+            self.shards[..shards]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(k, sh)| shard_step(&input, k * per..((k + 1) * per).min(size), sh));
+        }
+        // The shards' sums, in shard order.
+        let used = &self.shards[..shards];
+        let kl_mean = used.iter().map(|s| s.kl).sum::<f64>() / mb.size as f64;
+        if self.cfg.schedule == Schedule::Adaptive {
+            self.learning_rate =
+                adapt_learning_rate(self.learning_rate, kl_mean, self.cfg.desired_kl);
+        }
+        self.grads.copy_from_slice(&used[0].grads);
+        for sh in &used[1..] {
+            for (g, x) in self.grads.iter_mut().zip(&sh.grads) {
+                *g += x;
+            }
+        }
+        let sigma = &self.sigma;
+        let entropy = gaussian::entropy(sigma);
+        for j in 0..na {
+            let grad = used.iter().map(|s| s.grad_sigma[j]).sum::<f64>()
+                - self.cfg.entropy_coef / sigma[j] as f64;
+            let p = self.ac.params[c_end + j];
+            self.grads[c_end + j] = match self.ac.std_type {
+                StdType::Scalar => {
+                    if p > MIN_STD {
+                        grad as f32
+                    } else {
+                        0.0
+                    }
+                }
+                StdType::Log => (grad * sigma[j] as f64) as f32,
+            };
+        }
+        let mirrored = with_mirror && self.symmetry.is_some() && self.cfg.symmetry_coef > 0.0;
+        let symmetry_loss = mirrored.then(|| used.iter().map(|s| s.mirror_loss).sum::<f64>());
+        let stats = UpdateStats {
+            value_loss: used.iter().map(|s| s.value_loss).sum(),
+            surrogate_loss: used.iter().map(|s| s.surrogate).sum(),
+            entropy,
+            kl: kl_mean,
+            learning_rate: 0.0,
+            mean_std: 0.0,
+            symmetry_loss,
+        };
+        Adam::clip_grad_norm(&mut self.grads, self.cfg.max_grad_norm);
+        self.adam
+            .update(&mut self.ac.params, &self.grads, self.learning_rate);
+        self.clamp_std();
+        UpdateStats {
+            learning_rate: self.learning_rate,
+            ..stats
+        }
+    }
+
+    /// [`Ppo::minibatch_step`] on the calling thread's pool, layer by layer.
+    fn serial_step(&mut self, mb: &mut MiniBatch, with_mirror: bool) -> UpdateStats {
         let cfg = &self.cfg;
         let (na, b) = (self.ac.num_actions(), mb.size);
         let (a_end, c_end) = self.ac.split();
@@ -977,6 +1064,167 @@ fn critic_rows<'a>(
 }
 
 /// One mini-batch gathered from the storage.
+/// One thread's rows of a mini-batch: its buffers and partial sums. Each
+/// shard runs both networks forward and backward on its rows alone (the
+/// activations stay in its core's cache, and threads meet once per
+/// mini-batch, not once per layer); the shards' gradients are then summed
+/// in a fixed order, so the result depends on the thread count only.
+#[derive(Default)]
+struct Shard {
+    actor_tape: Tape,
+    critic_tape: Tape,
+    mirror_tape: Tape,
+    grad_mu: Vec<f32>,
+    grad_v: Vec<f32>,
+    grads: Vec<f32>,
+    grad_sigma: Vec<f64>,
+    mirror_raw: Vec<f32>,
+    mirror_obs: Vec<f32>,
+    mirror_target: Vec<f32>,
+    kl: f64,
+    surrogate: f64,
+    value_loss: f64,
+    mirror_loss: f64,
+}
+
+/// What every shard reads: the networks, the settings, the mini-batch.
+struct ShardInput<'a> {
+    ac: &'a ActorCritic,
+    cfg: &'a PpoConfig,
+    symmetry: Option<&'a Symmetry>,
+    mb: &'a MiniBatch,
+    sigma: &'a [f32],
+    with_mirror: bool,
+}
+
+/// The losses' gradients on rows `rows` of the mini-batch, into the shard
+/// (means over the whole mini-batch: each row weighs 1 / `mb.size`).
+fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard) {
+    let (ac, cfg, mb, sigma) = (inp.ac, inp.cfg, inp.mb, inp.sigma);
+    let (no, na) = (ac.num_obs(), ac.num_actions());
+    let ci = ac.num_obs() + ac.critic_extra();
+    let (a_end, c_end) = ac.split();
+    let n = rows.len();
+    let obs = &mb.obs[rows.start * no..rows.end * no];
+    let critic_in = &mb.critic_input()[rows.start * ci..rows.end * ci];
+    ac.forward(
+        obs,
+        critic_in,
+        n,
+        &mut sh.actor_tape,
+        &mut sh.critic_tape,
+        1,
+    );
+    let mu = sh.actor_tape.output();
+    let values = sh.critic_tape.output();
+    let inv_b = 1.0 / mb.size as f64;
+    let eps = cfg.clip_param;
+    sh.grad_mu.resize(n * na, 0.0);
+    sh.grad_v.resize(n, 0.0);
+    sh.grad_sigma.clear();
+    sh.grad_sigma.resize(na, 0.0);
+    let (mut kl, mut surrogate_total, mut value_loss) = (0.0, 0.0, 0.0);
+    for (e, i) in rows.clone().enumerate() {
+        let r = i * na..(i + 1) * na;
+        let mine = e * na..(e + 1) * na;
+        kl += gaussian::kl(
+            &mb.mus[r.clone()],
+            &mb.sigmas[r.clone()],
+            &mu[mine.clone()],
+            sigma,
+        );
+        let logp = gaussian::log_prob(&mb.actions[r.clone()], &mu[mine], sigma);
+        let ratio = (logp - mb.log_probs[i] as f64).exp();
+        let (loss, d) = surrogate(ratio, mb.advantages[i] as f64, eps);
+        surrogate_total += loss * inv_b;
+        let dlogp = d * inv_b;
+        for j in 0..na {
+            let (a, m, s) = (
+                mb.actions[i * na + j] as f64,
+                mu[e * na + j] as f64,
+                sigma[j] as f64,
+            );
+            sh.grad_mu[e * na + j] = (dlogp * (a - m) / (s * s)) as f32;
+            sh.grad_sigma[j] += dlogp * ((a - m).powi(2) / (s * s * s) - 1.0 / s);
+        }
+        let (v, v_old, ret) = (values[e] as f64, mb.values[i] as f64, mb.returns[i] as f64);
+        let dv = if cfg.use_clipped_value_loss {
+            let (loss, d) = clipped_value_loss(v, v_old, ret, eps);
+            value_loss += loss * inv_b;
+            d
+        } else {
+            value_loss += (v - ret).powi(2) * inv_b;
+            2.0 * (v - ret)
+        };
+        sh.grad_v[e] = (cfg.value_loss_coef * dv * inv_b) as f32;
+    }
+    (sh.kl, sh.surrogate, sh.value_loss) = (kl, surrogate_total, value_loss);
+    sh.grads.clear();
+    sh.grads.resize(ac.params.len(), 0.0);
+    let (ga, rest) = sh.grads.split_at_mut(a_end);
+    let (gc, _) = rest.split_at_mut(c_end - a_end);
+    ac.actor.backward(
+        &ac.params[..a_end],
+        obs,
+        &mut sh.actor_tape,
+        &sh.grad_mu,
+        ga,
+        1,
+    );
+    ac.critic.backward(
+        &ac.params[a_end..c_end],
+        critic_in,
+        &mut sh.critic_tape,
+        &sh.grad_v,
+        gc,
+        1,
+    );
+    sh.mirror_loss = 0.0;
+    let coef = cfg.symmetry_coef;
+    if let Some(symmetry) = inp.symmetry.filter(|_| inp.with_mirror && coef > 0.0) {
+        sh.mirror_obs.resize(n * no, 0.0);
+        sh.mirror_target.resize(n * na, 0.0);
+        // Stored observations are normalised: mirror the raw ones.
+        match &ac.normalizer {
+            Some(norm) => {
+                sh.mirror_raw.clear();
+                sh.mirror_raw.extend_from_slice(obs);
+                norm.invert(&mut sh.mirror_raw);
+                symmetry
+                    .observation
+                    .apply_rows(&sh.mirror_raw, &mut sh.mirror_obs);
+                norm.apply(&mut sh.mirror_obs);
+            }
+            None => symmetry.observation.apply_rows(obs, &mut sh.mirror_obs),
+        }
+        symmetry
+            .action
+            .apply_rows(sh.actor_tape.output(), &mut sh.mirror_target);
+        let params = &ac.params[..a_end];
+        ac.actor
+            .forward(params, &sh.mirror_obs, n, &mut sh.mirror_tape, 1);
+        let scale = 1.0 / (mb.size * na) as f64;
+        let mut loss = 0.0;
+        for (target, &out) in sh.mirror_target.iter_mut().zip(sh.mirror_tape.output()) {
+            let d = (out - *target) as f64;
+            loss += d * d;
+            *target = (2.0 * coef * d * scale) as f32;
+        }
+        ac.actor.backward(
+            params,
+            &sh.mirror_obs,
+            &mut sh.mirror_tape,
+            &sh.mirror_target,
+            &mut sh.grads[..a_end],
+            1,
+        );
+        sh.mirror_loss = coef * loss * scale;
+    }
+}
+
+/// Fewest rows a shard takes (below, threads cost more than they save).
+const SHARD_MIN_ROWS: usize = 512;
+
 struct MiniBatch {
     size: usize,
     capacity: usize,

@@ -90,3 +90,69 @@ fn the_std_bound_holds_against_an_entropy_push() {
         );
     }
 }
+
+/// The sharded mini-batch step (threads > 1: each thread runs both networks
+/// on its rows, the gradients summed after) computes the same update as the
+/// serial one, up to the order of summation: one update of a 5120-sample
+/// rollout (two mini-batches), with the mirror loss and the observation
+/// normaliser on, at 1 and 2 threads.
+#[test]
+fn the_sharded_update_equals_the_serial_one_up_to_rounding() {
+    use gait_learner::{SignedPermutation, Symmetry};
+    let run = |threads: usize| {
+        let n = 128;
+        let cfg = PpoConfig {
+            actor_hidden: vec![32, 16],
+            critic_hidden: vec![32, 16],
+            steps_per_env: 40,
+            num_mini_batches: 2,
+            num_learning_epochs: 2,
+            empirical_normalization: true,
+            symmetry_coef: 0.5,
+            symmetry_share: 1.0,
+            threads,
+            ..PpoConfig::preset("rsl").unwrap()
+        };
+        let mut ppo = Ppo::new(4, 2, n, cfg);
+        // Mirror y: (x, y, vx, vy) → (x, −y, vx, −vy), (ax, ay) → (ax, −ay).
+        let flip = |sign: Vec<f32>| SignedPermutation {
+            index: (0..sign.len()).collect(),
+            sign,
+        };
+        ppo.set_symmetry(Symmetry {
+            observation: flip(vec![1.0, -1.0, 1.0, -1.0]),
+            action: flip(vec![1.0, -1.0]),
+        })
+        .unwrap();
+        let mut env = PointMasses::new(n);
+        let (_, stats) = iterate(&mut ppo, &mut env);
+        (ppo.ac.params.clone(), stats)
+    };
+    let (serial, s1) = run(1);
+    let (sharded, s2) = run(2);
+    let worst = serial
+        .iter()
+        .zip(&sharded)
+        .map(|(a, b)| (a - b).abs() / (1e-3 + a.abs()))
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-4, "parameters differ by {worst:e} (relative)");
+    assert_ne!(
+        serial, sharded,
+        "the two paths did run (different rounding)"
+    );
+    for (a, b, what) in [
+        (s1.value_loss, s2.value_loss, "value loss"),
+        (s1.surrogate_loss, s2.surrogate_loss, "surrogate"),
+        (s1.kl, s2.kl, "kl"),
+        (
+            s1.symmetry_loss.unwrap(),
+            s2.symmetry_loss.unwrap(),
+            "symmetry loss",
+        ),
+    ] {
+        assert!(
+            (a - b).abs() <= 1e-5 * (1e-3 + a.abs()),
+            "{what}: {a} vs {b}"
+        );
+    }
+}
