@@ -10,6 +10,15 @@ def load_urdf_text(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5
                    cone=mujoco.mjtCone.mjCONE_PYRAMIDAL, iterations=200, tolerance=1e-12):
     """A floating robot on a floor plane; robot-robot contacts off; PD as position
     actuators with the URDF efforts as force limits; implicitfast."""
+    return urdf_spec(urdf, actuated, timestep, armature, kp, kv, cone, iterations,
+                     tolerance).compile()
+
+
+def urdf_spec(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5,
+              cone=mujoco.mjtCone.mjCONE_PYRAMIDAL, iterations=200, tolerance=1e-12,
+              floor=True, friction=1.0):
+    """load_urdf_text's model before compiling (an mjSpec), optionally without
+    the floor and with another friction coefficient."""
     head = urdf.index(">", urdf.index("<robot")) + 1
     spec = mujoco.MjSpec.from_string(urdf[:head] + COMPILER + urdf[head:])
     spec.option.timestep = timestep
@@ -20,12 +29,13 @@ def load_urdf_text(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5
     spec.worldbody.first_body().add_freejoint()
     for g in spec.geoms:
         g.contype, g.conaffinity = 1, 0  # no self-collision
-        g.friction = [1.0, 0.005, 0.0001]
-    floor = spec.worldbody.add_geom()
-    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
-    floor.size = [0, 0, 1]
-    floor.contype, floor.conaffinity = 1, 1
-    floor.friction = [1.0, 0.005, 0.0001]
+        g.friction = [friction, 0.005, 0.0001]
+    if floor:
+        plane = spec.worldbody.add_geom()
+        plane.type = mujoco.mjtGeom.mjGEOM_PLANE
+        plane.size = [0, 0, 1]
+        plane.contype, plane.conaffinity = 1, 1
+        plane.friction = [friction, 0.005, 0.0001]
     for j in spec.joints:
         if j.type != mujoco.mjtJoint.mjJNT_FREE:
             j.armature = armature
@@ -40,7 +50,7 @@ def load_urdf_text(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5
             effort = j.actfrcrange[1] if j.actfrcrange[1] > 0 else 1e9
             a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
             a.forcerange = [-effort, effort]
-    return spec.compile()
+    return spec
 
 
 def default_pose(model):

@@ -5,18 +5,33 @@
 //! of its 8 corners, cylinder 4 rim points). A slot is active in a world
 //! when its point penetrates the ground, so thousands of worlds run the same
 //! instructions and differ only in a mask. The ground is a [`Terrain`]: a
-//! plane today; a height field needs only `height` and `normal`.
+//! plane, or a [`HeightField`] that every world shares (each world's robot
+//! stands on its own part of it).
+//!
+//! On a height field, worlds stand on different cells, so each lane is
+//! collided on its own (in `f64`), and every contact carries its normal:
+//! - a sphere, and each end of a capsule, touches the surface at the point
+//!   nearest its centre (exact on the union of triangles);
+//! - a box's corners and a cylinder's rim points are collided with the
+//!   surface's tangent plane under each corner (box) or under the centre
+//!   (cylinder), as on the plane: exact on a slope, approximate where the
+//!   ground bends under the geom.
+
+use std::sync::Arc;
 
 use gait_model::{Model, Shape};
 
-use crate::real::Real;
+use crate::heightfield::HeightField;
+use crate::real::{Real, Scalar};
 use crate::spatial::{Xform, M3, V3};
 
 /// The ground.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Terrain {
     /// The horizontal plane z = height.
     Plane { height: f64 },
+    /// A height field in the world frame.
+    HeightField(Arc<HeightField>),
 }
 
 impl Default for Terrain {
@@ -55,16 +70,24 @@ pub fn bounding_radius(shape: &Shape) -> f64 {
 /// a standing robot is well above the ground).
 #[inline(always)]
 pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain) -> bool {
-    let Terrain::Plane { height } = *terrain;
     let r = &body.rot.0[2];
     let p = geom.pos;
     let z = r[0] * T::from_f64(p[0])
         + r[1] * T::from_f64(p[1])
         + r[2] * T::from_f64(p[2])
         + body.pos.0[2];
-    !(z - T::from_f64(height + geom.bound))
-        .negative_mask()
-        .any_positive()
+    match terrain {
+        Terrain::Plane { height } => !(z - T::from_f64(height + geom.bound))
+            .negative_mask()
+            .any_positive(),
+        Terrain::HeightField(field) => {
+            let centre = body.rot.mul_vec(V3::splat_from(p)) + body.pos;
+            (0..T::LANES).all(|i| {
+                let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
+                z.lane(i).to_f64() - geom.bound > field.max_near(x, y, geom.bound)
+            })
+        }
+    }
 }
 
 /// The number of contact slots a shape has.
@@ -111,12 +134,17 @@ pub struct Candidate<T> {
     pub pos: V3<T>,
     pub dist: T,
     pub active: T,
+    /// The ground's normal there (set on a height field; +z on a plane).
+    pub normal: V3<T>,
 }
 
 /// Writes the candidates of `geom` (world pose `g`) into `out[..slots_of]`.
 /// Contacts need `dist < 0` (MuJoCo with zero margin and gap).
 pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &mut [Candidate<T>]) {
-    let Terrain::Plane { height } = *terrain;
+    let height = match terrain {
+        Terrain::Plane { height } => *height,
+        Terrain::HeightField(field) => return field_candidates(geom, g, field, out),
+    };
     let h = T::from_f64(height);
     let half = T::from_f64(0.5);
     let z = |p: V3<T>| p.0[2] - h;
@@ -129,6 +157,7 @@ pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &m
             pos,
             dist,
             active: dist.negative_mask(),
+            normal: V3::splat_from([0.0, 0.0, 1.0]),
         }
     };
     let axis = |k: usize| V3([g.rot.0[0][k], g.rot.0[1][k], g.rot.0[2][k]]);
@@ -157,6 +186,7 @@ pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &m
                     pos: V3::zero(),
                     dist: T::zero(),
                     active: T::zero(),
+                    normal: V3::splat_from([0.0, 0.0, 1.0]),
                 };
             }
             let four = T::from_f64(4.0);
@@ -240,6 +270,126 @@ pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &m
             c4.active *= any;
             out[2] = c3;
             out[3] = c4;
+        }
+    }
+}
+
+/// [`candidates`] on a height field: lane by lane, as each world stands on
+/// its own cells.
+fn field_candidates<T: Real>(
+    geom: &Geom,
+    g: &Xform<T>,
+    field: &HeightField,
+    out: &mut [Candidate<T>],
+) {
+    let n = slots_of(&geom.shape);
+    let mut lane_out = [Candidate::<f64>::default(); 4];
+    for i in 0..T::LANES {
+        let pose = Xform {
+            rot: M3(g.rot.0.map(|row| row.map(|x| x.lane(i).to_f64()))),
+            pos: V3(g.pos.0.map(|x| x.lane(i).to_f64())),
+        };
+        lane_candidates(geom, &pose, field, &mut lane_out[..n]);
+        for (slot, c) in out.iter_mut().zip(&lane_out[..n]) {
+            let set = |x: &mut T, v: f64| x.set_lane(i, T::Scalar::of(v));
+            for k in 0..3 {
+                set(&mut slot.pos.0[k], c.pos.0[k]);
+                set(&mut slot.normal.0[k], c.normal.0[k]);
+            }
+            set(&mut slot.dist, c.dist);
+            set(&mut slot.active, c.active);
+        }
+    }
+}
+
+/// One world's candidates on a height field.
+fn lane_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut [Candidate<f64>]) {
+    let sphere = |centre: V3<f64>, radius: f64| {
+        let near = field.nearest(centre.0, radius);
+        let normal = V3(near.normal);
+        let dist = near.distance - radius;
+        // Halfway between the surface point and the sphere's deepest point.
+        Candidate {
+            pos: V3(near.point) + normal.scale(0.5 * dist),
+            dist,
+            active: if dist < 0.0 { 1.0 } else { 0.0 },
+            normal,
+        }
+    };
+    let axis = |k: usize| V3([g.rot.0[0][k], g.rot.0[1][k], g.rot.0[2][k]]);
+    match geom.shape {
+        Shape::Sphere { radius } => out[0] = sphere(g.pos, radius),
+        Shape::Capsule { radius, length } => {
+            let a = axis(2).scale(length * 0.5);
+            out[0] = sphere(g.pos + a, radius);
+            out[1] = sphere(g.pos - a, radius);
+        }
+        Shape::Box { size } => {
+            // As on the plane, the first four corners below the centre (along
+            // the local normal) that penetrate, each against the tangent
+            // plane under it.
+            out.iter_mut().for_each(|c| *c = Candidate::default());
+            let half = [size.x * 0.5, size.y * 0.5, size.z * 0.5];
+            let mut count = 0;
+            for corner in 0..8 {
+                let s = |bit: usize, k: usize| if corner & bit != 0 { half[k] } else { -half[k] };
+                let c = g.rot.mul_vec(V3([s(1, 0), s(2, 1), s(4, 2)]));
+                let p = g.pos + c;
+                let (h, n) = field.height_and_normal(p.0[0], p.0[1]);
+                let normal = V3(n);
+                let dist = (p.0[2] - h) * n[2];
+                if dist < 0.0 && c.dot(normal) < 0.0 && count < 4 {
+                    out[count] = Candidate {
+                        pos: p - normal.scale(0.5 * dist),
+                        dist,
+                        active: 1.0,
+                        normal,
+                    };
+                    count += 1;
+                }
+            }
+        }
+        Shape::Cylinder { radius, length } => {
+            // MuJoCo's plane–cylinder points against the tangent plane under the centre.
+            let (h, n) = field.height_and_normal(g.pos.0[0], g.pos.0[1]);
+            let normal = V3(n);
+            let dist0 = (g.pos.0[2] - h) * n[2];
+            let mut a = axis(2);
+            if a.dot(normal) > 0.0 {
+                a = -a;
+            }
+            let pa = a.dot(normal);
+            let mut vec = a.scale(pa) - normal;
+            let len = vec.dot(vec).sqrt();
+            vec = if len < 1e-15 {
+                axis(0).scale(radius)
+            } else {
+                vec.scale(radius / len)
+            };
+            let pv = vec.dot(normal);
+            let big_a = a.scale(length * 0.5);
+            let pa = pa * length * 0.5;
+            let at = |p: V3<f64>, dist: f64, on: bool| Candidate {
+                pos: p - normal.scale(0.5 * dist),
+                dist,
+                active: if on && dist < 0.0 { 1.0 } else { 0.0 },
+                normal,
+            };
+            let d1 = dist0 + pa + pv;
+            let any = d1 < 0.0;
+            out[0] = at(g.pos + vec + big_a, d1, true);
+            out[1] = at(g.pos + vec - big_a, dist0 - pa + pv, any);
+            let w = vec.cross(big_a);
+            let wl = w.dot(w).sqrt();
+            let w = if wl < 1e-15 {
+                w
+            } else {
+                w.scale(radius * 3.0_f64.sqrt() * 0.5 / wl)
+            };
+            let base = g.pos + big_a - vec.scale(0.5);
+            let d3 = dist0 + pa - pv * 0.5;
+            out[2] = at(base + w, d3, any);
+            out[3] = at(base - w, d3, any);
         }
     }
 }

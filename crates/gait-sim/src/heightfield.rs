@@ -181,6 +181,74 @@ impl HeightField {
         (h, [-gx * inv, -gy * inv, inv])
     }
 
+    /// The point of the surface nearest to `center`, among the triangles
+    /// of the cells under a disc of `reach` around it: the signed distance
+    /// from `center` (negative below the surface), the unit normal from the
+    /// surface towards `center`, and the surface point. For a sphere of
+    /// radius ≤ `reach` this is its exact contact with the surface (as
+    /// MuJoCo's convex collider finds per prism, the deepest of them).
+    pub fn nearest(&self, center: [f64; 3], reach: f64) -> Nearest {
+        let [x, y, z] = center;
+        let (h, n) = self.height_and_normal(x, y);
+        if z <= h {
+            // Below the surface: out along the normal of the triangle above.
+            let depth = (z - h) * n[2];
+            let point = [x - depth * n[0], y - depth * n[1], z - depth * n[2]];
+            return Nearest {
+                distance: depth,
+                normal: n,
+                point,
+            };
+        }
+        let s = self.spacing;
+        let index =
+            |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 2) as f64) as usize;
+        let (c0, c1) = (
+            index(x - reach, self.origin[0], self.cols),
+            index(x + reach, self.origin[0], self.cols),
+        );
+        let (r0, r1) = (
+            index(y - reach, self.origin[1], self.rows),
+            index(y + reach, self.origin[1], self.rows),
+        );
+        let mut best = (f64::MAX, [x, y, h]);
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                let corner = |dr: usize, dc: usize| {
+                    [
+                        self.origin[0] + (c + dc) as f64 * s,
+                        self.origin[1] + (r + dr) as f64 * s,
+                        self.sample(r + dr, c + dc),
+                    ]
+                };
+                let (p00, p10, p01, p11) = (corner(0, 0), corner(0, 1), corner(1, 0), corner(1, 1));
+                for tri in [[p00, p10, p11], [p00, p11, p01]] {
+                    let q = closest_on_triangle(center, tri);
+                    let d2 = dist2(center, q);
+                    if d2 < best.0 {
+                        best = (d2, q);
+                    }
+                }
+            }
+        }
+        let (d2, point) = best;
+        let distance = d2.sqrt();
+        let normal = if distance > 1e-12 {
+            [
+                (x - point[0]) / distance,
+                (y - point[1]) / distance,
+                (z - point[2]) / distance,
+            ]
+        } else {
+            n
+        };
+        Nearest {
+            distance,
+            normal,
+            point,
+        }
+    }
+
     /// The highest sample of the cells a disc of `radius` around (x, y)
     /// overlaps (m): an upper bound of the surface there, for a broad phase.
     pub fn max_near(&self, x: f64, y: f64, radius: f64) -> f64 {
@@ -203,6 +271,68 @@ impl HeightField {
         }
         top
     }
+}
+
+/// What [`HeightField::nearest`] finds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nearest {
+    pub distance: f64,
+    pub normal: [f64; 3],
+    pub point: [f64; 3],
+}
+
+fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]) * (a[k] - b[k])).sum()
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The point of triangle `t` nearest to `p`, by the Voronoi regions of its
+/// vertices, edges and face (Ericson, Real-Time Collision Detection, 5.1.5).
+fn closest_on_triangle(p: [f64; 3], t: [[f64; 3]; 3]) -> [f64; 3] {
+    let [a, b, c] = t;
+    let along =
+        |o: [f64; 3], d: [f64; 3], k: f64| [o[0] + k * d[0], o[1] + k * d[1], o[2] + k * d[2]];
+    let (ab, ac, ap) = (sub(b, a), sub(c, a), sub(p, a));
+    let (d1, d2) = (dot(ab, ap), dot(ac, ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = sub(p, b);
+    let (d3, d4) = (dot(ab, bp), dot(ac, bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return along(a, ab, d1 / (d1 - d3));
+    }
+    let cp = sub(p, c);
+    let (d5, d6) = (dot(ab, cp), dot(ac, cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return along(a, ac, d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return along(b, sub(c, b), (d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let (v, w) = (vb * denom, vc * denom);
+    [
+        a[0] + ab[0] * v + ac[0] * w,
+        a[1] + ab[1] * v + ac[1] * w,
+        a[2] + ab[2] * v + ac[2] * w,
+    ]
 }
 
 #[cfg(test)]
@@ -285,6 +415,59 @@ mod tests {
                 assert!(f.height(x + dx, y + dy) <= top + 1e-6);
             }
         }
+    }
+
+    /// A step: z = 0 for x < 1, z = 0.1 for x ≥ 1.1 (the riser over one cell).
+    fn step() -> HeightField {
+        let (rows, cols) = (4, 31);
+        let h = (0..rows * cols)
+            .map(|i| if i % cols >= 11 { 0.1 } else { 0.0 })
+            .collect();
+        HeightField::new(rows, cols, 0.1, [0.0, 0.0], h).unwrap()
+    }
+
+    #[test]
+    fn the_nearest_point_is_on_the_plane_or_the_step_edge() {
+        // Over a tilted plane: the foot of the perpendicular, at the plane's normal.
+        let f = tilted();
+        let n = 1.0 / (1.0f64 + 0.04 + 0.09).sqrt();
+        let (x, y) = (-0.2, 3.1);
+        let h = 0.1 + 0.2 * x - 0.3 * y;
+        let c = [x, y, h + 0.05];
+        let near = f.nearest(c, 0.1);
+        assert!((near.distance - 0.05 * n).abs() < 1e-6, "{near:?}");
+        for (got, want) in near.normal.iter().zip([-0.2 * n, 0.3 * n, n]) {
+            assert!((got - want).abs() < 1e-6, "{near:?}");
+        }
+        // Below it: a negative distance along the same normal.
+        let below = f.nearest([x, y, h - 0.01], 0.1);
+        assert!((below.distance + 0.01 * n).abs() < 1e-6, "{below:?}");
+        // Near a step's top edge (x = 1.1, z = 0.1), a centre between the
+        // tread's and the riser's normals there is nearest to the edge line.
+        let f = step();
+        let near = f.nearest([1.09, 0.15, 0.13], 0.05);
+        assert!(
+            (near.point[0] - 1.1).abs() < 1e-6 && (near.point[2] - 0.1).abs() < 1e-6,
+            "{near:?}"
+        );
+        assert!(
+            (near.distance - 0.01f64.hypot(0.03)).abs() < 1e-6,
+            "{near:?}"
+        );
+        // Over the tread, beyond the riser's reach, straight down.
+        let near = f.nearest([1.5, 0.2, 0.13], 0.05);
+        assert!(
+            (near.distance - 0.03).abs() < 1e-6 && (near.normal[2] - 1.0).abs() < 1e-12,
+            "{near:?}"
+        );
+        // Facing the riser (slope 1 over the cell x ∈ [1, 1.1]): the normal
+        // points up and back along (−1, 0, 1)/√2.
+        let near = f.nearest([1.0, 0.2, 0.06], 0.03);
+        let k = 0.5f64.sqrt();
+        assert!(
+            (near.normal[0] + k).abs() < 1e-6 && (near.normal[2] - k).abs() < 1e-6,
+            "{near:?}"
+        );
     }
 
     #[test]

@@ -882,7 +882,7 @@ fn compile_consts<T: Real>(
         floss: Impedance::new(&config.friction_loss, h),
         sweeps: config.solver_sweeps,
         max_contacts: config.max_contacts,
-        terrain: config.terrain,
+        terrain: config.terrain.clone(),
         base_dofs,
         warm_len: slots * 4 + 3 * nj,
         tree,
@@ -1062,7 +1062,7 @@ fn substep<T: Real>(
     *contacts = contact_rows(c, s, v, mu, body_contact);
     joint_rows(c, s, q, v, frictionloss);
     clock.lap(5);
-    solve_constraints(c, s, warm);
+    solve_constraints(c, s, v, warm);
     clock.lap(6);
     integrate(c, s, q, v, damping);
     *dropped += s.dropped;
@@ -1229,17 +1229,24 @@ fn contact_rows<T: Real>(
     let one = T::from_f64(1.0);
     let mut contact_count = zero;
     let rows = &mut s.rows;
-    let normal = V3::<T>::splat_from([0.0, 0.0, 1.0]);
-    let tangents = [
+    let plane_frame = [
+        V3::<T>::splat_from([0.0, 0.0, 1.0]),
         V3::<T>::splat_from([0.0, 1.0, 0.0]),
         V3::<T>::splat_from([-1.0, 0.0, 0.0]),
     ];
+    let on_field = matches!(c.terrain, Terrain::HeightField(_));
     let kb = |imp: &Impedance| (T::from_f64(imp.k), T::from_f64(imp.b));
     for &(slot, body) in s.active.iter() {
         if rows.n + 4 > rows.cap {
             break;
         }
         let cand = s.candidates[slot];
+        let [normal, t1, t2] = if on_field {
+            contact_frame(cand.normal)
+        } else {
+            plane_frame
+        };
+        let tangents = [t1, t2];
         contact_count += cand.active;
         body_contact[body] = body_contact[body].max(cand.active);
         let mut chain_len = 0;
@@ -1321,6 +1328,21 @@ fn contact_rows<T: Real>(
     contact_count
 }
 
+/// A contact's frame from its normal, as MuJoCo's `mju_makeFrame`: the
+/// first tangent is world y made orthogonal to the normal (world z where
+/// the normal is near y), the second normal × first. For +z it gives the
+/// plane's frame, (0, 1, 0) and (−1, 0, 0).
+fn contact_frame<T: Real>(normal: V3<T>) -> [V3<T>; 3] {
+    let ny = normal.0[1];
+    // Lanes where |n_y| ≥ 0.5 take world z.
+    let near_y = (ny.abs() - T::from_f64(0.5)).negative_mask();
+    let one = T::from_f64(1.0);
+    let helper = V3([T::zero(), near_y, one - near_y]);
+    let t = helper - normal.scale(helper.dot(normal));
+    let t1 = t.scale(one / t.dot(t).sqrt());
+    [normal, t1, normal.cross(t1)]
+}
+
 /// Joint-limit rows (where a limit is violated in some lane) and friction-loss
 /// rows (where some lane has friction loss).
 fn joint_rows<T: Real>(
@@ -1393,12 +1415,22 @@ fn joint_rows<T: Real>(
 /// The constraint forces: the Delassus matrix J M⁻¹ Jᵀ + R and
 /// b = J a₀ − a_ref, solved by projected Gauss–Seidel from last substep's
 /// forces, which are kept for the next.
-fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, warm: &mut [T]) {
+fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, v: &[T], warm: &mut [T]) {
     let rows = &mut s.rows;
     let n = rows.n;
     delassus_half_solve(&c.tree, &s.factor, &s.inv_d, rows);
     delassus_matrix(&c.tree, rows);
     let nv = c.tree.nv;
+    if c.tree.floating {
+        // The base's velocity is stepped in the world frame ([`integrate`]):
+        // its body-frame coordinates change by ω × v more than v̇ says, and
+        // the rows must see that change (else a rolling ball's contact
+        // looks like it lifts off, and the ball sinks).
+        let turn = V3([v[3], v[4], v[5]]).cross(V3([v[0], v[1], v[2]]));
+        for k in 0..3 {
+            s.a0[k] += turn.0[k];
+        }
+    }
     for i in 0..n {
         // Row i's Jacobian is non-zero only on its support.
         let ji = &rows.j[i * nv..(i + 1) * nv];
@@ -1518,19 +1550,29 @@ fn integrate<T: Real>(
     dynamics::copy_pattern(tree, &s.m, &mut s.factor);
     dynamics::factor(tree, &mut s.factor, &mut s.inv_d);
     dynamics::solve(tree, &s.factor, &s.inv_d, &mut s.qacc);
+    // The base's linear velocity is kept in its own frame but stepped in the
+    // world's, as MuJoCo's free joint is: Euler on the body-frame
+    // coordinates would turn the velocity explicitly with the base (ω × v)
+    // and gain energy by (ω h)²/2 a substep: a spinning ball speeds up.
+    let base_velocity = tree.floating.then(|| {
+        let (lin, ang) = (V3([v[0], v[1], v[2]]), V3([v[3], v[4], v[5]]));
+        // The origin's acceleration: v̇ (body frame) + ω × v.
+        let acc = V3([s.qacc[0], s.qacc[1], s.qacc[2]]) + ang.cross(lin);
+        s.dynamics.world[0].rot.mul_vec(lin + acc.scale(h))
+    });
     for k in 0..nv {
         v[k] += h * s.qacc[k];
     }
     for b in 1..nb {
         q[tree.q_index[b]] += h * v[tree.dof[b]];
     }
-    if tree.floating {
-        let r = s.dynamics.world[0].rot;
-        let dp = r.mul_vec(V3([v[0], v[1], v[2]])).scale(h);
+    if let Some(world_velocity) = base_velocity {
         for k in 0..3 {
-            q[k] += dp.0[k];
+            q[k] += h * world_velocity.0[k];
         }
         integrate_quaternion(q, [v[3], v[4], v[5]], h);
+        let turned = dynamics::quat_to_rot(q[3], q[4], q[5], q[6]);
+        v[..3].copy_from_slice(&turned.tmul_vec(world_velocity).0);
     }
 }
 
