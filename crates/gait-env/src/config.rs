@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::jump::JumpConfig;
 use crate::rewards::KernelForm;
 use crate::robot::RobotConfig;
+use crate::terrain::{ScanConfig, TerrainConfig};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -27,6 +28,65 @@ pub struct EnvConfig {
     pub jump: JumpConfig,
     pub episode: EpisodeConfig,
     pub randomization: RandomizationConfig,
+    pub ground: GroundConfig,
+}
+
+/// The ground the robots walk on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GroundConfig {
+    /// `plane` (flat, z = 0) or `terrain` (legged_gym's grid of tiles:
+    /// `terrain`'s levels of difficulty by types of ground).
+    pub kind: GroundKind,
+    pub terrain: TerrainConfig,
+    /// At each reset a robot moves a level up after walking past half a
+    /// tile, and down after covering less than half its commanded
+    /// distance (legged_gym's and Isaac Lab's rule).
+    pub curriculum: bool,
+    /// A reset places the robot up to this far (m, in x and in y) from
+    /// its tile's centre.
+    pub spawn_jitter: f64,
+}
+
+impl Default for GroundConfig {
+    fn default() -> Self {
+        Self {
+            kind: GroundKind::Plane,
+            terrain: TerrainConfig::default(),
+            curriculum: true,
+            spawn_jitter: 1.0,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GroundKind {
+    #[default]
+    Plane,
+    Terrain,
+}
+
+/// Who sees the height scan.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScanUse {
+    #[default]
+    Off,
+    /// After the policy's observation (and its history).
+    Actor,
+    /// After the privileged observation (needs `observation.privileged`).
+    Critic,
+    Both,
+}
+
+impl ScanUse {
+    pub fn actor(self) -> bool {
+        matches!(self, ScanUse::Actor | ScanUse::Both)
+    }
+    pub fn critic(self) -> bool {
+        matches!(self, ScanUse::Critic | ScanUse::Both)
+    }
 }
 
 impl Default for EnvConfig {
@@ -44,6 +104,7 @@ impl Default for EnvConfig {
             jump: JumpConfig::default(),
             episode: EpisodeConfig::default(),
             randomization: RandomizationConfig::default(),
+            ground: GroundConfig::default(),
         }
     }
 }
@@ -136,6 +197,14 @@ pub struct ObservationConfig {
     /// sees how its joints answered the target it last applied, which is
     /// how it can tell a damped actuator from a free one. 0: SPEC.
     pub history_steps: usize,
+    /// The height scan (`scan`'s grid of base height − ground height −
+    /// offset, clipped): to the actor, the critic, both, or off.
+    pub height_scan: ScanUse,
+    pub scan: ScanConfig,
+    /// Scales the scan's metres (legged_gym's 5).
+    pub height_scan_scale: f64,
+    /// Uniform noise on each scan point (m), when `noise` is on.
+    pub noise_height_scan: f64,
 }
 
 impl Default for ObservationConfig {
@@ -154,6 +223,10 @@ impl Default for ObservationConfig {
             noise_dof_vel: 1.5,
             privileged: false,
             history_steps: 0,
+            height_scan: ScanUse::Off,
+            scan: ScanConfig::default(),
+            height_scan_scale: 5.0,
+            noise_height_scan: 0.1,
         }
     }
 }
@@ -235,6 +308,10 @@ pub struct RewardConfig {
     pub soft_limit_fraction: f64,
     /// - Σ joint acceleration² ((rad/s²)²).
     pub joint_acceleration: f64,
+    /// Paid once when an episode ends by a fall (not by a time-out): with
+    /// γ = 0.99 at 50 Hz a fall otherwise costs only the next ~2 s of
+    /// reward, less than a jump's bonuses.
+    pub termination: f64,
     pub lin_vel_sigma: f64,
     pub yaw_rate_sigma: f64,
     pub height_sigma: f64,
@@ -260,6 +337,7 @@ impl Default for RewardConfig {
             joint_limit: 0.0,
             soft_limit_fraction: 0.9,
             joint_acceleration: 0.0,
+            termination: 0.0,
             lin_vel_sigma: 0.25,
             yaw_rate_sigma: 0.25,
             height_sigma: 0.1,
@@ -443,6 +521,7 @@ impl EnvConfig {
         self.commands.held = true;
         self.commands.jump_rate = 0.0;
         self.commands.curriculum = false;
+        self.ground.curriculum = false;
         self.randomization.pushes = false;
         self.episode.length_s = 1e7;
         self.episode.max_tilt_deg = self.episode.max_tilt_deg.max(45.0);
@@ -492,6 +571,16 @@ impl EnvConfig {
             (
                 "observation.history_steps",
                 self.observation.history_steps == other.observation.history_steps,
+            ),
+            (
+                "observation.height_scan",
+                self.observation.height_scan == other.observation.height_scan
+                    && self.observation.scan == other.observation.scan,
+            ),
+            (
+                "ground",
+                self.ground.kind == other.ground.kind
+                    && self.ground.terrain == other.ground.terrain,
             ),
         ]
         .into_iter()

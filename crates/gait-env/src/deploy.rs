@@ -220,6 +220,23 @@ fn observation_blocks(cfg: &EnvConfig, nj: usize) -> Vec<ObservationBlock> {
             observation.push(past);
         }
     }
+    if o.height_scan.actor() {
+        let sc = &o.scan;
+        let [nx, ny] = sc.points;
+        observation.push(block(
+            "height_scan",
+            base_obs_len(nj) + o.history_steps * frame,
+            sc.len(),
+            vec![o.height_scan_scale; sc.len()],
+            &format!(
+                "the ground under a {nx} × {ny} grid over {} × {} m centred on the base, \
+                 turned with its yaw, x the inner index: base z − ground z − {}, clipped \
+                 to ±{} (m)",
+                sc.size[0], sc.size[1], sc.offset, sc.clip
+            ),
+            noise(o.noise_height_scan),
+        ));
+    }
     observation
 }
 
@@ -266,7 +283,13 @@ pub fn contract(model: &Model, cfg: &EnvConfig) -> Result<DeployContract, RobotE
         policy: PolicyIo {
             input: "obs".into(),
             output: "actions".into(),
-            obs_dim: base_obs_len(nj) + o.history_steps * frame,
+            obs_dim: base_obs_len(nj)
+                + o.history_steps * frame
+                + if o.height_scan.actor() {
+                    o.scan.len()
+                } else {
+                    0
+                },
             action_dim: nj,
         },
         joints,

@@ -9,20 +9,31 @@
 //!    machine, terminations (tilt, ground contact of the robot file's
 //!    `terminate_contacts` bodies, non-finite state)
 //!    and time-outs (reported apart), command resampling and jump triggers;
-//! 4. resets of the environments that ended, with randomisation;
-//! 5. observations.
+//! 4. resets of the environments that ended, with randomisation (and, on
+//!    terrain, the curriculum's next tile);
+//! 5. observations (and the height scan).
+//!
+//! On terrain (`ground.kind = "terrain"`) every world stands on its own
+//! tile of one shared height field; heights in the task (the height
+//! reward, jumps, the privileged base height) are above the ground under
+//! the base, which on a plane is z itself.
+
+use std::sync::Arc;
 
 use gait_model::{Model, Pose};
+use gait_sim::collision::Terrain as SimTerrain;
 use gait_sim::constraint::Cone;
+use gait_sim::heightfield::HeightField;
 use gait_sim::sim::WorldParams;
 use gait_sim::{F32x8, Sim, SimConfig, SimError};
 use rayon::prelude::*;
 
-use crate::config::EnvConfig;
+use crate::config::{EnvConfig, GroundKind};
 use crate::jump::{self, JumpInputs, JumpPhase, JumpState};
 use crate::rewards;
 use crate::rng::Rng;
 use crate::robot::{Robot, RobotError};
+use crate::terrain::{self, Terrain};
 
 /// Observation length (SPEC §4's layout) of a robot with `joints` joints,
 /// before any history frames (`observation.history_steps`;
@@ -88,7 +99,7 @@ pub const fn privileged_len(feet: usize) -> usize {
     4 + feet + PRIVILEGED_PHYSICS.len()
 }
 /// The reward terms, in the order of [`EpisodeInfo::terms`].
-pub const TERMS: [&str; 15] = [
+pub const TERMS: [&str; 16] = [
     "lin_vel",
     "yaw_rate",
     "height",
@@ -104,11 +115,15 @@ pub const TERMS: [&str; 15] = [
     "penalised_contact",
     "joint_limit",
     "joint_acceleration",
+    "termination",
 ];
 const N_TERMS: usize = TERMS.len();
 /// Where `jump_takeoff` sits in `TERMS` (the apex bonus adds to it).
 const TAKEOFF_TERM: usize = 8;
 const _: () = assert!(same_name(TERMS[TAKEOFF_TERM], "jump_takeoff"));
+/// Where the one-time fall penalty is logged.
+const TERMINATION_TERM: usize = 15;
+const _: () = assert!(same_name(TERMS[TERMINATION_TERM], "termination"));
 
 const fn same_name(a: &str, b: &str) -> bool {
     let (a, b) = (a.as_bytes(), b.as_bytes());
@@ -176,6 +191,14 @@ struct EnvState {
     done: bool,
     terminated: bool,
     nonfinite: bool,
+    /// On terrain: the tile (curriculum level, type column), the spawn
+    /// point's centre, and the distance commanded this episode (m).
+    level: usize,
+    column: usize,
+    origin: [f64; 3],
+    commanded_distance: f64,
+    /// Scratch for the height scan (m).
+    scan: Vec<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -199,6 +222,8 @@ pub enum EnvError {
     Pool(usize),
     #[error("a task change cannot change `{0}`: it is fixed when the environments are built")]
     FixedSetting(&'static str),
+    #[error("observation.height_scan = \"{0}\" puts the scan in the privileged observation: set observation.privileged = true")]
+    ScanNeedsPrivileged(&'static str),
 }
 
 /// N environments of the quadruped task.
@@ -250,6 +275,12 @@ pub struct LocomotionEnv {
     nonfinite_resets: usize,
     /// Fraction of the velocity command ranges in use (the curriculum's knob).
     command_scale: f64,
+    /// The generated terrain (`ground.kind = "terrain"`), whose field the
+    /// simulator shares.
+    terrain: Option<Arc<Terrain>>,
+    /// Height-scan points in the actor's and the critic's observation (0 or the scan's).
+    actor_scan: usize,
+    critic_scan: usize,
     pool: rayon::ThreadPool,
 }
 
@@ -281,6 +312,21 @@ fn rotation(q: &[f32]) -> [[f64; 3]; 3] {
 
 impl LocomotionEnv {
     pub fn new(model: &Model, cfg: EnvConfig) -> Result<Self, EnvError> {
+        let terrain = match cfg.ground.kind {
+            GroundKind::Plane => None,
+            GroundKind::Terrain => Some(Terrain::generate(&cfg.ground.terrain)),
+        };
+        Self::with_terrain(model, cfg, terrain)
+    }
+
+    /// [`LocomotionEnv::new`] on a terrain of one's own (evaluation
+    /// courses), or on the plane with `None`; `ground.terrain` is not read.
+    pub fn with_terrain(
+        model: &Model,
+        cfg: EnvConfig,
+        terrain: Option<Terrain>,
+    ) -> Result<Self, EnvError> {
+        let terrain = terrain.map(Arc::new);
         let n = cfg.num_envs;
         let nj = model.joint_count();
         if nj > MAX_JOINTS {
@@ -294,7 +340,24 @@ impl LocomotionEnv {
             "elliptic" => Cone::Elliptic,
             other => return Err(EnvError::Cone(other.to_string())),
         };
+        let scan_use = cfg.observation.height_scan;
+        if scan_use.critic() && !cfg.observation.privileged {
+            return Err(EnvError::ScanNeedsPrivileged(if scan_use.actor() {
+                "both"
+            } else {
+                "critic"
+            }));
+        }
+        let scan_len = cfg.observation.scan.len();
+        let (actor_scan, critic_scan) = (
+            if scan_use.actor() { scan_len } else { 0 },
+            if scan_use.critic() { scan_len } else { 0 },
+        );
         let sim_cfg = SimConfig {
+            terrain: match &terrain {
+                None => SimTerrain::Plane { height: 0.0 },
+                Some(t) => SimTerrain::HeightField(Arc::new(t.field.clone())),
+            },
             dt: cfg.sim.dt,
             substeps: cfg.sim.substeps,
             gains: Some(robot.gains.clone()),
@@ -321,8 +384,15 @@ impl LocomotionEnv {
             .num_threads(cfg.threads)
             .build()
             .map_err(|_| EnvError::Pool(cfg.threads))?;
+        let columns = terrain.as_ref().map_or(1, |t| t.config.columns.max(1));
         let envs = (0..n)
             .map(|i| EnvState {
+                // Robots spread evenly over the type columns (legged_gym's).
+                column: i * columns / n.max(1),
+                level: 0,
+                origin: [0.0; 3],
+                commanded_distance: 0.0,
+                scan: vec![0.0; scan_len.max(actor_scan.max(critic_scan))],
                 rng: Rng::new(cfg.seed, i as u64),
                 command: [0.0, 0.0, 0.0, cfg.robot.nominal_height],
                 jump: JumpState::default(),
@@ -354,14 +424,16 @@ impl LocomotionEnv {
         } else {
             1.0
         };
-        let obs_dim = base_obs_len(nj) + cfg.observation.history_steps * history_frame_len(nj);
-        let privileged_dim = privileged_len(nf);
+        let obs_dim =
+            base_obs_len(nj) + cfg.observation.history_steps * history_frame_len(nj) + actor_scan;
+        let privileged_dim = privileged_len(nf) + critic_scan;
         let mirror = if cfg.robot.mirror {
             crate::mirror::mirror(
                 model,
                 &robot.joint_names,
                 &default_pose,
                 cfg.observation.history_steps,
+                (actor_scan > 0).then_some(cfg.observation.scan.points),
             )
         } else {
             Err(crate::mirror::MirrorError::Off)
@@ -403,15 +475,59 @@ impl LocomotionEnv {
             reset_v: vec![0.0; nv],
             nonfinite_resets: 0,
             command_scale,
+            terrain,
+            actor_scan,
+            critic_scan,
             pool,
             cfg,
         };
+        if env.terrain.is_some() {
+            // Start levels drawn from 0 to `max_init_level` (legged_gym's).
+            let t = &env.terrain.as_ref().expect("on terrain").config;
+            let top = t.max_init_level.min(t.levels - 1);
+            for e in &mut env.envs {
+                e.level = ((e.rng.unit() * (top + 1) as f64) as usize).min(top);
+            }
+        }
         env.reset_all();
         Ok(env)
     }
 
     pub fn num_envs(&self) -> usize {
         self.n
+    }
+
+    /// The generated terrain, when the ground is one.
+    pub fn terrain(&self) -> Option<&Terrain> {
+        self.terrain.as_deref()
+    }
+
+    /// Each environment's terrain tile: (curriculum level, type column).
+    pub fn tile_of(&self, env: usize) -> (usize, usize) {
+        (self.envs[env].level, self.envs[env].column)
+    }
+
+    /// Puts an environment on a tile (evaluation, teleoperation); it takes
+    /// effect at its next reset.
+    pub fn set_tile(&mut self, env: usize, level: usize, column: usize) {
+        let e = &mut self.envs[env];
+        e.level = level;
+        e.column = column;
+    }
+
+    /// The mean curriculum level over the environments (on terrain).
+    pub fn mean_terrain_level(&self) -> Option<f64> {
+        self.terrain
+            .as_ref()
+            .map(|_| self.envs.iter().map(|e| e.level as f64).sum::<f64>() / self.n as f64)
+    }
+
+    /// The ground's height under an environment's base (0 on a plane).
+    pub fn ground_height(&self, env: usize) -> f64 {
+        let q = &self.q[env * self.nq..(env + 1) * self.nq];
+        self.terrain
+            .as_deref()
+            .map_or(0.0, |t| ground_under(&t.field, q))
     }
     /// Observation length: 12 + 3 · joints (SPEC's 48 for twelve), then
     /// `observation.history_steps` frames.
@@ -736,6 +852,7 @@ impl LocomotionEnv {
         };
         let max_steps = self.max_steps;
         let command_scale = self.command_scale;
+        let terrain = self.terrain.as_deref();
         let tilt = TiltLimits {
             walking: cfg.episode.max_tilt_deg.to_radians(),
             jumping: cfg.episode.jump_max_tilt_deg.to_radians(),
@@ -754,7 +871,15 @@ impl LocomotionEnv {
                 .for_each(|(w, ((e, reward), (terminated, truncated)))| {
                     let (qw, vw) = (&q[w * nq..(w + 1) * nq], &v[w * nv..(w + 1) * nv]);
                     let touching = |b: usize| contacts[w * nb + b];
-                    let ws = world_state(qw, vw, &tau[w * nj..(w + 1) * nj], &robot, &touching);
+                    let ground = terrain.map_or(0.0, |t| ground_under(&t.field, qw));
+                    let ws = world_state(
+                        qw,
+                        vw,
+                        &tau[w * nj..(w + 1) * nj],
+                        &robot,
+                        &touching,
+                        ground,
+                    );
                     let feet = foot_terms(e, qw, &robot, &touching, cfg);
                     // The jump machine advances first: its phase decides the terms.
                     let before = e.jump;
@@ -770,13 +895,22 @@ impl LocomotionEnv {
                         cfg.sim.dt,
                     );
                     let terms = reward_terms(e, &ws, &feet, cfg, &robot);
-                    let total = add_rewards(e, &terms, &before, cfg);
+                    let mut total = add_rewards(e, &terms, &before, cfg);
                     let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
                     check_termination(e, &ws, nonfinite, cfg, tilt, &robot, &touching);
+                    let penalty = cfg.rewards.termination;
+                    if e.terminated && penalty != 0.0 {
+                        e.terms[TERMINATION_TERM] += penalty;
+                        e.episode_return += penalty;
+                        total += penalty;
+                    }
                     *terminated = e.terminated;
                     *truncated = !e.terminated && e.steps >= max_steps;
                     e.done = *terminated || *truncated;
                     *reward = if total.is_finite() { total as f32 } else { 0.0 };
+                    if terrain.is_some() {
+                        e.commanded_distance += e.command[0].hypot(e.command[1]) * cfg.sim.dt;
+                    }
                     advance_commands(e, cfg, command_scale);
                 });
         });
@@ -795,6 +929,10 @@ impl LocomotionEnv {
             }
             for x in v0.iter_mut().take(6) {
                 *x = (cfg.episode.init_velocity_noise * (2.0 * e.rng.unit() - 1.0)) as f32;
+            }
+            if let Some(t) = &self.terrain {
+                let at = &self.q[w * self.nq..w * self.nq + 2];
+                place_on_tile(e, t, &cfg.ground, [at[0] as f64, at[1] as f64], q0);
             }
             self.sim.reset(&[w], q0, v0);
             let rz = &cfg.randomization;
@@ -859,6 +997,9 @@ impl LocomotionEnv {
         let privileged = cfg.privileged;
         let (nominal_height, sim) = (self.cfg.robot.nominal_height, &self.cfg.sim);
         let base = base_obs_len(nj);
+        let terrain = self.terrain.as_deref();
+        let (actor_scan, critic_scan) = (self.actor_scan, self.critic_scan);
+        let scan_cfg = &cfg.scan;
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
@@ -867,7 +1008,8 @@ impl LocomotionEnv {
                 .enumerate()
                 .with_min_len(64)
                 .for_each(|(w, ((e, o), pr))| {
-                    let (o, past) = o.split_at_mut(base);
+                    let (o, rest) = o.split_at_mut(base);
+                    let (past, actor_out) = rest.split_at_mut(rest.len() - actor_scan);
                     if advance && !e.history_fresh && history > 0 {
                         // The frame observed last becomes one step old.
                         let f = history_frame_len(nj);
@@ -918,13 +1060,64 @@ impl LocomotionEnv {
                         }
                         e.history_fresh = false;
                     }
+                    let ground = terrain.map_or(0.0, |t| ground_under(&t.field, qw));
+                    if actor_scan + critic_scan > 0 {
+                        let yaw = r[1][0].atan2(r[0][0]);
+                        let base_at = [qw[0] as f64, qw[1] as f64, qw[2] as f64];
+                        let height = |x: f64, y: f64| terrain.map_or(0.0, |t| t.field.height(x, y));
+                        scan_cfg.scan_with(height, base_at, yaw, &mut e.scan);
+                        for v in e.scan.iter_mut() {
+                            *v = (*v + noise(cfg.noise_height_scan)) * cfg.height_scan_scale;
+                        }
+                        for (out, v) in actor_out.iter_mut().zip(&e.scan) {
+                            *out = *v as f32;
+                        }
+                    }
                     if privileged {
+                        let (pr, critic_out) = pr.split_at_mut(pr.len() - critic_scan);
                         let contact = feet.iter().map(|&b| contacts[w * nb + b]);
-                        write_privileged(pr, e, vw, qw[2] as f64 - nominal_height, sim, contact);
+                        let height = qw[2] as f64 - ground;
+                        write_privileged(pr, e, vw, height - nominal_height, sim, contact);
+                        for (out, v) in critic_out.iter_mut().zip(&e.scan) {
+                            *out = *v as f32;
+                        }
                     }
                 });
         });
     }
+}
+
+/// A reset on terrain: the curriculum's next level for the episode that
+/// ended at `end` (none before the first), then a spawn point on the tile
+/// of that level in the robot's column, the robot's start pose `q0` moved
+/// there and lifted by the highest ground near it.
+fn place_on_tile(
+    e: &mut EnvState,
+    t: &Terrain,
+    g: &crate::config::GroundConfig,
+    end: [f64; 2],
+    q0: &mut [f32],
+) {
+    if g.curriculum && e.steps > 0 {
+        let walked = (end[0] - e.origin[0]).hypot(end[1] - e.origin[1]);
+        e.level = terrain::next_level(
+            &t.config,
+            e.level,
+            walked,
+            e.commanded_distance,
+            e.rng.unit(),
+        );
+    }
+    let tile = t.tile(e.level, e.column);
+    let j = g.spawn_jitter;
+    let x = tile.origin[0] + j * (2.0 * e.rng.unit() - 1.0);
+    let y = tile.origin[1] + j * (2.0 * e.rng.unit() - 1.0);
+    let z = t.field.max_near(x, y, 0.3);
+    e.origin = [x, y, z];
+    e.commanded_distance = 0.0;
+    q0[0] = x as f32;
+    q0[1] = y as f32;
+    q0[2] += z as f32;
 }
 
 /// The robot's named parts, in policy order where it has one.
@@ -1055,12 +1248,27 @@ struct WorldState {
     feet_down: usize,
 }
 
+/// The ground's height under a base at q (on terrain): the mean of the
+/// field at the base and 0.15 m ahead, behind and to each side, so that a
+/// stair edge passing under the base moves it by a fifth of a step at a time.
+fn ground_under(field: &HeightField, q: &[f32]) -> f64 {
+    let (x, y) = (q[0] as f64, q[1] as f64);
+    let d = 0.15;
+    [(0.0, 0.0), (d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)]
+        .iter()
+        .map(|(dx, dy)| field.height(x + dx, y + dy))
+        .sum::<f64>()
+        / 5.0
+}
+
+/// `ground`: the height of the ground under the base (0 on a plane).
 fn world_state(
     qw: &[f32],
     vw: &[f32],
     tau: &[f32],
     robot: &RobotParts<'_>,
     touching: &impl Fn(usize) -> bool,
+    ground: f64,
 ) -> WorldState {
     let r = rotation(qw);
     let (roll, pitch) = roll_pitch(&r);
@@ -1082,7 +1290,7 @@ fn world_state(
         world_v,
         speed: (world_v[0].powi(2) + world_v[1].powi(2) + world_v[2].powi(2)).sqrt(),
         wz: vw[5] as f64,
-        height: qw[2] as f64,
+        height: qw[2] as f64 - ground,
         joint_q,
         joint_tau,
         joint_v,
@@ -1176,6 +1384,8 @@ fn reward_terms(
         rc.penalised_contact * feet.penalised,
         rc.joint_limit * joint_limit,
         rc.joint_acceleration * joint_acceleration,
+        // Paid once at a fall, in the evaluation (not per second).
+        0.0,
     ]
 }
 

@@ -132,11 +132,15 @@ fn base_frame_axes(model: &Model) -> Vec<(String, DVec3)> {
 /// The mirror of the 48-number observation (SPEC §4), its `history` frames
 /// (each mirrored as the blocks it copies), and the action, for joints in
 /// `order` (the policy's) with `default_pose` in that order.
+/// `scan`: the height scan's grid (`[nx, ny]`, x the inner index,
+/// symmetric about the base's x axis) when it follows the history: point
+/// (ix, iy) swaps with (ix, ny − 1 − iy), a height unchanged.
 pub fn mirror(
     model: &Model,
     order: &[String],
     default_pose: &[f64],
     history: usize,
+    scan: Option<[usize; 2]>,
 ) -> Result<Mirror, MirrorError> {
     let axes = base_frame_axes(model);
     let axis_of = |name: &str| axes.iter().find(|(n, _)| n == name).map(|(_, a)| *a);
@@ -194,6 +198,15 @@ pub fn mirror(
             for p in 0..nj {
                 observation_index.push(start + 6 + block * nj + joint_index[p]);
                 observation_sign.push(joint_sign[p]);
+            }
+        }
+    }
+    if let Some([nx, ny]) = scan {
+        let start = observation_index.len();
+        for iy in 0..ny {
+            for ix in 0..nx {
+                observation_index.push(start + (ny - 1 - iy) * nx + ix);
+                observation_sign.push(1.0);
             }
         }
     }

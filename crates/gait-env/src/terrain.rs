@@ -422,6 +422,144 @@ fn add_bumps(cfg: &TerrainConfig, h: &mut [f64], n: usize, rng: &mut Rng) {
     }
 }
 
+/// One straight evaluation course: flat ground, then a feature that starts
+/// [`COURSE_FEATURE_X`] m ahead of the start and spans the rest.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Course {
+    Flat,
+    /// Steps of this height (m), [`COURSE_TREAD`] deep, up or down.
+    StairsUp(f64),
+    StairsDown(f64),
+    /// A climb at this angle (degrees) for [`COURSE_CLIMB`] m, then flat.
+    Slope(f64),
+    /// Uniform random heights of this range (m) on a 0.2 m grid, interpolated.
+    Rough(f64),
+    /// Blocks this high (m), 0.4–1.0 m on a side, over about a third of the ground.
+    Obstacles(f64),
+}
+
+/// Where a course's feature begins, ahead of its start (m).
+pub const COURSE_FEATURE_X: f64 = 1.0;
+/// Stair tread depth (m) and steps per staircase.
+pub const COURSE_TREAD: f64 = 0.3;
+pub const COURSE_STEPS: usize = 10;
+/// A slope's run (m).
+pub const COURSE_CLIMB: f64 = 3.0;
+/// Course length and width (m).
+pub const COURSE_LENGTH: f64 = 12.0;
+pub const COURSE_WIDTH: f64 = 6.0;
+
+impl Course {
+    /// The course's height at `x` m ahead of its start (for `Rough` and
+    /// `Obstacles`, the flat part only; their features are drawn).
+    fn profile(self, x: f64) -> f64 {
+        let d = x - COURSE_FEATURE_X;
+        let steps = |h: f64| {
+            let k = (d / COURSE_TREAD).floor() + 1.0;
+            h * k.clamp(0.0, COURSE_STEPS as f64)
+        };
+        match self {
+            Course::StairsUp(h) => steps(h),
+            // Down from a landing as high as the stairs go up.
+            Course::StairsDown(h) => h * COURSE_STEPS as f64 - steps(h),
+            Course::Slope(deg) => deg.to_radians().tan() * d.clamp(0.0, COURSE_CLIMB),
+            Course::Flat | Course::Rough(_) | Course::Obstacles(_) => 0.0,
+        }
+    }
+}
+
+impl Terrain {
+    /// Straight courses side by side (course k along +x in the band
+    /// y ∈ [k, k + 1) · [`COURSE_WIDTH`]), each a tile of level 0 and
+    /// column k whose origin is the course's start, 1 m from its end;
+    /// seeded for `Rough` and `Obstacles`.
+    pub fn courses(courses: &[Course], horizontal_scale: f64, seed: u64) -> Terrain {
+        let s = horizontal_scale;
+        let cols = (COURSE_LENGTH / s).round() as usize + 1;
+        let band = (COURSE_WIDTH / s).round() as usize;
+        let rows = band * courses.len().max(1) + 1;
+        let mut heights = vec![0.0f32; rows * cols];
+        let mut tiles = Vec::with_capacity(courses.len());
+        let start = 1.0;
+        for (k, &course) in courses.iter().enumerate() {
+            let mut rng = Rng::new(seed, k as u64);
+            let mut band_h = vec![0.0f64; (band + 1) * cols];
+            for j in 0..=band {
+                for i in 0..cols {
+                    band_h[j * cols + i] = course.profile(i as f64 * s - start);
+                }
+            }
+            let feature = ((start + COURSE_FEATURE_X) / s).round() as usize;
+            match course {
+                Course::Rough(range) => {
+                    let every = (0.2 / s).round().max(1.0) as usize;
+                    let (cw, ch) = (cols / every + 2, band / every + 2);
+                    let coarse: Vec<f64> = (0..cw * ch).map(|_| rng.unit() * range).collect();
+                    for j in 0..=band {
+                        for i in feature..cols {
+                            let (ci, cj) = (i / every, j / every);
+                            let (u, v) = (
+                                (i % every) as f64 / every as f64,
+                                (j % every) as f64 / every as f64,
+                            );
+                            let at =
+                                |a: usize, b: usize| coarse[b.min(ch - 1) * cw + a.min(cw - 1)];
+                            band_h[j * cols + i] = at(ci, cj) * (1.0 - u) * (1.0 - v)
+                                + at(ci + 1, cj) * u * (1.0 - v)
+                                + at(ci, cj + 1) * (1.0 - u) * v
+                                + at(ci + 1, cj + 1) * u * v;
+                        }
+                    }
+                }
+                Course::Obstacles(top) => {
+                    let area = ((cols - feature) * band) as f64;
+                    let mut covered = 0.0;
+                    while covered < area / 3.0 {
+                        let side = |rng: &mut Rng| (rng.uniform([0.4, 1.0]) / s).round() as usize;
+                        let (w, l) = (side(&mut rng), side(&mut rng));
+                        let i0 = feature
+                            + (rng.unit() * (cols - feature).saturating_sub(w) as f64) as usize;
+                        let j0 = (rng.unit() * band.saturating_sub(l) as f64) as usize;
+                        for j in j0..(j0 + l).min(band + 1) {
+                            for i in i0..(i0 + w).min(cols) {
+                                band_h[j * cols + i] = top;
+                            }
+                        }
+                        covered += (w * l) as f64;
+                    }
+                }
+                _ => {}
+            }
+            for j in 0..=band {
+                for i in 0..cols {
+                    heights[(k * band + j) * cols + i] = band_h[j * cols + i] as f32;
+                }
+            }
+            let y = (k as f64 + 0.5) * COURSE_WIDTH;
+            tiles.push(Tile {
+                level: 0,
+                column: k,
+                kind: TileKind::SlopeUp,
+                difficulty: 0.0,
+                origin: [start, y, course.profile(0.0)],
+            });
+        }
+        let field = HeightField::new(rows, cols, s, [0.0, 0.0], heights)
+            .expect("a course field is well formed");
+        let config = TerrainConfig {
+            levels: 1,
+            columns: courses.len().max(1),
+            horizontal_scale: s,
+            ..TerrainConfig::default()
+        };
+        Terrain {
+            field,
+            tiles,
+            config,
+        }
+    }
+}
+
 /// The curriculum's next level for a robot whose episode ended after
 /// walking `distance` (m) from its tile's origin, having been commanded to
 /// cover `commanded` (m): up one level past half a tile, down one below
@@ -500,11 +638,22 @@ impl ScanConfig {
     /// The scan under a base at `base` (x, y, z) with heading `yaw`: for
     /// each point, base height − ground height − offset, clipped.
     pub fn scan(&self, field: &HeightField, base: [f64; 3], yaw: f64, out: &mut [f64]) {
+        self.scan_with(|x, y| field.height(x, y), base, yaw, out);
+    }
+
+    /// [`ScanConfig::scan`] over any ground `height(x, y)`.
+    pub fn scan_with(
+        &self,
+        height: impl Fn(f64, f64) -> f64,
+        base: [f64; 3],
+        yaw: f64,
+        out: &mut [f64],
+    ) {
         let (s, c) = yaw.sin_cos();
         for (k, v) in out.iter_mut().enumerate().take(self.len()) {
             let [px, py] = self.point(k);
             let (x, y) = (base[0] + c * px - s * py, base[1] + s * px + c * py);
-            *v = (base[2] - field.height(x, y) - self.offset).clamp(-self.clip, self.clip);
+            *v = (base[2] - height(x, y) - self.offset).clamp(-self.clip, self.clip);
         }
     }
 }

@@ -277,6 +277,15 @@ struct SimRow {
 const MUJOCO_ROUNDS: usize = 5;
 
 #[derive(Serialize)]
+struct HeightFieldCost {
+    plane_us: f64,
+    field_us: f64,
+    ratio: f64,
+    /// Collision's share of the substep on the field.
+    collision_share: f64,
+}
+
+#[derive(Serialize)]
 struct MujocoRound {
     gait_us: f64,
     mujoco_us: f64,
@@ -301,6 +310,8 @@ struct SimReport {
     mujoco_us_per_substep: Option<f64>,
     gait_us_per_world_substep: Option<f64>,
     mujoco_rounds: Vec<MujocoRound>,
+    /// The 4096-world, 1-thread substep on a flat height field against the plane.
+    height_field: HeightFieldCost,
     /// Where the time goes (4096 worlds, 1 thread, timed stage by stage).
     stages: Vec<StageRow>,
 }
@@ -435,6 +446,27 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
     }
     progress.set_message("stages");
     let stages = stage_times(model, &config, 4096)?;
+    // The same worlds on a height field (flat, so that the contacts are the
+    // plane's): what the field's collision costs.
+    progress.set_message("height field");
+    let field = gait_sim::heightfield::HeightField::flat([-10.0, 10.0], [-10.0, 10.0], 0.1, 0.0)
+        .expect("a flat field");
+    let on_field = SimConfig {
+        terrain: gait_sim::collision::Terrain::HeightField(std::sync::Arc::new(field)),
+        ..config.clone()
+    };
+    let (plane_row, _) = bench_sim_one(model, &config, 4096, 1)?;
+    let (field_row, _) = bench_sim_one(model, &on_field, 4096, 1)?;
+    let height_field = HeightFieldCost {
+        plane_us: plane_row.us_per_world_substep_per_core,
+        field_us: field_row.us_per_world_substep_per_core,
+        ratio: field_row.us_per_world_substep_per_core / plane_row.us_per_world_substep_per_core,
+        collision_share: stage_times(model, &on_field, 4096)?
+            .iter()
+            .find(|r| r.stage == "collision")
+            .map(|r| r.share)
+            .unwrap_or(f64::NAN),
+    };
     // The machine's speed drifts (a shared VM), so gait and MuJoCo are
     // timed in alternation, and the ratio is the median of the rounds'.
     let mut rounds = Vec::new();
@@ -481,6 +513,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         mujoco_us_per_substep: median_of(|r| r.mujoco_us),
         gait_us_per_world_substep: median_of(|r| r.gait_us),
         mujoco_rounds: rounds,
+        height_field,
         mujoco: mujoco.as_ref().ok().cloned(),
         mujoco_not_measured: mujoco.err(),
         rows,
@@ -529,6 +562,15 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
             100.0 * r.share
         )?;
     }
+    let h = &report.height_field;
+    writeln!(
+        s,
+        "on a flat height field (4096 worlds, 1 thread): {:.3} µs/world-substep against {:.3} on the plane, {:+.0} % (collision {:.0} % of it)",
+        h.field_us,
+        h.plane_us,
+        100.0 * (h.ratio - 1.0),
+        100.0 * h.collision_share
+    )?;
     match (&report.mujoco, &report.mujoco_not_measured) {
         (Some(m), _) => {
             writeln!(

@@ -34,10 +34,12 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
         robot.action_scale,
         robot.feet.join(", ")
     );
+    let scan = o.scan.len();
+    let actor_scan = if o.height_scan.actor() { scan } else { 0 };
     let _ = writeln!(
         s,
         "observation ({} numbers, joints in policy order):",
-        base + o.history_steps * frame
+        base + o.history_steps * frame + actor_scan
     );
     let joints = if robot.joint_order.is_empty() {
         "the URDF's order".to_string()
@@ -89,16 +91,55 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
             format!("{k} step(s) before: ang. velocity, gravity, joints, action")
         );
     }
+    let scan_rows = format!(
+        "height scan: {} × {} points over {} × {} m, yaw-aligned, x inner; base z − ground z − {}, clipped ±{}",
+        o.scan.points[0], o.scan.points[1], o.scan.size[0], o.scan.size[1], o.scan.offset, o.scan.clip
+    );
+    if actor_scan > 0 {
+        let start = base + o.history_steps * frame;
+        let _ = writeln!(
+            s,
+            "  {:<7} {:<52} × {}",
+            format!("{start}..{}", start + scan),
+            "height scan (below)",
+            o.height_scan_scale
+        );
+    }
     let _ = writeln!(s, "  joints: {joints}");
+    if o.height_scan != gait_env::config::ScanUse::Off {
+        let _ = writeln!(s, "  {scan_rows}; to the {:?}", o.height_scan);
+    }
+    let g = &cfg.ground;
+    match g.kind {
+        gait_env::config::GroundKind::Plane => {
+            let _ = writeln!(s, "  ground: the plane z = 0");
+        }
+        gait_env::config::GroundKind::Terrain => {
+            let t = &g.terrain;
+            let _ = writeln!(
+                s,
+                "  ground: terrain, {} levels × {} columns of {} m tiles at {} m / {} m; curriculum {}",
+                t.levels, t.columns, t.tile_m, t.horizontal_scale, t.vertical_scale, g.curriculum
+            );
+        }
+    }
     let _ = writeln!(s, "  noise: {}", o.noise);
     if o.privileged {
+        let critic_scan = if o.height_scan.critic() { scan } else { 0 };
         let _ = writeln!(
             s,
             "privileged observation (the critic's, after the policy's; {} numbers):",
-            gait_env::privileged_len(robot.feet.len())
+            gait_env::privileged_len(robot.feet.len()) + critic_scan
         );
         for (name, unit) in gait_env::privileged_layout(&robot.feet) {
             let _ = writeln!(s, "  {name:<18} {unit}");
+        }
+        if critic_scan > 0 {
+            let _ = writeln!(
+                s,
+                "  {:<18} {critic_scan} numbers × {}",
+                "height_scan", o.height_scan_scale
+            );
         }
     } else {
         let _ = writeln!(

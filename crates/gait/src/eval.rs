@@ -6,6 +6,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use gait_env::config::CommandConfig;
+use gait_env::terrain::{Course, Terrain};
 use gait_env::{EnvConfig, LocomotionEnv};
 use gait_learner::ActorCritic;
 use serde::Serialize;
@@ -234,6 +235,204 @@ fn recorded_task(text: Option<&String>, checkpoint: &Path) -> Result<Option<EnvC
         })
     })
     .transpose()
+}
+
+/// The courses of `gait eval --terrain`: straight ahead over each at
+/// [`COURSE_SPEED`] for [`COURSE_S`].
+pub const COURSES: [(&str, Course); 8] = [
+    // The control: what the policy does on this field with nothing on it.
+    ("flat", Course::Flat),
+    ("stairs up 10 cm", Course::StairsUp(0.10)),
+    ("stairs up 15 cm", Course::StairsUp(0.15)),
+    ("stairs down 10 cm", Course::StairsDown(0.10)),
+    ("stairs down 15 cm", Course::StairsDown(0.15)),
+    ("slope 20°", Course::Slope(20.0)),
+    ("rough 5 cm", Course::Rough(0.05)),
+    ("obstacles 10 cm", Course::Obstacles(0.10)),
+];
+/// The forward command on the courses (m/s) and the time given (s).
+pub const COURSE_SPEED: f64 = 0.6;
+pub const COURSE_S: f64 = 15.0;
+/// A course is crossed when the base gets this far ahead of its start
+/// without a fall: past every feature (stairs and the slope end 4 m in).
+pub const CROSSED_M: f64 = 6.0;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CourseResult {
+    pub name: String,
+    pub envs: usize,
+    /// Share of robots that crossed without a fall.
+    pub success_rate: f64,
+    /// Share that fell (the episode's first fall ends its attempt).
+    pub fall_rate: f64,
+    /// Mean ‖v_xy − command‖ (m/s, base frame) while under way.
+    pub lin_vel_error: f64,
+    /// Mean of the farthest each got ahead of its start (m).
+    pub mean_progress_m: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TerrainReport {
+    pub checkpoint: String,
+    pub seed: u64,
+    pub command_vx: f64,
+    pub episode_s: f64,
+    pub crossed_m: f64,
+    pub courses: Vec<CourseResult>,
+}
+
+impl TerrainReport {
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "terrain courses ({} m/s ahead for {} s; crossed: {} m without a fall)\n{:<20} {:>5} {:>8} {:>7} {:>9} {:>10}\n",
+            self.command_vx, self.episode_s, self.crossed_m, "course", "envs", "success", "falls", "lin err", "progress"
+        );
+        for c in &self.courses {
+            s.push_str(&format!(
+                "{:<20} {:>5} {:>7.0}% {:>6.0}% {:>9.3} {:>9.2}m\n",
+                c.name,
+                c.envs,
+                100.0 * c.success_rate,
+                100.0 * c.fall_rate,
+                c.lin_vel_error,
+                c.mean_progress_m
+            ));
+        }
+        s
+    }
+}
+
+/// Every course, `envs_per_course` robots each, from a standing start at
+/// the course's start facing it, for flat and terrain policies alike (a
+/// policy with a height scan reads it here).
+pub fn evaluate_terrain(
+    model: &gait_model::Model,
+    checkpoint: &Path,
+    envs_per_course: usize,
+    seed: u64,
+    changes: &TaskChanges,
+) -> Result<TerrainReport> {
+    let (policy, info) = ActorCritic::load(checkpoint)?;
+    let task = match recorded_task(info.extra.get("env_config"), checkpoint)? {
+        Some(task) => task,
+        None => EnvConfig::preset("seed")?,
+    };
+    let k = envs_per_course.max(1);
+    let n = COURSES.len() * k;
+    let mut cfg = eval_config(changes.apply(task.nominal())?, n, seed);
+    cfg.ground.kind = gait_env::config::GroundKind::Terrain;
+    cfg.ground.curriculum = false;
+    cfg.ground.spawn_jitter = 0.0;
+    let courses: Vec<Course> = COURSES.iter().map(|(_, c)| *c).collect();
+    let terrain = Terrain::courses(&courses, 0.1, seed);
+    let nominal = cfg.robot.nominal_height;
+    let dt = cfg.sim.dt;
+    let mut env = LocomotionEnv::with_terrain(model, cfg, Some(terrain))?;
+    if policy.num_obs() != env.obs_dim() {
+        anyhow::bail!(
+            "{}: the policy reads {} observations, its task gives {}",
+            checkpoint.display(),
+            policy.num_obs(),
+            env.obs_dim()
+        );
+    }
+    env.set_command_scale(1.0);
+    for e in 0..n {
+        env.set_tile(e, 0, e / k);
+    }
+    env.reset_all();
+    let start: Vec<f64> = (0..n).map(|e| env.state(e).0[0] as f64).collect();
+    let command = [COURSE_SPEED, 0.0, 0.0, nominal];
+    for e in 0..n {
+        env.set_command(e, command);
+    }
+    let (mut fell, mut best) = (vec![false; n], vec![0.0f64; n]);
+    let mut err = vec![(0.0f64, 0usize); n];
+    let settle = (SETTLE_S / dt).round() as usize;
+    let mut tape = Default::default();
+    let debug = std::env::var_os("GAIT_EVAL_DEBUG").is_some();
+    let mut last = vec![[0.0f32; 4]; n];
+    for step in 0..(COURSE_S / dt).round() as usize {
+        let actions = policy.act_inference(
+            env.observations(),
+            n,
+            &mut tape,
+            rayon::current_num_threads(),
+        );
+        env.step(&actions)?;
+        // Heading held along the course (legged_gym's heading command):
+        // ωz = clip(−yaw, ±1) rad/s, so that a policy's slow turn does not
+        // walk it off its course into the next.
+        for e in 0..n {
+            let q = env.state(e).0;
+            let (x, y, z, w) = (q[3] as f64, q[4] as f64, q[5] as f64, q[6] as f64);
+            let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+            env.set_command(
+                e,
+                [command[0], command[1], (-yaw).clamp(-1.0, 1.0), command[3]],
+            );
+        }
+        env.refresh_observations();
+        for e in 0..n {
+            if fell[e] {
+                continue;
+            }
+            if env.terminated()[e] {
+                fell[e] = true;
+                if debug {
+                    eprintln!(
+                        "fall: course {} env {e} step {step}, last at {:?}",
+                        e / k,
+                        last[e]
+                    );
+                }
+                continue;
+            }
+            let (q, v) = env.state(e);
+            if debug {
+                last[e] = [q[0], q[1], q[2], env.ground_height(e) as f32];
+            }
+            best[e] = best[e].max(q[0] as f64 - start[e]);
+            if step >= settle && best[e] < CROSSED_M {
+                let (ex, ey) = (v[0] as f64 - command[0], v[1] as f64 - command[1]);
+                err[e].0 += ex.hypot(ey);
+                err[e].1 += 1;
+            }
+        }
+    }
+    let courses = COURSES
+        .iter()
+        .enumerate()
+        .map(|(c, (name, _))| {
+            let envs = c * k..(c + 1) * k;
+            let share = |f: &dyn Fn(usize) -> bool| {
+                envs.clone().filter(|&e| f(e)).count() as f64 / k as f64
+            };
+            let (sum, count) = envs
+                .clone()
+                .fold((0.0, 0), |(s, m), e| (s + err[e].0, m + err[e].1));
+            CourseResult {
+                name: name.to_string(),
+                envs: k,
+                success_rate: share(&|e| !fell[e] && best[e] >= CROSSED_M),
+                fall_rate: share(&|e| fell[e]),
+                lin_vel_error: if count > 0 {
+                    sum / count as f64
+                } else {
+                    f64::NAN
+                },
+                mean_progress_m: envs.clone().map(|e| best[e]).sum::<f64>() / k as f64,
+            }
+        })
+        .collect();
+    Ok(TerrainReport {
+        checkpoint: checkpoint.display().to_string(),
+        seed,
+        command_vx: COURSE_SPEED,
+        episode_s: COURSE_S,
+        crossed_m: CROSSED_M,
+        courses,
+    })
 }
 
 /// The policy's observation of every scenario's robots for `EPISODE_S`,

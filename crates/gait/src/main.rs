@@ -196,6 +196,11 @@ struct EvalArgs {
     /// Print the JSON report instead of the table.
     #[arg(long)]
     json: bool,
+    /// The terrain courses instead of the flat scenarios: stairs 10 and
+    /// 15 cm up and down, a 20° slope, 5 cm rough ground, 10 cm obstacles
+    /// (eval_terrain_*.json).
+    #[arg(long)]
+    terrain: bool,
     /// A TOML file of task changes over the checkpoint's task (which runs
     /// at its nominal physics: no randomisation, pushes or noise).
     #[arg(long, value_name = "FILE")]
@@ -742,7 +747,6 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
     };
     args.robot.check_trained(&trained.robot, &args.checkpoint)?;
     let model = args.robot.model(&mut trained.robot)?;
-    let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
     let out = args.out.clone().unwrap_or_else(|| {
         args.checkpoint
             .parent()
@@ -750,12 +754,28 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
             .unwrap_or_default()
     });
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let json = serde_json::to_string_pretty(&report)?;
     let stem = args
         .checkpoint
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "policy".into());
+    if args.terrain {
+        let report =
+            eval::evaluate_terrain(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
+        let json = serde_json::to_string_pretty(&report)?;
+        let json_path = out.join(format!("eval_terrain_{stem}.json"));
+        gait_learner::checkpoint::write_atomic(&json_path, json.as_bytes())
+            .with_context(|| format!("cannot write {}", json_path.display()))?;
+        if args.json {
+            println!("{json}");
+        } else {
+            print!("{}", report.table());
+            println!("wrote {}", json_path.display());
+        }
+        return Ok(());
+    }
+    let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
+    let json = serde_json::to_string_pretty(&report)?;
     let json_path = out.join(format!("eval_{stem}.json"));
     let png_path = out.join(format!("eval_{stem}_velocity.png"));
     gait_learner::checkpoint::write_atomic(&json_path, json.as_bytes())

@@ -343,6 +343,16 @@ pub fn learning_curve(csv: &str, run: &str) -> Result<Option<Vec<u8>>> {
             legend: true,
         });
     }
+    // The terrain curriculum's mean level, on terrain runs.
+    if let Ok(level) = column(csv, "episode_terrain_level") {
+        panels.push(Panel {
+            title: "Terrain curriculum".into(),
+            x_label: "iteration".into(),
+            y_label: "mean terrain level".into(),
+            series: smoothed("mean level", SECOND, level),
+            legend: true,
+        });
+    }
     let cols = panels.len();
     figure(&format!("Learning curve: {run}"), &panels, cols, (460, 340)).map(Some)
 }

@@ -65,17 +65,25 @@ pub struct Stage {
 }
 
 impl Stage {
-    /// A built-in stage that changes `base` into `to`: the tables of `[env]`
-    /// that differ (randomisation, observation), whole.
+    /// A built-in stage that changes `base` into `to`: the settings of
+    /// `[env]` that differ, each alone (so that a preset built on another
+    /// can change the same tables' other settings).
     fn from_env(name: &str, from_iteration: u64, to: &EnvConfig, base: &EnvConfig) -> Self {
-        let (to, base) = (
+        fn changed(to: toml::Table, base: &toml::Table) -> toml::Table {
+            to.into_iter()
+                .filter_map(|(k, v)| match (v, base.get(&k)) {
+                    (toml::Value::Table(t), Some(toml::Value::Table(b))) => {
+                        let inner = changed(t, b);
+                        (!inner.is_empty()).then(|| (k, toml::Value::Table(inner)))
+                    }
+                    (v, b) => (b != Some(&v)).then_some((k, v)),
+                })
+                .collect()
+        }
+        let env = changed(
             toml::Table::try_from(to).expect("a config is TOML"),
-            toml::Table::try_from(base).expect("a config is TOML"),
+            &toml::Table::try_from(base).expect("a config is TOML"),
         );
-        let env = to
-            .into_iter()
-            .filter(|(k, v)| base.get(k) != Some(v))
-            .collect();
         Self {
             name: name.into(),
             from_iteration,
@@ -122,8 +130,8 @@ impl Default for RunConfig {
     }
 }
 
-pub const PRESETS: [&str; 8] = [
-    "cpu", "cpu-walk", "seed", "tiny", "walk", "a1", "anymal-b", "b1",
+pub const PRESETS: [&str; 9] = [
+    "cpu", "cpu-walk", "seed", "tiny", "walk", "rough", "a1", "anymal-b", "b1",
 ];
 
 /// The robot a robot's own preset trains (when no `--robot` is given).
@@ -169,6 +177,7 @@ impl TrainConfig {
             "cpu-walk" => Self::cpu_walk_preset(robot)?,
             "tiny" => Self::tiny_preset(robot)?,
             "walk" | "a1" | "b1" => Self::walk_preset(robot)?,
+            "rough" => Self::rough_preset(robot)?,
             "anymal-b" => {
                 // 700 iterations: the ANYmal's many collision shapes make
                 // its steps the dearest (2.5 s an iteration by 400 on two
@@ -280,6 +289,10 @@ impl TrainConfig {
         c.env.jump.landing_weight = 1.0;
         c.env.episode.jump_max_tilt_deg = 40.0;
         c.env.episode.jump_recovery_s = 1.0;
+        // A fall costs 10 at once: with γ = 0.99 at 50 Hz it otherwise
+        // cost the next ~2 s of reward, less than a jump's bonuses, and
+        // a run without it (t15) fell after 1 landing in 6.
+        c.env.rewards.termination = -10.0;
         // The action noise is one learned vector for every state, and
         // the jump rewards pull it up (a run with jumps went from std
         // 0.88 to 1.45 and forgot how to walk) while walking needs it
@@ -369,6 +382,23 @@ impl TrainConfig {
         // the robot (a B1 holding 40 N·m in each joint: 19,000 N²·m², 1.9
         // a second at SPEC's 1e-4, more than the whole tracking reward).
         c.env.rewards.torque = -1e-5;
+        Ok(c)
+    }
+
+    /// `walk` on legged_gym's terrain (`ground.terrain`: slopes, rough
+    /// slopes, stairs up and down, obstacles; 10 levels) with its
+    /// curriculum, and the height scan to the policy and the critic.
+    fn rough_preset(robot: &RobotConfig) -> Result<Self> {
+        let mut c = Self::walk_preset(robot)?;
+        c.env.ground.kind = gait_env::config::GroundKind::Terrain;
+        c.env.observation.height_scan = gait_env::config::ScanUse::Both;
+        // On a 25° slope the base pitches 25°: a fall is the base or a
+        // thigh on the ground (the robot file's), not a tilt past 10°.
+        c.env.episode.max_tilt_deg = 60.0;
+        // Level ground is not the goal there (legged_gym's rough tasks
+        // drop the flat-orientation penalty).
+        c.env.rewards.orientation = 0.0;
+        c.run.iterations = 1200;
         Ok(c)
     }
 
@@ -844,6 +874,10 @@ impl Trainer {
             .collect();
         episode_terms.push(("command_scale".into(), self.env.command_scale()));
         episode_terms.push(("nonfinite_resets".into(), nonfinite as f64));
+        if let Some(level) = self.env.mean_terrain_level() {
+            // On terrain only (flat runs keep their columns).
+            episode_terms.push(("terrain_level".into(), level));
+        }
         let record = IterationRecord {
             iteration: self.iteration,
             last_iteration: self.cfg.run.iterations,

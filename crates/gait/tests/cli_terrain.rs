@@ -1,0 +1,102 @@
+//! Terrain from the command line: `gait env --describe` of a task with a
+//! height scan on terrain, and `gait eval --terrain` of the pretrained
+//! (flat) policy on the courses.
+
+use std::process::Command;
+
+fn gait(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_gait"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn describe_shows_the_scan_and_the_ground() {
+    let out = gait(&[
+        "env",
+        "--describe",
+        "--set",
+        "ground.kind=\"terrain\"",
+        "--set",
+        "observation.height_scan=\"actor\"",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("observation (235 numbers"), "{text}");
+    assert!(text.contains("48..235"), "{text}");
+    assert!(text.contains("17 × 11 points over 1.6 × 1 m"), "{text}");
+    assert!(
+        text.contains("ground: terrain, 10 levels × 20 columns of 8 m tiles"),
+        "{text}"
+    );
+    // A scan for the critic without a privileged observation is refused by
+    // the environment, naming the setting.
+    let bad = gait(&[
+        "env",
+        "--describe",
+        "--set",
+        "observation.height_scan=\"sideways\"",
+    ]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("height_scan"));
+}
+
+#[test]
+fn the_pretrained_policy_on_the_terrain_courses() {
+    let dir = std::env::temp_dir().join(format!("gait-eval-terrain-{}", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_gait"))
+        .args(["eval", "--terrain", "--envs", "2", "--json", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let courses = report["courses"].as_array().unwrap();
+    let names: Vec<&str> = courses
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "flat",
+            "stairs up 10 cm",
+            "stairs up 15 cm",
+            "stairs down 10 cm",
+            "stairs down 15 cm",
+            "slope 20°",
+            "rough 5 cm",
+            "obstacles 10 cm"
+        ]
+    );
+    for c in courses {
+        let (s, f) = (
+            c["success_rate"].as_f64().unwrap(),
+            c["fall_rate"].as_f64().unwrap(),
+        );
+        assert!(
+            (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&f) && s + f <= 1.0,
+            "{c}"
+        );
+        // Every robot set off along its course (the flat policy walks).
+        assert!(c["mean_progress_m"].as_f64().unwrap() > 0.3, "{c}");
+    }
+    // On the flat course the pretrained policy crosses: the courses' field,
+    // spawn and scoring hold for a robot that walks.
+    assert!(
+        courses[0]["success_rate"].as_f64().unwrap() >= 0.99,
+        "{}",
+        courses[0]
+    );
+    assert!(dir.join("eval_terrain_model.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
