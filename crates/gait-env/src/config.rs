@@ -308,10 +308,6 @@ pub struct RewardConfig {
     pub soft_limit_fraction: f64,
     /// - Σ joint acceleration² ((rad/s²)²).
     pub joint_acceleration: f64,
-    /// Paid once when an episode ends by a fall (not by a time-out): with
-    /// γ = 0.99 at 50 Hz a fall otherwise costs only the next ~2 s of
-    /// reward, less than a jump's bonuses.
-    pub termination: f64,
     pub lin_vel_sigma: f64,
     pub yaw_rate_sigma: f64,
     pub height_sigma: f64,
@@ -337,7 +333,6 @@ impl Default for RewardConfig {
             joint_limit: 0.0,
             soft_limit_fraction: 0.9,
             joint_acceleration: 0.0,
-            termination: 0.0,
             lin_vel_sigma: 0.25,
             yaw_rate_sigma: 0.25,
             height_sigma: 0.1,

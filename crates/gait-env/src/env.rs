@@ -99,7 +99,7 @@ pub const fn privileged_len(feet: usize) -> usize {
     4 + feet + PRIVILEGED_PHYSICS.len()
 }
 /// The reward terms, in the order of [`EpisodeInfo::terms`].
-pub const TERMS: [&str; 16] = [
+pub const TERMS: [&str; 15] = [
     "lin_vel",
     "yaw_rate",
     "height",
@@ -115,15 +115,11 @@ pub const TERMS: [&str; 16] = [
     "penalised_contact",
     "joint_limit",
     "joint_acceleration",
-    "termination",
 ];
 const N_TERMS: usize = TERMS.len();
 /// Where `jump_takeoff` sits in `TERMS` (the apex bonus adds to it).
 const TAKEOFF_TERM: usize = 8;
 const _: () = assert!(same_name(TERMS[TAKEOFF_TERM], "jump_takeoff"));
-/// Where the one-time fall penalty is logged.
-const TERMINATION_TERM: usize = 15;
-const _: () = assert!(same_name(TERMS[TERMINATION_TERM], "termination"));
 
 const fn same_name(a: &str, b: &str) -> bool {
     let (a, b) = (a.as_bytes(), b.as_bytes());
@@ -895,15 +891,9 @@ impl LocomotionEnv {
                         cfg.sim.dt,
                     );
                     let terms = reward_terms(e, &ws, &feet, cfg, &robot);
-                    let mut total = add_rewards(e, &terms, &before, cfg);
+                    let total = add_rewards(e, &terms, &before, cfg);
                     let nonfinite = qw.iter().chain(vw).any(|x| !x.is_finite());
                     check_termination(e, &ws, nonfinite, cfg, tilt, &robot, &touching);
-                    let penalty = cfg.rewards.termination;
-                    if e.terminated && penalty != 0.0 {
-                        e.terms[TERMINATION_TERM] += penalty;
-                        e.episode_return += penalty;
-                        total += penalty;
-                    }
                     *terminated = e.terminated;
                     *truncated = !e.terminated && e.steps >= max_steps;
                     e.done = *terminated || *truncated;
@@ -1384,8 +1374,6 @@ fn reward_terms(
         rc.penalised_contact * feet.penalised,
         rc.joint_limit * joint_limit,
         rc.joint_acceleration * joint_acceleration,
-        // Paid once at a fall, in the evaluation (not per second).
-        0.0,
     ]
 }
 

@@ -289,10 +289,6 @@ impl TrainConfig {
         c.env.jump.landing_weight = 1.0;
         c.env.episode.jump_max_tilt_deg = 40.0;
         c.env.episode.jump_recovery_s = 1.0;
-        // A fall costs 10 at once: with γ = 0.99 at 50 Hz it otherwise
-        // cost the next ~2 s of reward, less than a jump's bonuses, and
-        // a run without it (t15) fell after 1 landing in 6.
-        c.env.rewards.termination = -10.0;
         // The action noise is one learned vector for every state, and
         // the jump rewards pull it up (a run with jumps went from std
         // 0.88 to 1.45 and forgot how to walk) while walking needs it
