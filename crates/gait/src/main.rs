@@ -253,8 +253,14 @@ struct ExportArgs {
     #[command(flatten)]
     robot: RobotFileArgs,
     /// Where to write the ONNX model.
-    #[arg(long, value_name = "OUT.onnx")]
-    onnx: PathBuf,
+    #[arg(long, value_name = "OUT.onnx", required_unless_present = "terrain")]
+    onnx: Option<PathBuf>,
+    /// Instead: write the checkpoint's task's terrain (`ground.terrain`)
+    /// for MuJoCo into this folder: terrain.bin (a height field),
+    /// terrain.xml (an MJCF with its asset and geom, to include) and
+    /// terrain.json (the tiles, and gait's heights at probe points).
+    #[arg(long, value_name = "DIR", conflicts_with = "onnx")]
+    terrain: Option<PathBuf>,
 }
 
 /// Which task configuration to use.
@@ -535,6 +541,13 @@ fn export(args: &ExportArgs) -> Result<()> {
         Some(task) => task,
         None => gait_env::EnvConfig::preset("seed")?,
     };
+    if let Some(dir) = &args.terrain {
+        return export_terrain(&task.ground.terrain, dir);
+    }
+    let onnx = args
+        .onnx
+        .as_ref()
+        .expect("clap requires --onnx without --terrain");
     args.robot.check_trained(&task.robot, &args.checkpoint)?;
     let model = args.robot.model(&mut task.robot)?;
     let contract = gait_env::deploy::contract(&model, &task)?;
@@ -557,19 +570,101 @@ fn export(args: &ExportArgs) -> Result<()> {
         metadata.push((key.as_str(), value.clone()));
     }
     let model = gait_learner::onnx::export_policy(&policy, &metadata);
-    gait_learner::checkpoint::write_atomic(&args.onnx, &model)
-        .with_context(|| format!("cannot write {}", args.onnx.display()))?;
-    let contract_path = deploy_path(&args.onnx);
+    gait_learner::checkpoint::write_atomic(onnx, &model)
+        .with_context(|| format!("cannot write {}", onnx.display()))?;
+    let contract_path = deploy_path(onnx);
     gait_learner::checkpoint::write_atomic(&contract_path, contract_json.as_bytes())
         .with_context(|| format!("cannot write {}", contract_path.display()))?;
     println!(
         "wrote {} ({} bytes): obs [batch, {}] -> actions [batch, {}], iteration {}; deploy contract {}",
-        args.onnx.display(),
+        onnx.display(),
         model.len(),
         policy.num_obs(),
         policy.num_actions(),
         info.iteration,
         contract_path.display()
+    );
+    Ok(())
+}
+
+/// `gait export --terrain`: the generated terrain as MuJoCo reads a height
+/// field. MuJoCo's binary format is int32 rows, int32 columns, then the
+/// float32 samples row by row, the first row at −y (as gait's); it
+/// rescales the samples to [0, 1] × size[2] above the geom, so the geom
+/// sits at the lowest sample and size[2] is the range.
+fn export_terrain(cfg: &gait_env::terrain::TerrainConfig, dir: &std::path::Path) -> Result<()> {
+    let t = gait_env::terrain::Terrain::generate(cfg);
+    let f = &t.field;
+    let (rows, cols) = (f.rows(), f.cols());
+    let mut bin = Vec::with_capacity(8 + 4 * rows * cols);
+    bin.extend_from_slice(&(rows as i32).to_le_bytes());
+    bin.extend_from_slice(&(cols as i32).to_le_bytes());
+    for h in f.heights() {
+        bin.extend_from_slice(&h.to_le_bytes());
+    }
+    let [lo, hi] = f.range();
+    let [x1, y1] = f.extent();
+    let [x0, y0] = f.origin();
+    let (rx, ry) = (0.5 * (x1 - x0), 0.5 * (y1 - y0));
+    // A range of 0 (a flat field) would divide by zero in MuJoCo's rescaling.
+    let top = (hi - lo).max(1e-6);
+    let xml = format!(
+        "<mujoco model=\"gait terrain\">\n  <asset>\n    <hfield name=\"gait_terrain\" file=\"terrain.bin\" size=\"{rx} {ry} {top} 1\"/>\n  </asset>\n  <worldbody>\n    <geom name=\"gait_terrain\" type=\"hfield\" hfield=\"gait_terrain\" pos=\"{} {} {lo}\"/>\n  </worldbody>\n</mujoco>\n",
+        x0 + rx,
+        y0 + ry
+    );
+    // Probe points for checking a reader: a grid over the field.
+    let probes: Vec<[f64; 3]> = (0..400)
+        .map(|k| {
+            let (u, v) = ((k % 20) as f64 / 19.0, (k / 20) as f64 / 19.0);
+            let (x, y) = (
+                x0 + 0.013 + u * (x1 - x0 - 0.03),
+                y0 + 0.017 + v * (y1 - y0 - 0.03),
+            );
+            [x, y, f.height(x, y)]
+        })
+        .collect();
+    let tiles: Vec<serde_json::Value> = t
+        .tiles
+        .iter()
+        .map(|tile| {
+            serde_json::json!({
+                "level": tile.level,
+                "column": tile.column,
+                "kind": tile.kind,
+                "difficulty": tile.difficulty,
+                "origin": tile.origin,
+            })
+        })
+        .collect();
+    let json = serde_json::json!({
+        "rows": rows,
+        "cols": cols,
+        "spacing": f.spacing(),
+        "origin": f.origin(),
+        "range": [lo, hi],
+        "config": cfg,
+        "tiles": tiles,
+        "probes": probes,
+    });
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for (name, bytes) in [
+        ("terrain.bin", bin),
+        ("terrain.xml", xml.into_bytes()),
+        (
+            "terrain.json",
+            serde_json::to_string_pretty(&json)?.into_bytes(),
+        ),
+    ] {
+        let path = dir.join(name);
+        gait_learner::checkpoint::write_atomic(&path, &bytes)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    println!(
+        "wrote {}/terrain.{{bin,xml,json}}: {rows} × {cols} samples at {} m, heights {lo:.3} to {hi:.3} m, {} tiles",
+        dir.display(),
+        f.spacing(),
+        t.tiles.len()
     );
     Ok(())
 }

@@ -100,3 +100,54 @@ fn the_pretrained_policy_on_the_terrain_courses() {
     assert!(dir.join("eval_terrain_model.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_exported_terrain_is_the_same_surface_in_mujoco() {
+    let dir = std::env::temp_dir().join(format!("gait-export-terrain-{}", std::process::id()));
+    let out = gait(&["export", "--terrain", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("terrain.json")).unwrap()).unwrap();
+    assert_eq!(meta["tiles"].as_array().unwrap().len(), 200);
+    // MuJoCo's binary height field: int32 rows, int32 columns, float32 samples.
+    let bin = std::fs::read(dir.join("terrain.bin")).unwrap();
+    let (rows, cols) = (
+        meta["rows"].as_u64().unwrap() as usize,
+        meta["cols"].as_u64().unwrap() as usize,
+    );
+    assert_eq!(
+        i32::from_le_bytes(bin[..4].try_into().unwrap()) as usize,
+        rows
+    );
+    assert_eq!(
+        i32::from_le_bytes(bin[4..8].try_into().unwrap()) as usize,
+        cols
+    );
+    assert_eq!(bin.len(), 8 + 4 * rows * cols);
+    // MuJoCo itself, casting rays at the probe points.
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tools/check_terrain_mujoco.py"
+    );
+    match Command::new("python3").arg(script).arg(&dir).output() {
+        // It printed its report (a missing `mujoco` exits 1 too, silently).
+        Ok(o) if String::from_utf8_lossy(&o.stdout).contains("max_height_error_m") => {
+            let report = String::from_utf8_lossy(&o.stdout);
+            eprintln!("{report}");
+            assert!(o.status.success(), "MuJoCo sees another surface: {report}");
+        }
+        other => {
+            let why = format!("python3 with mujoco did not run: {other:?}");
+            assert!(
+                std::env::var_os("GAIT_REQUIRE_PYTHON_READERS").is_none(),
+                "{why}"
+            );
+            eprintln!("skipped: {why}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
