@@ -477,9 +477,9 @@ impl LocomotionEnv {
             pool,
             cfg,
         };
-        if env.terrain.is_some() {
+        if let Some(t) = &env.terrain {
             // Start levels drawn from 0 to `max_init_level` (legged_gym's).
-            let t = &env.terrain.as_ref().expect("on terrain").config;
+            let t = &t.config;
             let top = t.max_init_level.min(t.levels - 1);
             for e in &mut env.envs {
                 e.level = ((e.rng.unit() * (top + 1) as f64) as usize).min(top);

@@ -85,7 +85,7 @@ fn the_scan_reads_the_ground_under_a_yaw_aligned_grid() {
     let sc = &cfg.observation.scan;
     let mut checked = 0;
     let mut heights = std::collections::BTreeSet::new();
-    for k in 0..sc.len() {
+    for (k, &got) in scan.iter().enumerate().take(sc.len()) {
         let [px, py] = sc.point(k);
         // World offset of the point: R(90°) (px, py) = (−py, px).
         let x = origin[0] + ahead - py;
@@ -105,9 +105,8 @@ fn the_scan_reads_the_ground_under_a_yaw_aligned_grid() {
             continue;
         }
         assert!(
-            (scan[k] - want).abs() < 1e-4,
-            "point {k} ({px}, {py}): {} vs {want}",
-            scan[k]
+            (got - want).abs() < 1e-4,
+            "point {k} ({px}, {py}): {got} vs {want}"
         );
         checked += 1;
         heights.insert((ground * 100.0).round() as i64);

@@ -74,7 +74,7 @@ impl Stage {
                 .filter_map(|(k, v)| match (v, base.get(&k)) {
                     (toml::Value::Table(t), Some(toml::Value::Table(b))) => {
                         let inner = changed(t, b);
-                        (!inner.is_empty()).then(|| (k, toml::Value::Table(inner)))
+                        (!inner.is_empty()).then_some((k, toml::Value::Table(inner)))
                     }
                     (v, b) => (b != Some(&v)).then_some((k, v)),
                 })
