@@ -82,17 +82,12 @@ pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain)
             .any_positive(),
         Terrain::HeightField(field) => {
             let centre = body.rot.mul_vec(V3::splat_from(p)) + body.pos;
-            (0..T::LANES).all(|i| lane_clear(geom, &centre, z, field, i))
+            (0..T::LANES).all(|i| {
+                let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
+                z.lane(i).to_f64() - geom.bound > field.max_near(x, y, geom.bound)
+            })
         }
     }
-}
-
-/// Whether lane `i`'s geom (its centre `centre`, that height `z`) is above
-/// every block of the field its bounding sphere reaches.
-#[inline(always)]
-fn lane_clear<T: Real>(geom: &Geom, centre: &V3<T>, z: T, field: &HeightField, i: usize) -> bool {
-    let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
-    z.lane(i).to_f64() - geom.bound > field.top_near(x, y, geom.bound)
 }
 
 /// The number of contact slots a shape has.
@@ -290,13 +285,6 @@ fn field_candidates<T: Real>(
     let n = slots_of(&geom.shape);
     let mut lane_out = [Candidate::<f64>::default(); 4];
     for i in 0..T::LANES {
-        if lane_clear(geom, &g.pos, g.pos.0[2], field, i) {
-            // Clear of the ground here: no contact in this lane.
-            for slot in out.iter_mut().take(n) {
-                slot.active.set_lane(i, T::Scalar::ZERO);
-            }
-            continue;
-        }
         let pose = Xform {
             rot: M3(g.rot.0.map(|row| row.map(|x| x.lane(i).to_f64()))),
             pos: V3(g.pos.0.map(|x| x.lane(i).to_f64())),

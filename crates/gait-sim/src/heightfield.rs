@@ -40,15 +40,7 @@ pub struct HeightField {
     spacing: f64,
     origin: [f64; 2],
     heights: Vec<f32>,
-    /// The highest sample of each block of `BLOCK` × `BLOCK` cells (its
-    /// corner samples included), row-major: a broad phase's bound that
-    /// reads a few numbers where the samples under a disc are many.
-    block_top: Vec<f32>,
-    block_cols: usize,
 }
-
-/// Cells per side of a [`HeightField`]'s broad-phase block.
-const BLOCK: usize = 8;
 
 /// Where a point falls on the grid: its cell, the position inside it
 /// (0 ≤ u, v ≤ 1 along x and y), and the triangle.
@@ -91,28 +83,12 @@ impl HeightField {
                 col: index % cols,
             });
         }
-        let (block_rows, block_cols) = ((rows - 1).div_ceil(BLOCK), (cols - 1).div_ceil(BLOCK));
-        let mut block_top = vec![f32::MIN; block_rows * block_cols];
-        for r in 0..rows {
-            for c in 0..cols {
-                let h = heights[r * cols + c];
-                // A sample on a block edge belongs to the blocks on both sides.
-                for br in r.saturating_sub(1) / BLOCK..=(r / BLOCK).min(block_rows - 1) {
-                    for bc in c.saturating_sub(1) / BLOCK..=(c / BLOCK).min(block_cols - 1) {
-                        let top = &mut block_top[br * block_cols + bc];
-                        *top = top.max(h);
-                    }
-                }
-            }
-        }
         Ok(Self {
             rows,
             cols,
             spacing,
             origin,
             heights,
-            block_top,
-            block_cols,
         })
     }
 
@@ -271,31 +247,6 @@ impl HeightField {
             normal,
             point,
         }
-    }
-
-    /// An upper bound of the surface under a disc of `radius` around
-    /// (x, y): the highest sample of the broad-phase blocks its bounding
-    /// square touches (at least [`HeightField::max_near`]).
-    pub fn top_near(&self, x: f64, y: f64, radius: f64) -> f64 {
-        let s = self.spacing * BLOCK as f64;
-        let block_rows = self.block_top.len() / self.block_cols;
-        let index =
-            |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 1) as f64) as usize;
-        let (c0, c1) = (
-            index(x - radius, self.origin[0], self.block_cols),
-            index(x + radius, self.origin[0], self.block_cols),
-        );
-        let (r0, r1) = (
-            index(y - radius, self.origin[1], block_rows),
-            index(y + radius, self.origin[1], block_rows),
-        );
-        let mut top = f32::MIN;
-        for r in r0..=r1 {
-            for &h in &self.block_top[r * self.block_cols + c0..=r * self.block_cols + c1] {
-                top = top.max(h);
-            }
-        }
-        f64::from(top)
     }
 
     /// The highest sample of the cells a disc of `radius` around (x, y)
@@ -463,7 +414,6 @@ mod tests {
             for (dx, dy) in [(0.0, 0.0), (0.3, 0.0), (0.0, -0.3), (0.2, 0.2)] {
                 assert!(f.height(x + dx, y + dy) <= top + 1e-6);
             }
-            assert!(f.top_near(x, y, 0.3) >= top);
         }
     }
 
@@ -518,34 +468,6 @@ mod tests {
             (near.normal[0] + k).abs() < 1e-6 && (near.normal[2] - k).abs() < 1e-6,
             "{near:?}"
         );
-    }
-
-    #[test]
-    fn the_block_bound_holds_and_stays_local() {
-        // 101 × 81 samples of bumps, one tall spike at (9, 7).
-        let (rows, cols, s) = (101, 81, 0.1);
-        let mut h: Vec<f32> = (0..rows * cols)
-            .map(|i| {
-                (0.05 * ((i % cols) as f64 * 0.7).sin() * ((i / cols) as f64 * 0.3).cos()) as f32
-            })
-            .collect();
-        h[70 * cols + 90 - 9] = 0.0;
-        h[70 * cols + 72] = 2.0;
-        let f = HeightField::new(rows, cols, s, [0.0, 0.0], h).unwrap();
-        for k in 0..500 {
-            let (x, y, r) = (
-                (k * 37 % 97) as f64 * 0.085,
-                (k * 53 % 89) as f64 * 0.115,
-                0.02 + (k % 7) as f64 * 0.05,
-            );
-            assert!(
-                f.top_near(x, y, r) >= f.max_near(x, y, r),
-                "({x}, {y}, {r})"
-            );
-        }
-        // Far from the spike the bound is the bumps', not the spike's.
-        assert!(f.top_near(1.0, 1.0, 0.3) <= 0.05 + 1e-6);
-        assert_eq!(f.top_near(7.2, 7.0, 0.05), 2.0);
     }
 
     #[test]
