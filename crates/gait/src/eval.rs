@@ -1,6 +1,8 @@
 //! `gait eval`: a fixed, seeded test of a policy on flat ground that no
 //! training run sees as such. Every scenario runs one 20 s episode on each of
-//! its environments, all scenarios side by side in one batch.
+//! its environments, all scenarios side by side in one batch. With
+//! `--terrain`: straight courses over stairs, a slope, rough ground and
+//! obstacles.
 
 use std::path::Path;
 
@@ -464,7 +466,10 @@ pub fn evaluate(
         settle_steps: (SETTLE_S / dt).round() as usize,
     };
     let n = run.list.len() * run.k;
-    let mut env = LocomotionEnv::new(model, eval_config(env_cfg, n, seed))?;
+    // The flat scenarios run on the plane, for a policy trained on terrain too.
+    let mut flat = eval_config(env_cfg, n, seed);
+    flat.ground.kind = gait_env::config::GroundKind::Plane;
+    let mut env = LocomotionEnv::new(model, flat)?;
     if policy.num_obs() != env.obs_dim() {
         anyhow::bail!(
             "{}: the policy reads {} observations, its task gives {} (observation.history_steps?)",
