@@ -336,36 +336,8 @@ impl LocomotionEnv {
             "elliptic" => Cone::Elliptic,
             other => return Err(EnvError::Cone(other.to_string())),
         };
-        let scan_use = cfg.observation.height_scan;
-        if scan_use.critic() && !cfg.observation.privileged {
-            return Err(EnvError::ScanNeedsPrivileged(if scan_use.actor() {
-                "both"
-            } else {
-                "critic"
-            }));
-        }
-        let scan_len = cfg.observation.scan.len();
-        let (actor_scan, critic_scan) = (
-            if scan_use.actor() { scan_len } else { 0 },
-            if scan_use.critic() { scan_len } else { 0 },
-        );
-        let sim_cfg = SimConfig {
-            terrain: match &terrain {
-                None => SimTerrain::Plane { height: 0.0 },
-                Some(t) => SimTerrain::HeightField(Arc::new(t.field.clone())),
-            },
-            dt: cfg.sim.dt,
-            substeps: cfg.sim.substeps,
-            gains: Some(robot.gains.clone()),
-            effort: Some(robot.effort.clone()),
-            friction: cfg.sim.friction,
-            cone,
-            armature: Some(cfg.sim.armature),
-            damping: Some(cfg.sim.damping),
-            frictionloss: Some(cfg.sim.frictionloss),
-            solver_sweeps: cfg.sim.solver_sweeps,
-            ..SimConfig::default()
-        };
+        let (actor_scan, critic_scan) = scan_lengths(&cfg)?;
+        let sim_cfg = sim_config(&cfg, &robot, cone, terrain.as_deref());
         let sim = Sim::<F32x8>::new(model, sim_cfg, n, cfg.threads)?;
         let (nq, nv, nb) = (sim.nq(), sim.nv(), sim.body_count());
         let mut init_q = vec![0.0f32; nq];
@@ -381,38 +353,14 @@ impl LocomotionEnv {
             .build()
             .map_err(|_| EnvError::Pool(cfg.threads))?;
         let columns = terrain.as_ref().map_or(1, |t| t.config.columns.max(1));
+        let scan = if actor_scan + critic_scan > 0 {
+            cfg.observation.scan.len()
+        } else {
+            0
+        };
         let envs = (0..n)
-            .map(|i| EnvState {
-                // Robots spread evenly over the type columns (legged_gym's).
-                column: i * columns / n.max(1),
-                level: 0,
-                origin: [0.0; 3],
-                commanded_distance: 0.0,
-                scan: vec![0.0; scan_len.max(actor_scan.max(critic_scan))],
-                rng: Rng::new(cfg.seed, i as u64),
-                command: [0.0, 0.0, 0.0, cfg.robot.nominal_height],
-                jump: JumpState::default(),
-                since_jump: f64::INFINITY,
-                command_timer: 0.0,
-                push_timer: 0.0,
-                steps: 0,
-                episode_return: 0.0,
-                terms: [0.0; N_TERMS],
-                action: vec![0.0; nj],
-                previous_action: vec![0.0; nj],
-                older_action: vec![0.0; nj],
-                latency: 1.0,
-                params: sim.nominal_params(),
-                air_time: vec![0.0; nf],
-                last_contact: vec![false; nf],
-                foot_pos: vec![[0.0; 3]; nf],
-                last_dof_vel: vec![0.0; nj],
-                poses: vec![Pose::IDENTITY; model.bodies.len()],
-                history_fresh: true,
-                done: false,
-                terminated: false,
-                nonfinite: false,
-            })
+            // Robots spread evenly over the type columns (legged_gym's).
+            .map(|i| EnvState::new(&cfg, i, i * columns / n.max(1), [nj, nf, scan], &sim, model))
             .collect();
         let max_steps = (cfg.episode.length_s / cfg.sim.dt).round() as usize;
         let command_scale = if cfg.commands.curriculum {
@@ -1108,6 +1056,90 @@ fn place_on_tile(
     q0[0] = x as f32;
     q0[1] = y as f32;
     q0[2] += z as f32;
+}
+
+/// Height-scan points in the actor's and the critic's observation; a scan
+/// for the critic needs the privileged observation.
+fn scan_lengths(cfg: &EnvConfig) -> Result<(usize, usize), EnvError> {
+    let scan_use = cfg.observation.height_scan;
+    if scan_use.critic() && !cfg.observation.privileged {
+        return Err(EnvError::ScanNeedsPrivileged(if scan_use.actor() {
+            "both"
+        } else {
+            "critic"
+        }));
+    }
+    let scan_len = cfg.observation.scan.len();
+    Ok((
+        if scan_use.actor() { scan_len } else { 0 },
+        if scan_use.critic() { scan_len } else { 0 },
+    ))
+}
+
+/// The simulator's settings for the task: the robot file's gains and
+/// efforts, the task's physics, and the ground.
+fn sim_config(cfg: &EnvConfig, robot: &Robot, cone: Cone, terrain: Option<&Terrain>) -> SimConfig {
+    SimConfig {
+        terrain: match terrain {
+            None => SimTerrain::Plane { height: 0.0 },
+            Some(t) => SimTerrain::HeightField(Arc::new(t.field.clone())),
+        },
+        dt: cfg.sim.dt,
+        substeps: cfg.sim.substeps,
+        gains: Some(robot.gains.clone()),
+        effort: Some(robot.effort.clone()),
+        friction: cfg.sim.friction,
+        cone,
+        armature: Some(cfg.sim.armature),
+        damping: Some(cfg.sim.damping),
+        frictionloss: Some(cfg.sim.frictionloss),
+        solver_sweeps: cfg.sim.solver_sweeps,
+        ..SimConfig::default()
+    }
+}
+
+impl EnvState {
+    /// Environment `i` before its first reset, in terrain column `column`;
+    /// `[joints, feet, scan points]` size its buffers.
+    fn new(
+        cfg: &EnvConfig,
+        i: usize,
+        column: usize,
+        [nj, nf, scan]: [usize; 3],
+        sim: &Sim<F32x8>,
+        model: &Model,
+    ) -> Self {
+        EnvState {
+            column,
+            level: 0,
+            origin: [0.0; 3],
+            commanded_distance: 0.0,
+            scan: vec![0.0; scan],
+            rng: Rng::new(cfg.seed, i as u64),
+            command: [0.0, 0.0, 0.0, cfg.robot.nominal_height],
+            jump: JumpState::default(),
+            since_jump: f64::INFINITY,
+            command_timer: 0.0,
+            push_timer: 0.0,
+            steps: 0,
+            episode_return: 0.0,
+            terms: [0.0; N_TERMS],
+            action: vec![0.0; nj],
+            previous_action: vec![0.0; nj],
+            older_action: vec![0.0; nj],
+            latency: 1.0,
+            params: sim.nominal_params(),
+            air_time: vec![0.0; nf],
+            last_contact: vec![false; nf],
+            foot_pos: vec![[0.0; 3]; nf],
+            last_dof_vel: vec![0.0; nj],
+            poses: vec![Pose::IDENTITY; model.bodies.len()],
+            history_fresh: true,
+            done: false,
+            terminated: false,
+            nonfinite: false,
+        }
+    }
 }
 
 /// The robot's named parts, in policy order where it has one.

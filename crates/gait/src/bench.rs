@@ -418,46 +418,18 @@ struct StageRow {
     share: f64,
 }
 
-pub fn sim(model: &Model, json: bool) -> Result<String> {
-    let config = SimConfig {
-        armature: Some(0.1),
-        ..SimConfig::default()
-    };
-    let configs: Vec<(usize, usize)> = [1, 64, 1024, 4096]
-        .into_iter()
-        .flat_map(|w| [1, 2].map(|t| (w, t)))
-        .collect();
-    let progress = ProgressBar::new(configs.len() as u64 + 1).with_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    progress.set_prefix("bench sim");
-    let mut rows = Vec::new();
-    let mut memory = 0;
-    for (worlds, threads) in configs {
-        progress.set_message(format!("{worlds} worlds {threads} threads"));
-        let (row, mem) = bench_sim_one(model, &config, worlds, threads)?;
-        if worlds == 4096 {
-            memory = mem;
-        }
-        rows.push(row);
-        progress.inc(1);
-    }
-    progress.set_message("stages");
-    let stages = stage_times(model, &config, 4096)?;
-    // The same worlds on a height field (flat, so that the contacts are the
-    // plane's): what the field's collision costs.
-    progress.set_message("height field");
+/// The same 4096 worlds on a height field (flat, so that the contacts are
+/// the plane's) against the plane: what the field's collision costs.
+fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCost> {
     let field = gait_sim::heightfield::HeightField::flat([-10.0, 10.0], [-10.0, 10.0], 0.1, 0.0)
         .expect("a flat field");
     let on_field = SimConfig {
         terrain: gait_sim::collision::Terrain::HeightField(std::sync::Arc::new(field)),
         ..config.clone()
     };
-    let (plane_row, _) = bench_sim_one(model, &config, 4096, 1)?;
+    let (plane_row, _) = bench_sim_one(model, config, 4096, 1)?;
     let (field_row, _) = bench_sim_one(model, &on_field, 4096, 1)?;
-    let height_field = HeightFieldCost {
+    Ok(HeightFieldCost {
         plane_us: plane_row.us_per_world_substep_per_core,
         field_us: field_row.us_per_world_substep_per_core,
         ratio: field_row.us_per_world_substep_per_core / plane_row.us_per_world_substep_per_core,
@@ -466,14 +438,25 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
             .find(|r| r.stage == "collision")
             .map(|r| r.share)
             .unwrap_or(f64::NAN),
-    };
-    // The machine's speed drifts (a shared VM), so gait and MuJoCo are
-    // timed in alternation, and the ratio is the median of the rounds'.
+    })
+}
+
+/// gait (4096 worlds, 1 thread) and MuJoCo timed in alternation: the
+/// machine's speed drifts (a shared VM), so the ratio is the median of the
+/// rounds'. Returns the rounds and MuJoCo's last report (or why none).
+fn mujoco_rounds(
+    model: &Model,
+    config: &SimConfig,
+    progress: &ProgressBar,
+) -> Result<(
+    Vec<MujocoRound>,
+    std::result::Result<serde_json::Value, String>,
+)> {
     let mut rounds = Vec::new();
     let mut mujoco = Err(String::new());
     for round in 0..MUJOCO_ROUNDS {
         progress.set_message(format!("MuJoCo, round {} of {MUJOCO_ROUNDS}", round + 1));
-        let (gait, _) = bench_sim_one(model, &config, 4096, 1)?;
+        let (gait, _) = bench_sim_one(model, config, 4096, 1)?;
         mujoco = run_python(
             model,
             &[
@@ -496,32 +479,11 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
             None => break,
         }
     }
-    progress.finish_and_clear();
-    let median_of = |f: fn(&MujocoRound) -> f64| {
-        let mut v: Vec<f64> = rounds.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied()
-    };
-    let report = SimReport {
-        robot: model.name.clone(),
-        dt: config.dt,
-        substeps: config.substeps,
-        scalar: "f32",
-        what: "policy steps of PD control, contacts (pyramidal cone, PGS) and implicit-damping Euler, random PD targets",
-        memory_bytes_per_world: memory,
-        ratio_per_core_vs_mujoco: median_of(|r| r.ratio),
-        mujoco_us_per_substep: median_of(|r| r.mujoco_us),
-        gait_us_per_world_substep: median_of(|r| r.gait_us),
-        mujoco_rounds: rounds,
-        height_field,
-        mujoco: mujoco.as_ref().ok().cloned(),
-        mujoco_not_measured: mujoco.err(),
-        rows,
-        stages,
-    };
-    if json {
-        return Ok(serde_json::to_string_pretty(&report)?);
-    }
+    Ok((rounds, mujoco))
+}
+
+/// `gait bench sim`'s text: the table, the stages, the field, MuJoCo.
+fn sim_table(report: &SimReport) -> Result<String> {
     let mut s = Vec::new();
     writeln!(
         s,
@@ -609,6 +571,66 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         (None, None) => {}
     }
     Ok(String::from_utf8(s)?)
+}
+
+pub fn sim(model: &Model, json: bool) -> Result<String> {
+    let config = SimConfig {
+        armature: Some(0.1),
+        ..SimConfig::default()
+    };
+    let configs: Vec<(usize, usize)> = [1, 64, 1024, 4096]
+        .into_iter()
+        .flat_map(|w| [1, 2].map(|t| (w, t)))
+        .collect();
+    let progress = ProgressBar::new(configs.len() as u64 + 1).with_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_prefix("bench sim");
+    let mut rows = Vec::new();
+    let mut memory = 0;
+    for (worlds, threads) in configs {
+        progress.set_message(format!("{worlds} worlds {threads} threads"));
+        let (row, mem) = bench_sim_one(model, &config, worlds, threads)?;
+        if worlds == 4096 {
+            memory = mem;
+        }
+        rows.push(row);
+        progress.inc(1);
+    }
+    progress.set_message("stages");
+    let stages = stage_times(model, &config, 4096)?;
+    progress.set_message("height field");
+    let height_field = height_field_cost(model, &config)?;
+    let (rounds, mujoco) = mujoco_rounds(model, &config, &progress)?;
+    progress.finish_and_clear();
+    let median_of = |f: fn(&MujocoRound) -> f64| {
+        let mut v: Vec<f64> = rounds.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let report = SimReport {
+        robot: model.name.clone(),
+        dt: config.dt,
+        substeps: config.substeps,
+        scalar: "f32",
+        what: "policy steps of PD control, contacts (pyramidal cone, PGS) and implicit-damping Euler, random PD targets",
+        memory_bytes_per_world: memory,
+        ratio_per_core_vs_mujoco: median_of(|r| r.ratio),
+        mujoco_us_per_substep: median_of(|r| r.mujoco_us),
+        gait_us_per_world_substep: median_of(|r| r.gait_us),
+        mujoco_rounds: rounds,
+        height_field,
+        mujoco: mujoco.as_ref().ok().cloned(),
+        mujoco_not_measured: mujoco.err(),
+        rows,
+        stages,
+    };
+    if json {
+        return Ok(serde_json::to_string_pretty(&report)?);
+    }
+    sim_table(&report)
 }
 
 #[derive(Serialize)]

@@ -239,6 +239,16 @@ fn recorded_task(text: Option<&String>, checkpoint: &Path) -> Result<Option<EnvC
     .transpose()
 }
 
+/// The policy's mean actions for every environment's observation.
+fn act(policy: &ActorCritic, env: &LocomotionEnv, tape: &mut gait_learner::nn::Tape) -> Vec<f32> {
+    policy.act_inference(
+        env.observations(),
+        env.num_envs(),
+        tape,
+        rayon::current_num_threads(),
+    )
+}
+
 /// The courses of `gait eval --terrain`: straight ahead over each at
 /// [`COURSE_SPEED`] for [`COURSE_S`].
 pub const COURSES: [(&str, Course); 8] = [
@@ -355,12 +365,7 @@ pub fn evaluate_terrain(
     let debug = std::env::var_os("GAIT_EVAL_DEBUG").is_some();
     let mut last = vec![[0.0f32; 4]; n];
     for step in 0..(COURSE_S / dt).round() as usize {
-        let actions = policy.act_inference(
-            env.observations(),
-            n,
-            &mut tape,
-            rayon::current_num_threads(),
-        );
+        let actions = act(&policy, &env, &mut tape);
         env.step(&actions)?;
         // Heading held along the course (legged_gym's heading command):
         // ωz = clip(−yaw, ±1) rad/s, so that a policy's slow turn does not
@@ -593,12 +598,7 @@ fn run_episodes(
                 fire_event(run, env, &mut tally, e, step, &mut unit);
             }
         }
-        let actions = policy.act_inference(
-            env.observations(),
-            n,
-            &mut tape,
-            rayon::current_num_threads(),
-        );
+        let actions = act(policy, env, &mut tape);
         env.step(&actions)?;
         for e in 0..n {
             record_step(run, env, &mut tally, e, step, debug);
