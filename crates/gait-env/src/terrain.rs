@@ -37,6 +37,24 @@ pub enum TileKind {
 }
 
 impl TileKind {
+    /// The kind's name in configs and on the command line (`stairs_up`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TileKind::SlopeUp => "slope_up",
+            TileKind::SlopeDown => "slope_down",
+            TileKind::RoughSlope => "rough_slope",
+            TileKind::StairsUp => "stairs_up",
+            TileKind::StairsDown => "stairs_down",
+            TileKind::Obstacles => "obstacles",
+            TileKind::SteppingStones => "stepping_stones",
+            TileKind::Gap => "gap",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<TileKind> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
     pub const ALL: [TileKind; 8] = [
         TileKind::SlopeUp,
         TileKind::SlopeDown,
@@ -236,6 +254,22 @@ fn lerp(r: [f64; 2], t: f64) -> f64 {
 impl Terrain {
     /// The whole grid: `levels × columns` tiles with a flat border, seeded.
     pub fn generate(cfg: &TerrainConfig) -> Terrain {
+        Self::lay_out(cfg, &|level, column| {
+            (cfg.kind_of_column(column), cfg.difficulty(level))
+        })
+    }
+
+    /// A grid of `levels × columns` tiles (from `cfg`) that are all of one
+    /// kind at one difficulty in [0, 1]: the ground to look at a terrain
+    /// type on (`gait play --terrain stairs_up:0.5`).
+    pub fn uniform(cfg: &TerrainConfig, kind: TileKind, difficulty: f64) -> Terrain {
+        let d = difficulty.clamp(0.0, 1.0);
+        Self::lay_out(cfg, &|_, _| (kind, d))
+    }
+
+    /// `cfg`'s grid with each tile's kind and difficulty from `tile(level,
+    /// column)`; each tile's random draws seeded by its place alone.
+    fn lay_out(cfg: &TerrainConfig, tile_of: &dyn Fn(usize, usize) -> (TileKind, f64)) -> Terrain {
         let n = cfg.tile_samples();
         let b = cfg.border_samples();
         let cols = cfg.levels * n + 2 * b + 1;
@@ -243,9 +277,8 @@ impl Terrain {
         let mut heights = vec![0.0f32; rows * cols];
         let mut tiles = Vec::with_capacity(cfg.levels * cfg.columns);
         for column in 0..cfg.columns {
-            let kind = cfg.kind_of_column(column);
             for level in 0..cfg.levels {
-                let d = cfg.difficulty(level);
+                let (kind, d) = tile_of(level, column);
                 let mut rng = Rng::new(cfg.seed, (level * cfg.columns + column) as u64);
                 let tile = tile_heights(cfg, kind, d, &mut rng);
                 let (x0, y0) = (b + level * n, b + column * n);
@@ -745,6 +778,35 @@ mod tests {
         let down = t.tile(2, 4);
         assert_eq!(down.kind, TileKind::StairsDown);
         assert!((down.origin[2] - 8.0 * 0.23).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_uniform_terrain_is_one_kind_at_one_difficulty() {
+        let cfg = TerrainConfig {
+            levels: 3,
+            columns: 3,
+            ..TerrainConfig::default()
+        };
+        let t = Terrain::uniform(&cfg, TileKind::StairsDown, 0.5);
+        assert_eq!(t.tiles.len(), 9);
+        // Halfway between 5 and 23 cm: 14 cm steps, 8 of them down from
+        // each platform, in every tile.
+        for tile in &t.tiles {
+            assert_eq!((tile.kind, tile.difficulty), (TileKind::StairsDown, 0.5));
+            assert!((tile.origin[2] - 8.0 * 0.14).abs() < 1e-5, "{tile:?}");
+        }
+        // Clamped into [0, 1].
+        assert_eq!(
+            Terrain::uniform(&cfg, TileKind::Gap, 7.0).tiles[0].difficulty,
+            1.0
+        );
+        for kind in TileKind::ALL {
+            assert_eq!(TileKind::from_name(kind.name()), Some(kind));
+            // The same name as in a config file.
+            let toml = toml::Value::try_from(kind).unwrap();
+            assert_eq!(toml.as_str(), Some(kind.name()));
+        }
+        assert_eq!(TileKind::from_name("stairs"), None);
     }
 
     #[test]

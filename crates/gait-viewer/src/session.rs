@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use gait_env::terrain::Terrain;
 use gait_env::{EnvConfig, LocomotionEnv};
 use gait_learner::nn::Tape;
 use gait_learner::onnx::OnnxPolicy;
@@ -106,8 +107,29 @@ pub struct Session {
 }
 
 impl Session {
+    /// The task on its own ground (`ground`: the plane, or its terrain grid).
     pub fn new(model: Model, cfg: EnvConfig, policy: Option<Policy>) -> Result<Self, SessionError> {
-        let mut env = LocomotionEnv::new(&model, cfg)?;
+        let env = LocomotionEnv::new(&model, cfg)?;
+        Self::start(env, model, policy)
+    }
+
+    /// The task on a terrain of one's own (`gait play --terrain`), or on
+    /// the plane with `None`.
+    pub fn with_terrain(
+        model: Model,
+        cfg: EnvConfig,
+        policy: Option<Policy>,
+        terrain: Option<Terrain>,
+    ) -> Result<Self, SessionError> {
+        let env = LocomotionEnv::with_terrain(&model, cfg, terrain)?;
+        Self::start(env, model, policy)
+    }
+
+    fn start(
+        mut env: LocomotionEnv,
+        model: Model,
+        policy: Option<Policy>,
+    ) -> Result<Self, SessionError> {
         if let Some(p) = &policy {
             let (obs, actions) = p.shape();
             if (obs, actions) != (env.obs_dim(), env.num_actions()) {
@@ -140,6 +162,15 @@ impl Session {
             poses,
             model,
         })
+    }
+
+    /// Puts each robot on a terrain tile, `tiles[env]` = (level, column),
+    /// and starts them there.
+    pub fn place_on_tiles(&mut self, tiles: &[(usize, usize)]) {
+        for (e, &(level, column)) in tiles.iter().enumerate().take(self.envs()) {
+            self.env.set_tile(e, level, column);
+        }
+        self.apply(ClientMessage::Reset);
     }
 
     pub fn envs(&self) -> usize {
@@ -358,6 +389,26 @@ impl Session {
             .collect();
         let c = &self.env.config().commands;
         let robot = &self.env.config().robot;
+        let obs = &self.env.config().observation;
+        let terrain = self.env.terrain().map(|t| {
+            let f = &t.field;
+            let bytes: Vec<u8> = f.heights().iter().flat_map(|h| h.to_le_bytes()).collect();
+            json!({
+                "rows": f.rows(),
+                "cols": f.cols(),
+                "spacing": f.spacing(),
+                "origin": f.origin(),
+                // Row-major (rows along y), little-endian f32, in base64:
+                // a training grid's 1.3 M heights in 7 MB, not 20 of JSON.
+                "heights_f32_base64": data_encoding::BASE64.encode(&bytes),
+                "scan": {
+                    "points": obs.scan.points,
+                    "size": obs.scan.size,
+                    "actor": obs.height_scan.actor(),
+                    "critic": obs.height_scan.critic(),
+                },
+            })
+        });
         json!({
             "type": "model",
             "name": self.model.name,
@@ -368,6 +419,7 @@ impl Session {
             "ranges": {"vx": c.vx, "vy": c.vy, "wz": c.wz, "height": robot.height_range},
             "nominal_height": robot.nominal_height,
             "feet": self.env.robot().foot_names,
+            "terrain": terrain,
         })
     }
 
@@ -387,11 +439,15 @@ impl Session {
                 })
                 .collect();
             let (q, v) = self.env.state(e);
-            let actual = [v[0] as f64, v[1] as f64, v[5] as f64, q[2] as f64].map(round);
+            // The height above the ground under the base (on terrain too).
+            let height = q[2] as f64 - self.env.ground_height(e);
+            let actual = [v[0] as f64, v[1] as f64, v[5] as f64, height].map(round);
             let command = self.env.command(e).map(round);
             let jump = format!("{:?}", self.env.jump_state(e).phase).to_lowercase();
+            let scan = self.scan_points(e);
             envs.push(json!({
                 "bodies": bodies,
+                "scan": scan,
                 "command": command,
                 "actual": actual,
                 "jump": jump,
@@ -401,6 +457,25 @@ impl Session {
             }));
         }
         json!({"type": "frame", "t": round(self.time), "paused": self.paused, "envs": envs})
+    }
+
+    /// On terrain: the height scan's points under robot `env`, in the world
+    /// (x, y, ground height; flat, to the millimetre), where the task's scan
+    /// reads the ground, whether or not its policy reads the scan.
+    fn scan_points(&self, env: usize) -> Option<Vec<f64>> {
+        let field = &self.env.terrain()?.field;
+        let scan = &self.env.config().observation.scan;
+        let (q, _) = self.env.state(env);
+        let (s, c) = yaw_of(q).sin_cos();
+        let mm = |x: f64| (x * 1e3).round() / 1e3;
+        let mut points = Vec::with_capacity(3 * scan.len());
+        for k in 0..scan.len() {
+            let [px, py] = scan.point(k);
+            let x = q[0] as f64 + c * px - s * py;
+            let y = q[1] as f64 + s * px + c * py;
+            points.extend([mm(x), mm(y), mm(field.height(x, y))]);
+        }
+        Some(points)
     }
 
     /// Every mesh file the visuals name, in order (served by index).

@@ -17,6 +17,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use gait_env::terrain::Terrain;
 use gait_env::RobotConfig;
 use gait_model::{LoadOptions, Model, RootChoice};
 
@@ -229,6 +230,13 @@ struct PlayArgs {
     /// Robots side by side.
     #[arg(long, default_value_t = 1)]
     envs: usize,
+    /// The ground: `plane`; `grid` (the task's training grid of tiles);
+    /// `courses` (gait eval's terrain courses, robot k on course k); or a
+    /// terrain type with a difficulty from 0 to 1, `stairs_up:0.5` (3 × 3
+    /// tiles of it; types: slope_up, slope_down, rough_slope, stairs_up,
+    /// stairs_down, obstacles, stepping_stones, gap). Default: the task's.
+    #[arg(long, value_name = "GROUND")]
+    terrain: Option<String>,
     /// Port to serve on (0: any free port).
     #[arg(long, default_value_t = 8765)]
     port: u16,
@@ -701,14 +709,27 @@ fn play(args: &PlayArgs) -> Result<()> {
                 None => args.task.load(Some(args.robot.file_or_go2()?))?,
             };
             let model = args.robot.model(&mut task.robot)?;
-            let cfg = gait_viewer::play_config(task, args.envs.max(1));
+            let envs = args.envs.max(1);
+            let ground = match &args.terrain {
+                Some(spec) => Some(play_ground(spec, &mut task, envs)?),
+                None => None,
+            };
+            let cfg = gait_viewer::play_config(task, envs);
             let policy = match (&checkpoint, &args.onnx) {
                 (Some(c), _) => Some(Policy::from_checkpoint(c)?),
                 (_, Some(o)) => Some(Policy::from_onnx(o)?),
                 _ => None,
             };
-            let session =
-                Session::new(model, cfg, policy).context("cannot start the simulation")?;
+            let session = match ground {
+                None => Session::new(model, cfg, policy),
+                Some((terrain, tiles)) => {
+                    Session::with_terrain(model, cfg, policy, terrain).map(|mut s| {
+                        s.place_on_tiles(&tiles);
+                        s
+                    })
+                }
+            }
+            .context("cannot start the simulation")?;
             let record = args
                 .record
                 .as_deref()
@@ -745,6 +766,72 @@ fn play(args: &PlayArgs) -> Result<()> {
     std::io::stdout().flush()?;
     server.run_until(&stop);
     Ok(())
+}
+
+/// `gait play --terrain SPEC`: the ground (`None`: the plane), with the
+/// tile each robot starts on (none given: the task's own spread), and
+/// `task.ground` set to match.
+#[allow(clippy::type_complexity)]
+fn play_ground(
+    spec: &str,
+    task: &mut gait_env::EnvConfig,
+    envs: usize,
+) -> Result<(Option<Terrain>, Vec<(usize, usize)>)> {
+    use gait_env::config::GroundKind;
+    use gait_env::terrain::TileKind;
+    let (name, difficulty) = match spec.split_once(':') {
+        Some((name, d)) => (name, Some(d)),
+        None => (spec, None),
+    };
+    let kinds: Vec<&str> = TileKind::ALL.iter().map(|k| k.name()).collect();
+    let usage = || {
+        format!(
+            "--terrain '{spec}': expected plane, grid, courses or a terrain type ({}) \
+             with an optional difficulty from 0 to 1 (stairs_up:0.5)",
+            kinds.join(", ")
+        )
+    };
+    task.ground.kind = GroundKind::Terrain;
+    let ground = match (name, difficulty) {
+        ("plane", None) => {
+            task.ground.kind = GroundKind::Plane;
+            (None, Vec::new())
+        }
+        ("grid", None) => (Some(Terrain::generate(&task.ground.terrain)), Vec::new()),
+        ("courses", None) => {
+            let courses: Vec<_> = eval::COURSES.iter().map(|(_, c)| *c).collect();
+            task.ground.spawn_jitter = 0.0;
+            let tiles = (0..envs).map(|e| (0, e % courses.len())).collect();
+            (Some(Terrain::courses(&courses, 0.1, task.seed)), tiles)
+        }
+        (name, d) => {
+            let kind = TileKind::from_name(name).ok_or_else(|| anyhow::anyhow!(usage()))?;
+            let d = match d {
+                None => 0.5,
+                Some(d) => d
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|d| (0.0..=1.0).contains(d))
+                    .ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "--terrain '{spec}': the difficulty is a number from 0 to 1 (stairs_up:0.5)"
+                        )
+                    })?,
+            };
+            let cfg = gait_env::terrain::TerrainConfig {
+                levels: 3,
+                columns: 3,
+                border_m: 1.0,
+                ..task.ground.terrain.clone()
+            };
+            // Robot 0 at the centre of the middle tile, the others each
+            // on a tile of its own around it while there are tiles.
+            task.ground.spawn_jitter = 0.0;
+            let tiles = (0..envs).map(|e| ((1 + e) % 3, (1 + e / 3) % 3)).collect();
+            (Some(Terrain::uniform(&cfg, kind, d)), tiles)
+        }
+    };
+    Ok(ground)
 }
 
 fn train_cmd(args: &TrainArgs) -> Result<()> {

@@ -1,7 +1,9 @@
 //! `gait play` in a real browser: Debian's Chromium, headless, driven by
 //! playwright-core (`crates/gait-viewer/web/test/browser.mjs`): the robot is
 //! drawn, W raises the commanded vx, J starts a jump, P pushes, malformed
-//! messages are rejected while the page keeps working.
+//! messages are rejected while the page keeps working; on terrain
+//! (`--terrain stairs_up:0.6`) the field is drawn, the scan shows and hides
+//! with G, and W drives the robot.
 //!
 //! Skips when Chromium is missing, unless `GAIT_REQUIRE_BROWSER` is set
 //! (CI installs Chromium and sets it).
@@ -42,6 +44,11 @@ fn the_page_drives_the_robot_in_chromium() {
         "ok: holding W raised the commanded vx",
         "ok: J started a jump",
         "ok: the server rejected 4 malformed messages",
+        "ok: the terrain mesh has a vertex per sample",
+        "ok: every scan point is on the platform",
+        "ok: G hides the scan",
+        "ok: the scan points show",
+        "ok: W drives the robot on the stairs",
     ] {
         assert!(stdout.contains(line), "missing {line:?} in\n{stdout}");
     }

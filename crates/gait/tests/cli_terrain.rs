@@ -151,3 +151,20 @@ fn the_exported_terrain_is_the_same_surface_in_mujoco() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn play_names_the_grounds_it_knows() {
+    for (spec, why) in [
+        ("stairs", "stepping_stones, gap"),
+        ("stairs_up:2", "the difficulty is a number from 0 to 1"),
+        ("grid:0.5", "expected plane, grid, courses"),
+    ] {
+        let out = gait(&["play", "--stand", "--port", "0", "--terrain", spec]);
+        assert!(!out.status.success(), "{spec} was taken");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("--terrain '{spec}'")) && err.contains(why),
+            "{spec}: {err}"
+        );
+    }
+}

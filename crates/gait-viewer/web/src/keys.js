@@ -14,7 +14,7 @@ const AXES = {
 };
 
 export class Keys {
-  constructor(send, toggleHelp) {
+  constructor(send, toggleHelp, toggleScan) {
     this.send = send;
     this.held = new Set();
     this.command = { vx: 0, vy: 0, wz: 0, height: 0.3 };
@@ -48,6 +48,9 @@ export class Keys {
           break;
         case "KeyH":
           toggleHelp();
+          break;
+        case "KeyG":
+          toggleScan();
           break;
         default:
           return;

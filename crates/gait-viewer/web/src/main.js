@@ -1,7 +1,9 @@
 // The page of `gait play`: draws the robots the server simulates, sends the
 // keys and mouse as commands, plots commanded against actual motion.
 // Query options: ?light=1 (no shadows or antialiasing, 10 fps: for software
-// rendering in tests), ?robot=0 (hide the robots: an empty scene).
+// rendering in tests), ?robot=0 (hide the robots: an empty scene),
+// ?scan=0 or 1 (hide or show the height scan; default: shown when the
+// policy reads it).
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 import { ColladaLoader } from "three/addons/loaders/ColladaLoader.js";
@@ -9,10 +11,12 @@ import { STLLoader } from "three/addons/loaders/STLLoader.js";
 import { OBJLoader } from "three/addons/loaders/OBJLoader.js";
 import { Plots } from "./plots.js";
 import { Keys } from "./keys.js";
+import { terrainMesh, ScanPoints } from "./terrain.js";
 
 const params = new URLSearchParams(location.search);
 const light = params.get("light") === "1";
 const showRobot = params.get("robot") !== "0";
+const scanParam = params.get("scan");
 
 THREE.Object3D.DEFAULT_UP.set(0, 0, 1); // the simulator's world is z-up
 
@@ -58,6 +62,41 @@ const ground = new THREE.Mesh(
 ground.receiveShadow = true;
 scene.add(ground);
 
+// On terrain: the height field's mesh instead of the plane (which would
+// hide the tiles that sink below z = 0), and the scan points.
+let terrain = null;
+let scan = null;
+function buildTerrain(model) {
+  if (terrain) {
+    scene.remove(terrain);
+    terrain.geometry.dispose();
+    terrain.material.map.dispose();
+    terrain.material.dispose();
+    terrain = null;
+  }
+  if (scan) scan.dispose(scene);
+  scan = null;
+  gait.terrain = null;
+  ground.visible = true;
+  if (!model.terrain) return;
+  terrain = terrainMesh(model.terrain, groundTexture);
+  scene.add(terrain);
+  ground.visible = false;
+  const s = model.terrain.scan;
+  scan = new ScanPoints(scene, model.envs, s.points[0] * s.points[1]);
+  scan.setVisible(scanParam === null ? s.actor : scanParam === "1");
+  gait.terrain = { ...terrain.userData, scanPoints: s.points[0] * s.points[1] };
+  gait.scanVisible = scan.visible;
+  $("scan-state").textContent = scan.visible ? "shown" : "hidden";
+  $("ground").style.display = "";
+}
+function toggleScan() {
+  if (!scan) return;
+  scan.setVisible(!scan.visible);
+  gait.scanVisible = scan.visible;
+  $("scan-state").textContent = scan.visible ? "shown" : "hidden";
+}
+
 const camera = new THREE.PerspectiveCamera(45, window.innerWidth / window.innerHeight, 0.02, 200);
 camera.position.set(0.9, -1.3, 0.55);
 const controls = new OrbitControls(camera, renderer.domElement);
@@ -80,6 +119,8 @@ const gait = (window.gait = {
   lastRejection: null,
   rendered: 0,
   meshesLoaded: 0,
+  terrain: null,
+  scanVisible: false,
   send: null,
   socket: null,
 });
@@ -214,6 +255,7 @@ function onFrame(frame) {
       if (g) place(g, p);
     });
   });
+  if (scan) scan.update(frame.envs);
   const env0 = frame.envs[0];
   if (!env0) return;
   const base = env0.bodies[0];
@@ -222,10 +264,16 @@ function onFrame(frame) {
     const d = new THREE.Vector3(base[0] - lastBase[0], base[1] - lastBase[1], base[2] - lastBase[2]);
     camera.position.add(d);
     controls.target.add(d);
+  } else {
+    // The first frame: the robot may start anywhere (on a terrain tile).
+    const offset = camera.position.clone().sub(controls.target);
+    controls.target.set(base[0], base[1], base[2] - 0.15);
+    camera.position.copy(controls.target).add(offset);
   }
   lastBase = base;
   sun.position.set(base[0] + 3, base[1] - 4, 6);
-  sun.target.position.set(base[0], base[1], 0);
+  sun.target.position.set(base[0], base[1], base[2] - 0.3);
+  sun.position.z = base[2] + 6;
   const c = env0.command;
   const a = env0.actual;
   $("cmd").textContent = `vx ${fmt(c[0])} vy ${fmt(c[1])} ωz ${fmt(c[2])} h ${c[3].toFixed(2)}`;
@@ -266,6 +314,8 @@ function connect() {
     if (msg.type === "model") {
       gait.model = msg;
       buildRobots(msg);
+      buildTerrain(msg);
+      lastBase = null;
       buildFeet(msg.feet || []);
       keys.setModel(msg);
     } else if (msg.type === "frame") {
@@ -279,9 +329,11 @@ function connect() {
 gait.send = (obj) => {
   if (gait.socket && gait.socket.readyState === WebSocket.OPEN) gait.socket.send(JSON.stringify(obj));
 };
-const keys = new Keys(gait.send, () => {
-  $("help").classList.toggle("shown");
-});
+const keys = new Keys(
+  gait.send,
+  () => $("help").classList.toggle("shown"),
+  toggleScan,
+);
 connect();
 
 // Dragging a body pulls it with a spring (as in MuJoCo's viewer).

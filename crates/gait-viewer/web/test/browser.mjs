@@ -22,8 +22,8 @@ function check(ok, what) {
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
-async function startGait() {
-  const child = spawn(gaitBin, ["play", "--port", "0"], { stdio: ["ignore", "pipe", "inherit"] });
+async function startGait(extra = []) {
+  const child = spawn(gaitBin, ["play", "--port", "0", ...extra], { stdio: ["ignore", "pipe", "inherit"] });
   const url = await new Promise((resolve, reject) => {
     let out = "";
     child.stdout.on("data", (d) => {
@@ -64,6 +64,7 @@ async function pixels(page, pngs) {
 }
 
 const { child, url } = await startGait();
+const children = [child];
 const browser = await chromium.launch({
   executablePath: process.env.GAIT_CHROMIUM || "/usr/bin/chromium",
   args: [
@@ -155,13 +156,79 @@ try {
   await page.keyboard.up("KeyS");
   check(back.envs[0].command[0] < -0.3, `S still drives the command after them (vx ${back.envs[0].command[0]})`);
   check(errors.length === 0, `no errors on the page ${errors.join("; ")}`);
+  check(
+    (await page.evaluate(() => window.gait.terrain)) === null && back.envs[0].scan === null,
+    "on the plane: no terrain mesh and no scan",
+  );
   const frames = await page.evaluate(() => window.gait.frames);
   console.log(`the page received ${frames} frames`);
+
+  // On terrain: `gait play --terrain stairs_up:0.6`, the pretrained policy.
+  const ground = await startGait(["--terrain", "stairs_up:0.6"]);
+  children.push(ground.child);
+  const ready = () =>
+    page.waitForFunction(() => window.gait && window.gait.terrain && window.gait.frames > 5 && window.gait.rendered > 3, null, {
+      timeout: 60000,
+    });
+  await page.goto(`${ground.url}?light=1&robot=0&scan=0`);
+  await ready();
+  await sleep(500);
+  const bare = await page.screenshot();
+  const t = await page.evaluate(() => ({ mesh: window.gait.terrain, model: window.gait.model.terrain }));
+  const { rows, cols } = t.model;
+  check(
+    t.mesh.vertices === rows * cols && t.mesh.triangles === 2 * (rows - 1) * (cols - 1),
+    `the terrain mesh has a vertex per sample and two triangles per cell (${rows} × ${cols})`,
+  );
+  // 3 × 3 tiles of stairs up at difficulty 0.6: 5 + 0.6 · 18 = 15.8 cm steps,
+  // eight down to each tile's platform (1.264 m, to the 5 mm quantum).
+  check(
+    Math.abs(t.mesh.range[0] + 8 * 0.158) <= 0.0025 && Math.abs(t.mesh.range[1]) < 1e-6,
+    `its heights span the stairs (${t.mesh.range.map((x) => x.toFixed(3)).join(" to ")} m)`,
+  );
+  const terrainStats = await pixels(page, [bare, empty]);
+  check(terrainStats.differ > 0.05, `the terrain shows: ${(terrainStats.differ * 100).toFixed(1)} % of pixels differ from the plane`);
+
+  await page.goto(`${ground.url}?light=1&scan=1`);
+  await ready();
+  const on = await state();
+  const points = on.envs[0].scan;
+  check(points.length === 3 * 187, `the frame carries the 17 × 11 scan points (${points.length / 3})`);
+  // Standing on the centre platform (3 m across, as deep as the lowest
+  // ground), the scan (1.6 × 1.0 m) reads the platform everywhere.
+  const zs = points.filter((_, i) => i % 3 === 2);
+  check(
+    zs.every((z) => Math.abs(z - t.mesh.range[0]) < 1e-3),
+    `every scan point is on the platform (z ${Math.min(...zs)} to ${Math.max(...zs)})`,
+  );
+  check(await page.evaluate(() => window.gait.scanVisible), "the scan is shown (?scan=1)");
+  await page.keyboard.press("Space");
+  await page.waitForFunction(() => window.gait.frame.paused, null, { timeout: 5000 });
+  await sleep(400);
+  const withScan = await page.screenshot();
+  await page.keyboard.press("KeyG");
+  check(!(await page.evaluate(() => window.gait.scanVisible)), "G hides the scan");
+  await sleep(400);
+  const withoutScan = await page.screenshot();
+  const scanStats = await pixels(page, [withScan, withoutScan]);
+  check(scanStats.differ > 0.001, `the scan points show: ${(scanStats.differ * 100).toFixed(2)} % of pixels differ`);
+  await page.keyboard.press("Space");
+  await page.waitForFunction(() => !window.gait.frame.paused, null, { timeout: 5000 });
+
+  // Teleoperation on terrain: W walks the robot off its platform.
+  const x0 = (await state()).envs[0].bodies[0][0];
+  await page.keyboard.down("KeyW");
+  await page.waitForFunction((x) => window.gait.frame.envs[0].bodies[0][0] > x + 0.5, x0, { timeout: 15000 });
+  const walked = await state();
+  await page.keyboard.up("KeyW");
+  const dx = walked.envs[0].bodies[0][0] - x0;
+  check(walked.envs[0].command[0] > 0.3, `W drives the robot on the stairs (${dx.toFixed(2)} m ahead)`);
+  check(errors.length === 0, `no errors on the page ${errors.join("; ")}`);
 } catch (e) {
   failed = true;
   console.error(e.stack || String(e));
 } finally {
   await browser.close();
-  child.kill("SIGINT");
+  children.forEach((c) => c.kill("SIGINT"));
 }
 process.exit(failed ? 1 : 0);
