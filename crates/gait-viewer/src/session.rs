@@ -399,7 +399,7 @@ impl Session {
                 "spacing": f.spacing(),
                 "origin": f.origin(),
                 // Row-major (rows along y), little-endian f32, in base64:
-                // a training grid's 1.3 M heights in 7 MB, not 20 of JSON.
+                // a training grid's 1.69 M heights in 9 MB, not 20 of JSON.
                 "heights_f32_base64": data_encoding::BASE64.encode(&bytes),
                 "scan": {
                     "points": obs.scan.points,
