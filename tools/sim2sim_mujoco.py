@@ -5,6 +5,12 @@
         [--gait-eval eval_model_950.json] [--envs 32] [--seed 7]
         [--damping X] [--frictionloss X] [--friction X] [--payload KG]
         [--cone pyramidal|elliptic] [--impratio X] [--plot OUT.png] [--out REPORT.json]
+    python3 tools/sim2sim_mujoco.py POLICY.onnx --terrain DIR [--gait-eval-terrain JSON]
+        [--envs 32] [--seed 7] [--json] [--out REPORT.json]
+
+The second form runs gait eval --terrain's courses on the height field that
+`gait export --terrain DIR --courses` writes (tools/sim2sim_terrain.py); a
+policy that reads a height scan gets it from MuJoCo's ground.
 
 The plot (commanded against actual velocity in both simulators) is drawn by
 `gait plot sim2sim` from the JSON report; the script finds gait's binary
@@ -158,11 +164,11 @@ def default_mjcf():
 class Robot:
     """The MJCF, with the contract's joints driven by PD servos."""
 
-    def __init__(self, mjcf, contract, args):
+    def __init__(self, mjcf, contract, args, model=None):
         if not os.path.isfile(mjcf):
             raise InputError(f"{mjcf}: no such MJCF file (pass --mjcf SCENE.xml)")
         try:
-            m = mujoco.MjModel.from_xml_path(mjcf)
+            m = model if model is not None else mujoco.MjModel.from_xml_path(mjcf)
         except Exception as e:
             raise InputError(f"{mjcf}: MuJoCo cannot load it ({e})")
         self.m = m
@@ -408,6 +414,8 @@ class Env:
             "dof_vel": d.qvel[r.dadr],
             "last_action": self.action,
         }
+        if any(b["name"] == "height_scan" for b in c["observation"]):
+            parts["height_scan"] = self.height_scan(rot)
         obs = np.zeros(c["policy"]["obs_dim"], dtype=np.float32)
         depth = 0
         for block in c["observation"]:
@@ -422,6 +430,29 @@ class Env:
         if depth > 0:
             self.history = [{k: np.array(v, dtype=np.float64) for k, v in parts.items()}] + self.history[: depth - 1]
         return obs
+
+    def ground_height(self, x, y):
+        """The ground under (x, y): the scene's floor plane, at z = 0 (a
+        terrain run asks MuJoCo's height field instead)."""
+        return 0.0
+
+    def height_scan(self, rot):
+        """The scan as gait computes it, before the block's scale: on the
+        contract's grid turned with the base's yaw, base z − ground z −
+        offset, clipped."""
+        sc = self.c["height_scan"]
+        nx, ny = sc["points"]
+        sx, sy = sc["size"]
+        base = self.d.qpos[self.r.base_qadr : self.r.base_qadr + 3]
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        c, s = math.cos(yaw), math.sin(yaw)
+        step = lambda i, n, size: 0.0 if n <= 1 else -0.5 * size + size * i / (n - 1)
+        out = np.zeros(nx * ny)
+        for k in range(nx * ny):
+            px, py = step(k % nx, nx, sx), step(k // nx, ny, sy)
+            x, y = base[0] + c * px - s * py, base[1] + s * px + c * py
+            out[k] = min(max(base[2] - self.ground_height(x, y) - sc["offset"], -sc["clip"]), sc["clip"])
+        return out
 
     def act(self, raw):
         ctl = self.c["control"]
@@ -782,7 +813,14 @@ def main(argv=None):
                     help="the gait binary that draws the plot (default: $GAIT, target/release/gait, or gait on PATH)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                     help="processes to share the scenarios out over (default: every core)")
+    ap.add_argument("--terrain", default=None, metavar="DIR",
+                    help="instead: gait eval --terrain's courses, on the height field that "
+                    "`gait export --terrain DIR --courses` wrote (see tools/sim2sim_terrain.py)")
+    ap.add_argument("--gait-eval-terrain", default=None, metavar="JSON",
+                    help="with --terrain: gait eval --terrain's JSON of the same checkpoint (side by side)")
     args = ap.parse_args(argv)
+    if args.terrain:
+        return main_terrain(args)
     try:
         session, contract = load_contract(args.policy)
         mjcf = args.mjcf or default_mjcf()
@@ -847,6 +885,55 @@ def main(argv=None):
         if plot and not plot_error:
             print(f"wrote {plot}")
     return 0 if report["meets_targets"] else 1
+
+
+def main_terrain(args):
+    """`--terrain DIR`: the courses, side by side with gait eval --terrain's JSON."""
+    # sim2sim_terrain imports this module by name: let it find this one
+    # (run as __main__), so that both share one InputError and Env.
+    sys.modules.setdefault("sim2sim_mujoco", sys.modules[__name__])
+    import sim2sim_terrain as st
+
+    try:
+        session, contract = load_contract(args.policy)
+        mjcf = args.mjcf or default_mjcf()
+        terrain = st.load_terrain(args.terrain)
+        model = st.model_on_terrain(mjcf, terrain)
+        robot = Robot(mjcf, contract, args, model=model)
+        ground = st.Ground(robot.m, terrain["range"][1] + 1.0)
+        gait = None
+        if args.gait_eval_terrain:
+            try:
+                gait = json.load(open(args.gait_eval_terrain))
+            except (OSError, json.JSONDecodeError) as e:
+                raise InputError(f"{args.gait_eval_terrain}: not gait eval --terrain's JSON ({e})")
+            if "courses" not in gait:
+                raise InputError(f"{args.gait_eval_terrain}: not gait eval --terrain's JSON (no 'courses')")
+        if any(b["name"] == "height_scan" for b in contract["observation"]) and "height_scan" not in contract:
+            raise InputError(f"{args.policy}: the policy reads a height scan but its contract has no "
+                             "'height_scan' grid (export it with a current `gait export`)")
+    except InputError as e:
+        print(f"sim2sim_mujoco: {e}", file=sys.stderr)
+        return 2
+    report = st.evaluate_courses(session, contract, robot, ground, terrain, max(1, args.envs), args.seed,
+                                 progress=not args.json)
+    report.update({"policy": args.policy, "mjcf": mjcf, "terrain": args.terrain,
+                   "mujoco_version": mujoco.__version__})
+    if gait is not None:
+        report["gait"] = gait["courses"]
+    report = plain(report)
+    if args.out:
+        tmp = args.out + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump(report, f, indent=2)
+        os.replace(tmp, args.out)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        header = (f"sim2sim courses: {args.policy} in MuJoCo {mujoco.__version__} on {mjcf} with "
+                  f"{args.terrain}; {args.envs} robots a course, seed {args.seed}")
+        print(st.table(report, gait, header))
+    return 0
 
 
 if __name__ == "__main__":

@@ -38,6 +38,11 @@ pub struct DeployContract {
     pub joints: Vec<JointSpec>,
     pub control: Control,
     pub observation: Vec<ObservationBlock>,
+    /// The `height_scan` block's grid, for a policy that reads one: its
+    /// points, their extent, the offset subtracted and the clip (the
+    /// block's description says the same in words).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_scan: Option<crate::terrain::ScanConfig>,
     pub commands: Commands,
     pub bodies: Bodies,
     /// What the policy was trained on (for sim-to-sim set-ups and sweeps):
@@ -302,6 +307,7 @@ pub fn contract(model: &Model, cfg: &EnvConfig) -> Result<DeployContract, RobotE
             pd: "every physics step, from the latest target".into(),
         },
         observation,
+        height_scan: o.height_scan.actor().then(|| o.scan.clone()),
         commands: Commands {
             layout: ["vx", "vy", "wz", "height", "jump_active", "jump_phase"]
                 .map(String::from)

@@ -269,6 +269,14 @@ struct ExportArgs {
     /// terrain.json (the tiles, and gait's heights at probe points).
     #[arg(long, value_name = "DIR", conflicts_with = "onnx")]
     terrain: Option<PathBuf>,
+    /// With --terrain: `gait eval --terrain`'s courses instead of the
+    /// task's grid (terrain.json then names each course), drawn with
+    /// eval's `--seed`.
+    #[arg(long, requires = "terrain")]
+    courses: bool,
+    /// The courses' seed (rough ground and obstacles), as `gait eval --seed`.
+    #[arg(long, default_value_t = 7, requires = "courses")]
+    seed: u64,
 }
 
 /// Which task configuration to use.
@@ -550,7 +558,14 @@ fn export(args: &ExportArgs) -> Result<()> {
         None => gait_env::EnvConfig::preset("seed")?,
     };
     if let Some(dir) = &args.terrain {
-        return export_terrain(&task.ground.terrain, dir);
+        let (terrain, names) = if args.courses {
+            let courses: Vec<_> = eval::COURSES.iter().map(|(_, c)| *c).collect();
+            let names = eval::COURSES.iter().map(|(n, _)| n.to_string()).collect();
+            (Terrain::courses(&courses, 0.1, args.seed), names)
+        } else {
+            (Terrain::generate(&task.ground.terrain), Vec::new())
+        };
+        return export_terrain(&terrain, &names, dir);
     }
     let onnx = args
         .onnx
@@ -599,9 +614,9 @@ fn export(args: &ExportArgs) -> Result<()> {
 /// field. MuJoCo's binary format is int32 rows, int32 columns, then the
 /// float32 samples row by row, the first row at −y (as gait's); it
 /// rescales the samples to [0, 1] × size[2] above the geom, so the geom
-/// sits at the lowest sample and size[2] is the range.
-fn export_terrain(cfg: &gait_env::terrain::TerrainConfig, dir: &std::path::Path) -> Result<()> {
-    let t = gait_env::terrain::Terrain::generate(cfg);
+/// sits at the lowest sample and size[2] is the range. `courses` names the
+/// tiles of a course terrain (none for a grid).
+fn export_terrain(t: &Terrain, courses: &[String], dir: &std::path::Path) -> Result<()> {
     let f = &t.field;
     let (rows, cols) = (f.rows(), f.cols());
     let mut bin = Vec::with_capacity(8 + 4 * rows * cols);
@@ -651,8 +666,9 @@ fn export_terrain(cfg: &gait_env::terrain::TerrainConfig, dir: &std::path::Path)
         "spacing": f.spacing(),
         "origin": f.origin(),
         "range": [lo, hi],
-        "config": cfg,
+        "config": t.config,
         "tiles": tiles,
+        "courses": courses,
         "probes": probes,
     });
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
