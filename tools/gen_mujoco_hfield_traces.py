@@ -11,6 +11,8 @@ pyramidal cone, default solref/solimp, MuJoCo's converged Newton solver):
 - a ball dropped onto a 20 degree slope, rolling down it;
 - a box sliding down a 25 degree slope (friction 0.3);
 - a ball rolling off a 10 cm stair edge;
+- a bar (box), a rod (capsule) and a can (cylinder) dropped across a 10 cm ridge
+  that only their middles can meet;
 - the Go2 standing across a 5 cm step (front feet up), PD holding its pose.
 
 Each scene but the Go2's is also run on the same surface made of MuJoCo's exact
@@ -115,6 +117,24 @@ def stair_geoms():
     ]
 
 
+def ridge_geoms():
+    """The ridge of the across_ridge scenes as exact primitives: a plateau z = 0.1
+    for |x| <= 0.1, 45 degree ramps down to the floor at |x| = 0.2 (as the
+    field's triangles make it)."""
+    k = math.sqrt(0.5)
+    geoms = [
+        (mujoco.mjtGeom.mjGEOM_PLANE, [0, 0, 1], [0, 0, 0], [1, 0, 0, 0]),
+        (mujoco.mjtGeom.mjGEOM_BOX, [0.1, 1.0, 0.05], [0.0, 0.0, 0.05], [1, 0, 0, 0]),
+    ]
+    for side in (1.0, -1.0):
+        normal = np.array([side * k, 0.0, k])
+        centre = np.array([side * 0.15, 0.0, 0.05]) - normal * 0.05
+        a = side * math.radians(45) / 2
+        geoms.append((mujoco.mjtGeom.mjGEOM_BOX, [0.1 * k, 1.0, 0.05], list(centre),
+                      [math.cos(a), 0.0, math.sin(a), 0.0]))
+    return geoms
+
+
 def run(model, data, steps, ctrl=None):
     rows = []
     for _ in range(steps):
@@ -182,6 +202,23 @@ def main():
     m = compile_with_geoms(ball, stair_geoms())
     out["ball_off_step"]["exact"] = scene(m, None, start, [v, 0, 0, 0, v / 0.05, 0], 50)["trace"]
 
+    # A bar (box), a rod (capsule) and a can (cylinder), each 0.5-0.6 m long,
+    # dropped from 1 cm onto a 10 cm ridge 0.2 m across (0.4 m at its foot), turned
+    # 0.15 rad, so that only its middle can meet the ridge, 1 s: they come to
+    # rest on the ridge's edges (a box's corners or a capsule's ends would let
+    # it fall through to the floor).
+    f = field(11, 41, 0.1, (-2.0, -0.5), lambda x, y: 0.1 if abs(x) < 0.15 else 0.0)
+    yaw = 0.15
+    quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    for name, urdf, half_height in [("bar", "bar.urdf", 0.02), ("rod", "rod.urdf", 0.02),
+                                    ("can", "can.urdf", 0.025)]:
+        start = [0.013, 0.047, 0.1 + half_height + 0.01] + quat
+        key = f"{name}_across_ridge"
+        m = compile_with_field(DATA / urdf, f)
+        out[key] = scene(m, f, start, np.zeros(6), 50)
+        m = compile_with_geoms(DATA / urdf, ridge_geoms())
+        out[key]["exact"] = scene(m, None, start, np.zeros(6), 50)["trace"]
+
     # The Go2 with its front feet on a 5 cm step (edge at x = 0 to 0.1), PD
     # holding the default pose, dropped from just above, 1.5 s.
     f = field(21, 41, 0.1, (-2.0, -1.0), lambda x, y: 0.05 if x > 0.05 else 0.0)
@@ -195,7 +232,8 @@ def main():
     tmp = OUT.with_suffix(".tmp")
     tmp.write_text(json.dumps(out, indent=1) + "\n")
     tmp.replace(OUT)
-    for k in ("ball_on_slope", "box_down_slope", "ball_off_step", "go2_across_step"):
+    for k in ("ball_on_slope", "box_down_slope", "ball_off_step", "bar_across_ridge",
+              "rod_across_ridge", "can_across_ridge", "go2_across_step"):
         t = out[k]["trace"]
         print(k, "end", [round(x, 4) for x in t[-1]["pos"]],
               "contacts", [r["ncon"] for r in t[::10]])

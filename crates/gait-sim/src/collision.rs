@@ -90,8 +90,22 @@ pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain)
     }
 }
 
-/// The number of contact slots a shape has.
+/// Slots for a geom's contacts with height-field ridges (after its own):
+/// the ends of the two deepest stretches of ridge inside it.
+pub const RIDGE_SLOTS: usize = 4;
+
+/// The number of contact slots a shape has: its own (sphere 1, capsule
+/// 2, box and cylinder 4), then, but for a sphere, [`RIDGE_SLOTS`]
+/// (never active on a plane).
 pub fn slots_of(shape: &Shape) -> usize {
+    own_slots(shape)
+        + match shape {
+            Shape::Sphere { .. } => 0,
+            _ => RIDGE_SLOTS,
+        }
+}
+
+fn own_slots(shape: &Shape) -> usize {
     match shape {
         Shape::Sphere { .. } => 1,
         Shape::Capsule { .. } => 2,
@@ -145,6 +159,10 @@ pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &m
         Terrain::Plane { height } => *height,
         Terrain::HeightField(field) => return field_candidates(geom, g, field, out),
     };
+    // A plane has no ridges.
+    for slot in out.iter_mut().skip(own_slots(&geom.shape)) {
+        slot.active = T::zero();
+    }
     let h = T::from_f64(height);
     let half = T::from_f64(0.5);
     let z = |p: V3<T>| p.0[2] - h;
@@ -283,7 +301,7 @@ fn field_candidates<T: Real>(
     out: &mut [Candidate<T>],
 ) {
     let n = slots_of(&geom.shape);
-    let mut lane_out = [Candidate::<f64>::default(); 4];
+    let mut lane_out = [Candidate::<f64>::default(); 4 + RIDGE_SLOTS];
     for i in 0..T::LANES {
         let pose = Xform {
             rot: M3(g.rot.0.map(|row| row.map(|x| x.lane(i).to_f64()))),
@@ -302,8 +320,169 @@ fn field_candidates<T: Real>(
     }
 }
 
-/// One world's candidates on a height field.
+/// One world's candidates on a height field: the shape's own, then its
+/// ridge contacts.
 fn lane_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut [Candidate<f64>]) {
+    let own = own_slots(&geom.shape);
+    own_candidates(geom, g, field, &mut out[..own]);
+    if out.len() > own {
+        ridge_candidates(geom, g, field, &mut out[own..]);
+    }
+}
+
+/// The signed distance of a point `q` (in the geom's frame) from the
+/// shape's surface (negative inside; exact inside, where it is used) and
+/// the outward normal of the nearest surface (geom frame).
+fn inside(shape: &Shape, q: [f64; 3]) -> (f64, [f64; 3]) {
+    match *shape {
+        Shape::Sphere { radius } => {
+            let l = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+            let n = if l > 1e-12 {
+                [q[0] / l, q[1] / l, q[2] / l]
+            } else {
+                [0.0, 0.0, 1.0]
+            };
+            (l - radius, n)
+        }
+        Shape::Capsule { radius, length } => {
+            let t = q[2].clamp(-0.5 * length, 0.5 * length);
+            let w = [q[0], q[1], q[2] - t];
+            let l = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+            let n = if l > 1e-12 {
+                [w[0] / l, w[1] / l, w[2] / l]
+            } else {
+                [1.0, 0.0, 0.0]
+            };
+            (l - radius, n)
+        }
+        Shape::Box { size } => {
+            let e = [0.5 * size.x, 0.5 * size.y, 0.5 * size.z];
+            let mut best = (f64::MIN, [0.0; 3]);
+            for k in 0..3 {
+                let d = q[k].abs() - e[k];
+                if d > best.0 {
+                    let mut n = [0.0; 3];
+                    n[k] = if q[k] < 0.0 { -1.0 } else { 1.0 };
+                    best = (d, n);
+                }
+            }
+            best
+        }
+        Shape::Cylinder { radius, length } => {
+            let rho = q[0].hypot(q[1]);
+            let (dr, dz) = (rho - radius, q[2].abs() - 0.5 * length);
+            if dr > dz {
+                let n = if rho > 1e-12 {
+                    [q[0] / rho, q[1] / rho, 0.0]
+                } else {
+                    [1.0, 0.0, 0.0]
+                };
+                (dr, n)
+            } else {
+                (dz, [0.0, 0.0, if q[2] < 0.0 { -1.0 } else { 1.0 }])
+            }
+        }
+    }
+}
+
+/// Contacts with the field's ridges (stair and obstacle edges, bumps): a
+/// ridge is a straight edge between two triangles that fold down, and
+/// where it cuts into a geom (a thigh across a stair edge) none of the
+/// geom's own points need be near the ground. Each ridge edge near the
+/// geom is searched for its deepest point inside it (the signed distance
+/// is convex along a segment: a ternary search), then for the stretch
+/// around it within 90 % of that depth, whose two ends are contacts
+/// (a ridge under a flat face is a line contact: one point there would
+/// let the geom roll about the ridge), normal against the face the
+/// deepest point is under. The two deepest stretches are kept. This is
+/// the part of MuJoCo's prism collision that points against the ground's
+/// plane miss.
+fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut [Candidate<f64>]) {
+    out.iter_mut().for_each(|c| *c = Candidate::default());
+    let local = |p: [f64; 3]| {
+        let d = V3(p) - g.pos;
+        // Rᵀ d: the point in the geom's frame.
+        [0, 1, 2].map(|k| g.rot.0[0][k] * d.0[0] + g.rot.0[1][k] * d.0[1] + g.rot.0[2][k] * d.0[2])
+    };
+    // (depth at the deepest point, the stretch's two ends, the face's
+    // outward normal in the geom's frame), deepest first.
+    type Stretch = (f64, [[f64; 3]; 2], [f64; 3]);
+    let mut deepest: [Stretch; RIDGE_SLOTS / 2] = [(0.0, [[0.0; 3]; 2], [0.0; 3]); RIDGE_SLOTS / 2];
+    field.ridges_near(g.pos.0[0], g.pos.0[1], geom.bound, |a, b| {
+        let (la, lb) = (local(a), local(b));
+        let at = |t: f64| [0, 1, 2].map(|k| la[k] + t * (lb[k] - la[k]));
+        let depth = |t: f64| inside(&geom.shape, at(t)).0;
+        // Where the depth is level along the edge (a ridge under a flat
+        // face), the point nearest the geom's centre: a face's middle, not
+        // the rim where a side face ties with it.
+        let biased = |t: f64| {
+            let q = at(t);
+            depth(t) + 1e-4 * (q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+        };
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..32 {
+            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+            if biased(m1) <= biased(m2) {
+                hi = m2;
+            } else {
+                lo = m1;
+            }
+        }
+        let t = 0.5 * (lo + hi);
+        let d = depth(t);
+        if d >= 0.0 {
+            return;
+        }
+        if let Shape::Capsule { length, .. } = geom.shape {
+            // A capsule's end spheres meet the ground exactly already.
+            if at(t)[2].abs() >= 0.5 * length {
+                return;
+            }
+        }
+        // The stretch's ends: the depth is convex, so it falls towards t
+        // on either side; bisect for where it reaches 90 % of d.
+        let end = |mut inner: f64, mut outer: f64| {
+            if depth(outer) <= 0.9 * d {
+                return outer;
+            }
+            for _ in 0..32 {
+                let m = 0.5 * (inner + outer);
+                if depth(m) <= 0.9 * d {
+                    inner = m;
+                } else {
+                    outer = m;
+                }
+            }
+            inner
+        };
+        let ends = [end(t, 0.0), end(t, 1.0)].map(|s| [0, 1, 2].map(|k| a[k] + s * (b[k] - a[k])));
+        let n_local = inside(&geom.shape, at(t)).1;
+        if let Some(i) = deepest.iter().position(|(dd, _, _)| d < *dd) {
+            deepest.copy_within(i..RIDGE_SLOTS / 2 - 1, i + 1);
+            deepest[i] = (d, ends, n_local);
+        }
+    });
+    // The geom is pushed away from the ridge: against its face's outward normal.
+    for (pair, &(d, ends, n_local)) in out.chunks_mut(2).zip(&deepest) {
+        if d >= 0.0 {
+            continue;
+        }
+        let normal = -g.rot.mul_vec(V3(n_local));
+        for (slot, p) in pair.iter_mut().zip(ends) {
+            let dist = inside(&geom.shape, local(p)).0.min(0.9 * d);
+            *slot = Candidate {
+                // Halfway between the ridge point and the geom's face.
+                pos: V3(p) + normal.scale(0.5 * dist),
+                dist,
+                active: 1.0,
+                normal,
+            };
+        }
+    }
+}
+
+/// One world's own candidates on a height field.
+fn own_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut [Candidate<f64>]) {
     let sphere = |centre: V3<f64>, radius: f64| {
         let near = field.nearest(centre.0, radius);
         let normal = V3(near.normal);

@@ -40,7 +40,16 @@ pub struct HeightField {
     spacing: f64,
     origin: [f64; 2],
     heights: Vec<f32>,
+    /// Per sample, which of the edges leaving it (bit 0: to (r, c + 1),
+    /// bit 1: to (r + 1, c), bit 2: the diagonal to (r + 1, c + 1)) are
+    /// ridges: the two triangles that share it fold down on both sides.
+    ridges: Vec<u8>,
 }
+
+/// How far (m) a triangle's far vertex must lie below its neighbour's
+/// plane for their shared edge to be a ridge: stair and obstacle edges and
+/// bumps, not the float rounding of a plane.
+pub const RIDGE_FOLD: f64 = 1e-4;
 
 /// Where a point falls on the grid: its cell, the position inside it
 /// (0 ≤ u, v ≤ 1 along x and y), and the triangle.
@@ -83,13 +92,99 @@ impl HeightField {
                 col: index % cols,
             });
         }
-        Ok(Self {
+        let mut field = Self {
             rows,
             cols,
             spacing,
             origin,
             heights,
-        })
+            ridges: Vec::new(),
+        };
+        field.ridges = field.find_ridges();
+        Ok(field)
+    }
+
+    /// Each edge's ridge flag (see `ridges`). An edge is a ridge when the
+    /// far vertex of each triangle beside it lies below the other
+    /// triangle's plane by more than [`RIDGE_FOLD`].
+    fn find_ridges(&self) -> Vec<u8> {
+        let (rows, cols) = (self.rows as isize, self.cols as isize);
+        let at = |r: isize, c: isize| -> Option<[f64; 3]> {
+            (0..rows).contains(&r).then_some(())?;
+            (0..cols).contains(&c).then_some(())?;
+            Some([c as f64, r as f64, self.sample(r as usize, c as usize)])
+        };
+        // The height at q's (x, y) of the plane through a, b, p, in grid units.
+        let plane_at = |a: [f64; 3], b: [f64; 3], p: [f64; 3], q: [f64; 3]| {
+            let (u, v) = ([b[0] - a[0], b[1] - a[1]], [p[0] - a[0], p[1] - a[1]]);
+            let det = u[0] * v[1] - u[1] * v[0];
+            let (wx, wy) = (q[0] - a[0], q[1] - a[1]);
+            let s = (wx * v[1] - wy * v[0]) / det;
+            let t = (u[0] * wy - u[1] * wx) / det;
+            a[2] + s * (b[2] - a[2]) + t * (p[2] - a[2])
+        };
+        let ridge = |a, b, p: Option<[f64; 3]>, q: Option<[f64; 3]>| match (p, q) {
+            (Some(p), Some(q)) => {
+                plane_at(a, b, p, q) - q[2] > RIDGE_FOLD && plane_at(a, b, q, p) - p[2] > RIDGE_FOLD
+            }
+            _ => false,
+        };
+        let mut flags = vec![0u8; self.rows * self.cols];
+        for r in 0..rows {
+            for c in 0..cols {
+                let a = at(r, c).expect("in the grid");
+                let mut f = 0u8;
+                // Along x: the triangles (c, r) (c+1, r) (c+1, r+1) above and
+                // (c, r−1) (c+1, r) (c, r) below.
+                if let Some(b) = at(r, c + 1) {
+                    f |= u8::from(ridge(a, b, at(r + 1, c + 1), at(r - 1, c)));
+                }
+                // Along y: (c, r) (c+1, r+1) (c, r+1) on the +x side and
+                // (c−1, r) (c, r) (c, r+1) on the −x side.
+                if let Some(b) = at(r + 1, c) {
+                    f |= u8::from(ridge(a, b, at(r + 1, c + 1), at(r, c - 1))) << 1;
+                }
+                // The diagonal of cell (r, c), between its two triangles.
+                if let Some(b) = at(r + 1, c + 1) {
+                    f |= u8::from(ridge(a, b, at(r, c + 1), at(r + 1, c))) << 2;
+                }
+                flags[(r * cols + c) as usize] = f;
+            }
+        }
+        flags
+    }
+
+    /// Every ridge edge with an end in the cells a square of half-side
+    /// `radius` around (x, y) overlaps, as its two end points (m).
+    pub fn ridges_near(&self, x: f64, y: f64, radius: f64, mut f: impl FnMut([f64; 3], [f64; 3])) {
+        let s = self.spacing;
+        let index =
+            |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 1) as f64) as usize;
+        let c0 = index(x - radius, self.origin[0], self.cols).saturating_sub(1);
+        let c1 = (index(x + radius, self.origin[0], self.cols) + 1).min(self.cols - 1);
+        let r0 = index(y - radius, self.origin[1], self.rows).saturating_sub(1);
+        let r1 = (index(y + radius, self.origin[1], self.rows) + 1).min(self.rows - 1);
+        let point = |r: usize, c: usize| {
+            [
+                self.origin[0] + c as f64 * s,
+                self.origin[1] + r as f64 * s,
+                f64::from(self.heights[r * self.cols + c]),
+            ]
+        };
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                let flags = self.ridges[r * self.cols + c];
+                if flags == 0 {
+                    continue;
+                }
+                let a = point(r, c);
+                for (bit, (dr, dc)) in [(0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
+                    if flags & (1 << bit) != 0 {
+                        f(a, point(r + dr, c + dc));
+                    }
+                }
+            }
+        }
     }
 
     /// A flat field at height `z` over `[x0, x1] × [y0, y1]`.
@@ -350,6 +445,37 @@ mod tests {
             }
         }
         HeightField::new(rows, cols, s, o, h).unwrap()
+    }
+
+    #[test]
+    fn ridges_are_the_convex_folds_only() {
+        // A 10 cm step up at x = 0.1 (samples x ≤ 0 low, x ≥ 0.1 high)...
+        let step = |x: f64| if x > 0.05 { 0.1 } else { 0.0 };
+        let h: Vec<f32> = (0..5)
+            .flat_map(|r| (0..9).map(move |c| (r, c)))
+            .map(|(_, c)| step(-0.4 + 0.1 * c as f64) as f32)
+            .collect();
+        let f = HeightField::new(5, 9, 0.1, [-0.4, -0.2], h).unwrap();
+        let mut edges = Vec::new();
+        f.ridges_near(0.0, 0.0, 1.0, |a, b| edges.push((a, b)));
+        // ...has its ridge along the top of the riser, x = 0.1, four edges
+        // along y, at the step's height; the riser's foot (x = 0) folds up.
+        assert_eq!(edges.len(), 4, "{edges:?}");
+        for (a, b) in &edges {
+            assert!(
+                (a[0] - 0.1).abs() < 1e-9 && (b[0] - 0.1).abs() < 1e-9,
+                "{a:?} {b:?}"
+            );
+            assert!((a[2] - 0.1).abs() < 1e-6 && (b[1] - a[1] - 0.1).abs() < 1e-9);
+        }
+        // A plane, flat or tilted, has none.
+        let tilted: Vec<f32> = (0..25)
+            .map(|k| (0.3 * (k % 5) as f64 + 0.1 * (k / 5) as f64) as f32)
+            .collect();
+        let plane = HeightField::new(5, 5, 0.1, [0.0, 0.0], tilted).unwrap();
+        let mut n = 0;
+        plane.ridges_near(0.2, 0.2, 1.0, |_, _| n += 1);
+        assert_eq!(n, 0);
     }
 
     #[test]

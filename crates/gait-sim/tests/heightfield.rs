@@ -1,7 +1,7 @@
 //! Height-field ground against MuJoCo on the same fields and settings
 //! (tools/gen_mujoco_hfield_traces.py): a ball dropped onto a slope, a box
-//! sliding down one, a ball rolling off a stair edge, and the Go2 standing
-//! across a step.
+//! sliding down one, a ball rolling off a stair edge, a box, a capsule and
+//! a cylinder across a ridge, and the Go2 standing across a step.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -194,6 +194,31 @@ fn a_ball_rolls_off_a_stair_edge_as_in_mujoco() {
     // Down on the lower floor, past the edge.
     assert!(ours[0] > 0.2 && (ours[2] - 0.05).abs() < 0.005, "{ours:?}");
     assert!(worst <= 0.005, "worst {worst}");
+}
+
+/// A bar, a rod and a can dropped across a ridge that only their middles
+/// can meet: they rest on its edges, 10 cm up, as in MuJoCo (on exact
+/// primitives), where their own corners, ends or rims would have let them
+/// through to the floor.
+#[test]
+fn a_box_a_capsule_and_a_cylinder_rest_across_a_ridge_as_in_mujoco() {
+    let r = reference();
+    for (key, urdf, half_height) in [
+        ("bar_across_ridge", "bar.urdf", 0.02),
+        ("rod_across_ridge", "rod.urdf", 0.02),
+        ("can_across_ridge", "can.urdf", 0.025),
+    ] {
+        let (worst, last, ours, _) = follow(key, &test_model(urdf), passive(&r, key), None);
+        // On the ridge's top, 0.1 m up (less the contact's millimetre).
+        assert!(
+            (ours[2] - (0.1 + half_height)).abs() < 0.002,
+            "{key}: at {ours:?}"
+        );
+        assert!(
+            worst <= 0.003 && last <= 0.002,
+            "{key}: worst {worst}, final {last}"
+        );
+    }
 }
 
 #[test]
