@@ -2,7 +2,7 @@
 //! collisions do it (`mjc_PlaneSphere`, `…Capsule`, `…Box`, `…Cylinder`).
 //!
 //! Each geom has a fixed set of contact *slots* (sphere 1, capsule 2, box 4
-//! of its 8 corners, cylinder 4 rim points). A slot is active in a world
+//! of its 8 corners, cylinder 4 rim points, and the ridge slots below). A slot is active in a world
 //! when its point penetrates the ground, so thousands of worlds run the same
 //! instructions and differ only in a mask. The ground is a [`Terrain`]: a
 //! plane, or a [`HeightField`] that every world shares (each world's robot
@@ -15,7 +15,10 @@
 //! - a box's corners and a cylinder's rim points are collided with the
 //!   surface's tangent plane under each corner (box) or under the centre
 //!   (cylinder), as on the plane: exact on a slope, approximate where the
-//!   ground bends under the geom.
+//!   ground bends under the geom;
+//! - where it bends up into a geom (a ridge: a stair or obstacle edge, a
+//!   bump), a box, capsule or cylinder also meets the ridge's edges that
+//!   cut into it ([`RIDGE_SLOTS`] more slots, never active on a plane).
 
 use std::sync::Arc;
 
