@@ -412,7 +412,20 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
     type Stretch = (f64, [[f64; 3]; 2], [f64; 3]);
     let mut deepest: [Stretch; RIDGE_SLOTS / 2] = [(0.0, [[0.0; 3]; 2], [0.0; 3]); RIDGE_SLOTS / 2];
     field.ridges_near(g.pos.0[0], g.pos.0[1], geom.bound, |a, b| {
+        // An edge that stays out of the geom's bounding sphere cannot cut
+        // into it (most ridges under a geom: the search below is costly).
         let (la, lb) = (local(a), local(b));
+        let ab = [0, 1, 2].map(|k| lb[k] - la[k]);
+        let ab2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+        let s = if ab2 > 0.0 {
+            (-(la[0] * ab[0] + la[1] * ab[1] + la[2] * ab[2]) / ab2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let near = [0, 1, 2].map(|k| la[k] + s * ab[k]);
+        if near[0] * near[0] + near[1] * near[1] + near[2] * near[2] > geom.bound * geom.bound {
+            return;
+        }
         let at = |t: f64| [0, 1, 2].map(|k| la[k] + t * (lb[k] - la[k]));
         let depth = |t: f64| inside(&geom.shape, at(t)).0;
         // Where the depth is level along the edge (a ridge under a flat
