@@ -778,6 +778,14 @@ def velocity_plot(path, report_path, gait_eval, gait_bin):
     return None if done.returncode == 0 else f"{' '.join(cmd)}: {done.stderr.strip()}"
 
 
+def write_json_atomic(path, report):
+    """The report at `path`, written beside it first and renamed: never half a file."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(report, f, indent=2)
+    os.replace(tmp, path)
+
+
 def plain(x):
     """numpy scalars and arrays as JSON's numbers and lists."""
     if isinstance(x, dict):
@@ -855,10 +863,7 @@ def main(argv=None):
     report["velocity_traces"] = interval_means(traces, contract["control"]["dt"])
     report = plain(report)
     if args.out:
-        tmp = args.out + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(report, f, indent=2)
-        os.replace(tmp, args.out)
+        write_json_atomic(args.out, report)
     plot = os.path.splitext(args.policy)[0] + "_sim2sim.png" if args.plot is None else args.plot
     plot_error = None
     if plot:
@@ -923,10 +928,7 @@ def main_terrain(args):
         report["gait"] = gait["courses"]
     report = plain(report)
     if args.out:
-        tmp = args.out + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(report, f, indent=2)
-        os.replace(tmp, args.out)
+        write_json_atomic(args.out, report)
     if args.json:
         print(json.dumps(report, indent=2))
     else:

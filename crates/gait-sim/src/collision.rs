@@ -162,10 +162,8 @@ pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &m
         Terrain::Plane { height } => *height,
         Terrain::HeightField(field) => return field_candidates(geom, g, field, out),
     };
-    // A plane has no ridges.
-    for slot in out.iter_mut().skip(own_slots(&geom.shape)) {
-        slot.active = T::zero();
-    }
+    // The ridge slots (after the shape's own) stay as built, inactive:
+    // a plane has no ridges.
     let h = T::from_f64(height);
     let half = T::from_f64(0.5);
     let z = |p: V3<T>| p.0[2] - h;
@@ -337,26 +335,22 @@ fn lane_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut [
 /// shape's surface (negative inside; exact inside, where it is used) and
 /// the outward normal of the nearest surface (geom frame).
 fn inside(shape: &Shape, q: [f64; 3]) -> (f64, [f64; 3]) {
+    // The distance of `w` from the centre (or the axis), less `radius`,
+    // and its direction (`fallback` at the centre).
+    let radial = |w: [f64; 3], radius: f64, fallback: [f64; 3]| {
+        let l = V3(w).dot(V3(w)).sqrt();
+        let n = if l > 1e-12 {
+            w.map(|x| x / l)
+        } else {
+            fallback
+        };
+        (l - radius, n)
+    };
     match *shape {
-        Shape::Sphere { radius } => {
-            let l = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-            let n = if l > 1e-12 {
-                [q[0] / l, q[1] / l, q[2] / l]
-            } else {
-                [0.0, 0.0, 1.0]
-            };
-            (l - radius, n)
-        }
+        Shape::Sphere { radius } => radial(q, radius, [0.0, 0.0, 1.0]),
         Shape::Capsule { radius, length } => {
             let t = q[2].clamp(-0.5 * length, 0.5 * length);
-            let w = [q[0], q[1], q[2] - t];
-            let l = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-            let n = if l > 1e-12 {
-                [w[0] / l, w[1] / l, w[2] / l]
-            } else {
-                [1.0, 0.0, 0.0]
-            };
-            (l - radius, n)
+            radial([q[0], q[1], q[2] - t], radius, [1.0, 0.0, 0.0])
         }
         Shape::Box { size } => {
             let e = [0.5 * size.x, 0.5 * size.y, 0.5 * size.z];
@@ -372,14 +366,9 @@ fn inside(shape: &Shape, q: [f64; 3]) -> (f64, [f64; 3]) {
             best
         }
         Shape::Cylinder { radius, length } => {
-            let rho = q[0].hypot(q[1]);
-            let (dr, dz) = (rho - radius, q[2].abs() - 0.5 * length);
+            let (dr, n) = radial([q[0], q[1], 0.0], radius, [1.0, 0.0, 0.0]);
+            let dz = q[2].abs() - 0.5 * length;
             if dr > dz {
-                let n = if rho > 1e-12 {
-                    [q[0] / rho, q[1] / rho, 0.0]
-                } else {
-                    [1.0, 0.0, 0.0]
-                };
                 (dr, n)
             } else {
                 (dz, [0.0, 0.0, if q[2] < 0.0 { -1.0 } else { 1.0 }])
@@ -402,11 +391,8 @@ fn inside(shape: &Shape, q: [f64; 3]) -> (f64, [f64; 3]) {
 /// plane miss.
 fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut [Candidate<f64>]) {
     out.iter_mut().for_each(|c| *c = Candidate::default());
-    let local = |p: [f64; 3]| {
-        let d = V3(p) - g.pos;
-        // Rᵀ d: the point in the geom's frame.
-        [0, 1, 2].map(|k| g.rot.0[0][k] * d.0[0] + g.rot.0[1][k] * d.0[1] + g.rot.0[2][k] * d.0[2])
-    };
+    // A world point in the geom's frame.
+    let local = |p: [f64; 3]| g.rot.tmul_vec(V3(p) - g.pos).0;
     // (depth at the deepest point, the stretch's two ends, the face's
     // outward normal in the geom's frame), deepest first.
     type Stretch = (f64, [[f64; 3]; 2], [f64; 3]);
@@ -415,18 +401,18 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
         // An edge that stays out of the geom's bounding sphere cannot cut
         // into it (most ridges under a geom: the search below is costly).
         let (la, lb) = (local(a), local(b));
-        let ab = [0, 1, 2].map(|k| lb[k] - la[k]);
-        let ab2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+        let at = |t: f64| [0, 1, 2].map(|k| la[k] + t * (lb[k] - la[k]));
+        let ab = V3(lb) - V3(la);
+        let ab2 = ab.dot(ab);
         let s = if ab2 > 0.0 {
-            (-(la[0] * ab[0] + la[1] * ab[1] + la[2] * ab[2]) / ab2).clamp(0.0, 1.0)
+            (-V3(la).dot(ab) / ab2).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        let near = [0, 1, 2].map(|k| la[k] + s * ab[k]);
-        if near[0] * near[0] + near[1] * near[1] + near[2] * near[2] > geom.bound * geom.bound {
+        let near = V3(at(s));
+        if near.dot(near) > geom.bound * geom.bound {
             return;
         }
-        let at = |t: f64| [0, 1, 2].map(|k| la[k] + t * (lb[k] - la[k]));
         let depth = |t: f64| inside(&geom.shape, at(t)).0;
         // Where the depth is level along the edge (a ridge under a flat
         // face), the point nearest the geom's centre: a face's middle, not

@@ -158,12 +158,9 @@ impl HeightField {
     /// `radius` around (x, y) overlaps, as its two end points (m).
     pub fn ridges_near(&self, x: f64, y: f64, radius: f64, mut f: impl FnMut([f64; 3], [f64; 3])) {
         let s = self.spacing;
-        let index =
-            |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 1) as f64) as usize;
-        let c0 = index(x - radius, self.origin[0], self.cols).saturating_sub(1);
-        let c1 = (index(x + radius, self.origin[0], self.cols) + 1).min(self.cols - 1);
-        let r0 = index(y - radius, self.origin[1], self.rows).saturating_sub(1);
-        let r1 = (index(y + radius, self.origin[1], self.rows) + 1).min(self.rows - 1);
+        // One sample further back: edges that start there reach into the square.
+        let ([r0, r1], [c0, c1]) = self.samples_near(x, y, radius);
+        let (r0, c0) = (r0.saturating_sub(1), c0.saturating_sub(1));
         let point = |r: usize, c: usize| {
             [
                 self.origin[0] + c as f64 * s,
@@ -344,20 +341,28 @@ impl HeightField {
         }
     }
 
-    /// The highest sample of the cells a disc of `radius` around (x, y)
-    /// overlaps (m): an upper bound of the surface there, for a broad phase.
-    pub fn max_near(&self, x: f64, y: f64, radius: f64) -> f64 {
+    /// The rows and columns (first, last) of the samples at the corners
+    /// of the cells a square of half-side `radius` around (x, y) overlaps.
+    fn samples_near(&self, x: f64, y: f64, radius: f64) -> ([usize; 2], [usize; 2]) {
         let s = self.spacing;
         let index =
             |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 1) as f64) as usize;
-        let (c0, c1) = (
-            index(x - radius, self.origin[0], self.cols),
-            (index(x + radius, self.origin[0], self.cols) + 1).min(self.cols - 1),
-        );
-        let (r0, r1) = (
-            index(y - radius, self.origin[1], self.rows),
-            (index(y + radius, self.origin[1], self.rows) + 1).min(self.rows - 1),
-        );
+        let span = |p: f64, o: f64, n: usize| {
+            [
+                index(p - radius, o, n),
+                (index(p + radius, o, n) + 1).min(n - 1),
+            ]
+        };
+        (
+            span(y, self.origin[1], self.rows),
+            span(x, self.origin[0], self.cols),
+        )
+    }
+
+    /// The highest sample of the cells a disc of `radius` around (x, y)
+    /// overlaps (m): an upper bound of the surface there, for a broad phase.
+    pub fn max_near(&self, x: f64, y: f64, radius: f64) -> f64 {
+        let ([r0, r1], [c0, c1]) = self.samples_near(x, y, radius);
         let mut top = f64::MIN;
         for r in r0..=r1 {
             for &h in &self.heights[r * self.cols + c0..=r * self.cols + c1] {

@@ -177,12 +177,7 @@ pub fn dynamics(model: &Model, json: bool) -> Result<String> {
                 .flat_map(move |w| [1, 2].map(|t| (f64_, w, t)))
         })
         .collect();
-    let progress = ProgressBar::new(configs.len() as u64 + 1).with_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    progress.set_prefix("bench dynamics");
+    let progress = progress_bar(configs.len() as u64 + 1, "bench dynamics", "");
     let mut rows = Vec::new();
     for (use_f64, worlds, threads) in configs {
         progress.set_message(format!(
@@ -582,12 +577,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         .into_iter()
         .flat_map(|w| [1, 2].map(|t| (w, t)))
         .collect();
-    let progress = ProgressBar::new(configs.len() as u64 + 1).with_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    progress.set_prefix("bench sim");
+    let progress = progress_bar(configs.len() as u64 + 1, "bench sim", "");
     let mut rows = Vec::new();
     let mut memory = 0;
     for (worlds, threads) in configs {
@@ -770,12 +760,7 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     // With `quick` one epoch of 4 mini-batches is timed and a single
     // mini-batch's share reported.
     let per = if quick { minibatches as f64 } else { 1.0 };
-    let progress = ProgressBar::new(4).with_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    progress.set_prefix("bench learn");
+    let progress = progress_bar(4, "bench learn", "");
     let cpu = CpuPeak::detect();
     let mut rows = Vec::new();
     let mut torch_error = None;
@@ -985,12 +970,7 @@ pub fn train(iterations: usize, json: bool) -> Result<String> {
     const GENESIS: f64 = 1170.0;
     let model = gait_model::builtin::go2();
     let mut rows = Vec::new();
-    let progress = ProgressBar::new((2 * (iterations + 1)) as u64).with_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} iterations {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    progress.set_prefix("bench train");
+    let progress = progress_bar((2 * (iterations + 1)) as u64, "bench train", "iterations ");
     for preset in ["cpu", "seed"] {
         progress.set_message(preset);
         let cfg = crate::train::TrainConfig::preset(preset)?;
@@ -1065,6 +1045,19 @@ pub fn train(iterations: usize, json: bool) -> Result<String> {
          earlier and quoted, not re-measured in this run."
     )?;
     Ok(String::from_utf8(s)?)
+}
+
+/// The benchmarks' progress bar: `prefix [====>   ] pos/len {unit}message`.
+fn progress_bar(len: u64, prefix: &'static str, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len).with_style(
+        ProgressStyle::with_template(&format!(
+            "{{prefix}} [{{bar:30}}] {{pos}}/{{len}} {unit}{{msg}}"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(prefix);
+    bar
 }
 
 #[cfg(test)]

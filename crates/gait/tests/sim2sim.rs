@@ -5,6 +5,7 @@
 //! policy that only holds the default pose stands in MuJoCo as it stands in
 //! gait.
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -54,19 +55,29 @@ fn standing_policy(dir: &Path) -> PathBuf {
     let extra = [("env_config".to_string(), task.to_toml())].into();
     ppo.save_checkpoint(&checkpoint, 1, &extra).unwrap();
     let onnx = dir.join("stand.onnx");
+    gait([
+        "export".as_ref(),
+        "--checkpoint".as_ref(),
+        checkpoint.as_os_str(),
+        "--onnx".as_ref(),
+        onnx.as_os_str(),
+    ]);
+    onnx
+}
+
+/// `gait ARGS`, which must succeed; its standard output.
+fn gait<'a>(args: impl IntoIterator<Item = &'a OsStr>) -> Vec<u8> {
+    let args: Vec<&OsStr> = args.into_iter().collect();
     let out = Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(["export", "--checkpoint"])
-        .arg(&checkpoint)
-        .arg("--onnx")
-        .arg(&onnx)
+        .args(&args)
         .output()
         .unwrap();
     assert!(
         out.status.success(),
-        "{}",
+        "gait {args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    onnx
+    out.stdout
 }
 
 #[test]
@@ -127,19 +138,14 @@ fn sim2sim_refuses_bad_input_and_stands_like_gait() {
         eprintln!("skipped the standing comparison: no shared Menagerie Go2");
         return;
     };
-    let eval = Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(["eval", "--envs", "1", "--json", "--checkpoint"])
-        .arg(dir.join("model_1.safetensors"))
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        eval.status.success(),
-        "{}",
-        String::from_utf8_lossy(&eval.stderr)
+    let checkpoint = dir.join("model_1.safetensors");
+    let eval = gait(
+        ["eval", "--envs", "1", "--json", "--checkpoint"]
+            .map(OsStr::new)
+            .into_iter()
+            .chain([checkpoint.as_os_str(), "--out".as_ref(), dir.as_os_str()]),
     );
-    let gait: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    let gait: serde_json::Value = serde_json::from_slice(&eval).unwrap();
     let out = Command::new("python3")
         .arg(tool())
         .arg(&onnx)
@@ -237,18 +243,7 @@ fn sim2sim_runs_the_courses_and_scans_the_ground_as_gait_does() {
     let dir = std::env::temp_dir().join(format!("gait-sim2sim-courses-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let gait = |args: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_gait"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "gait {args:?}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        out.stdout
-    };
+    let gait = |args: &[&str]| gait(args.iter().map(OsStr::new));
     let courses = dir.join("courses");
     gait(&[
         "export",
