@@ -192,7 +192,12 @@ struct EnvState {
     level: usize,
     column: usize,
     origin: [f64; 3],
-    commanded_distance: f64,
+    /// Where the commands would have taken the robot from `origin` had it
+    /// tracked them: the commanded velocity, turned to the base's heading,
+    /// integrated (m). Its length, not the commanded path's: a robot that
+    /// tracks commands which change direction ends nearer its start than
+    /// the path is long, and the curriculum must not demote it for that.
+    commanded_displacement: [f64; 2],
     /// Scratch for the height scan (m).
     scan: Vec<f64>,
 }
@@ -847,7 +852,8 @@ impl LocomotionEnv {
                     e.done = *terminated || *truncated;
                     *reward = if total.is_finite() { total as f32 } else { 0.0 };
                     if terrain.is_some() {
-                        e.commanded_distance += e.command[0].hypot(e.command[1]) * cfg.sim.dt;
+                        let cmd = [e.command[0], e.command[1]];
+                        advance_commanded(&mut e.commanded_displacement, ws.yaw, cmd, cfg.sim.dt);
                     }
                     advance_commands(e, cfg, command_scale);
                 });
@@ -1025,6 +1031,14 @@ impl LocomotionEnv {
     }
 }
 
+/// Moves a commanded displacement on by `dt` of the base-frame velocity
+/// command `cmd` at heading `yaw`.
+fn advance_commanded(displacement: &mut [f64; 2], yaw: f64, cmd: [f64; 2], dt: f64) {
+    let (s, c) = yaw.sin_cos();
+    displacement[0] += (c * cmd[0] - s * cmd[1]) * dt;
+    displacement[1] += (s * cmd[0] + c * cmd[1]) * dt;
+}
+
 /// A reset on terrain: the curriculum's next level for the episode that
 /// ended at `end` (none before the first), then a spawn point on the tile
 /// of that level in the robot's column, the robot's start pose `q0` moved
@@ -1042,7 +1056,7 @@ fn place_on_tile(
             &t.config,
             e.level,
             walked,
-            e.commanded_distance,
+            e.commanded_displacement[0].hypot(e.commanded_displacement[1]),
             e.rng.unit(),
         );
     }
@@ -1052,7 +1066,7 @@ fn place_on_tile(
     let y = tile.origin[1] + j * (2.0 * e.rng.unit() - 1.0);
     let z = t.field.max_near(x, y, 0.3);
     e.origin = [x, y, z];
-    e.commanded_distance = 0.0;
+    e.commanded_displacement = [0.0; 2];
     q0[0] = x as f32;
     q0[1] = y as f32;
     q0[2] += z as f32;
@@ -1113,7 +1127,7 @@ impl EnvState {
             column,
             level: 0,
             origin: [0.0; 3],
-            commanded_distance: 0.0,
+            commanded_displacement: [0.0; 2],
             scan: vec![0.0; scan],
             rng: Rng::new(cfg.seed, i as u64),
             command: [0.0, 0.0, 0.0, cfg.robot.nominal_height],
@@ -1256,6 +1270,8 @@ fn foot_terms(
 struct WorldState {
     roll: f64,
     pitch: f64,
+    /// The base's heading: its x axis's angle in the ground plane.
+    yaw: f64,
     /// Base velocity in the base frame, and in the world frame.
     vb: [f64; 3],
     world_v: [f64; 3],
@@ -1308,6 +1324,7 @@ fn world_state(
     WorldState {
         roll,
         pitch,
+        yaw: r[1][0].atan2(r[0][0]),
         vb,
         world_v,
         speed: (world_v[0].powi(2) + world_v[1].powi(2) + world_v[2].powi(2)).sqrt(),

@@ -594,9 +594,9 @@ impl Terrain {
 }
 
 /// The curriculum's next level for a robot whose episode ended after
-/// walking `distance` (m) from its tile's origin, having been commanded to
-/// cover `commanded` (m): up one level past half a tile, down one below
-/// half the commanded distance. Past the top level a robot goes to a level
+/// walking `distance` (m) from its tile's origin, where tracking its
+/// commands would have taken it `commanded` (m) away: up one level past
+/// half a tile, down one below half the commanded distance. Past the top level a robot goes to a level
 /// drawn from `unit` (uniform in [0, 1)), as legged_gym and Isaac Lab do,
 /// so the hardest tiles do not collect every robot.
 pub fn next_level(

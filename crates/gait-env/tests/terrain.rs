@@ -255,3 +255,50 @@ fn the_mirror_of_a_scan_is_the_scan_of_the_mirrored_robot() {
     }
     assert!(varied, "the ground under the scan varies");
 }
+
+/// The curriculum compares the distance walked with where the commands
+/// led, not with their path's length: a robot commanded 2 m ahead and then
+/// 1 m back, which ends 1 m ahead, tracked them and keeps its level; one
+/// that ends where it started goes down.
+#[test]
+fn the_curriculum_demotes_by_the_commanded_displacement_not_the_path() {
+    let go2 = gait_model::builtin::go2();
+    let mut cfg = config(16);
+    cfg.episode.init_joint_noise = 0.0;
+    cfg.episode.init_velocity_noise = 0.0;
+    cfg.ground.spawn_jitter = 0.0;
+    cfg.commands.held = true;
+    let steps_per_s = (1.0 / cfg.sim.dt).round() as usize;
+    for (ends_at, demoted) in [(1.0, false), (0.0, true)] {
+        let mut env = LocomotionEnv::new(&go2, cfg.clone()).unwrap();
+        let w = (0..16)
+            .find(|&w| env.tile_of(w).0 >= 1)
+            .expect("a robot above the lowest level");
+        let (level, column) = env.tile_of(w);
+        let start = env.state(w).0.to_vec();
+        let [x, y, z, qw] = [start[3], start[4], start[5], start[6]].map(|c| c as f64);
+        let yaw = (2.0 * (qw * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        for (speed, seconds) in [(1.0, 2), (-1.0, 1)] {
+            env.set_command(w, [speed, 0.0, 0.0, 0.3]);
+            for _ in 0..seconds * steps_per_s {
+                env.step(&vec![0.0; 12 * 16]).unwrap();
+            }
+        }
+        // Put it `ends_at` along its heading from the start, tipped over
+        // so that the episode ends at the next step.
+        let (q, v) = env.state(w);
+        let (mut q, v) = (q.to_vec(), v.to_vec());
+        q[0] = start[0] + (ends_at * yaw.cos()) as f32;
+        q[1] = start[1] + (ends_at * yaw.sin()) as f32;
+        q[3..7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+        env.set_state(w, &q, &v);
+        env.step(&vec![0.0; 12 * 16]).unwrap();
+        assert!(env.terminated()[w]);
+        let expected = if demoted { level - 1 } else { level };
+        assert_eq!(
+            env.tile_of(w),
+            (expected, column),
+            "ended {ends_at} m ahead of a 1 m commanded displacement (3 m path)"
+        );
+    }
+}

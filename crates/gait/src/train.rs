@@ -394,7 +394,14 @@ impl TrainConfig {
         // Level ground is not the goal there (legged_gym's rough tasks
         // drop the flat-orientation penalty).
         c.env.rewards.orientation = 0.0;
-        c.run.iterations = 1200;
+        // legged_gym's 10 s between commands: a command held long enough
+        // to walk a robot off its platform and across the tile's stairs,
+        // which is what moves it up the curriculum (4 s commands wander).
+        c.env.commands.resample_s = 10.0;
+        // legged_gym's air-time reward (1.0 for steps past 0.5 s): long,
+        // high swings, which clear stair risers and obstacles.
+        c.env.rewards.feet_air_time = 1.0;
+        c.run.iterations = 1500;
         Ok(c)
     }
 
