@@ -73,6 +73,14 @@ pub fn bounding_radius(shape: &Shape) -> f64 {
 /// a standing robot is well above the ground).
 #[inline(always)]
 pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain) -> bool {
+    lanes_near_ground(geom, body, terrain) == 0
+}
+
+/// The lanes (bit i for lane i) where a geom's bounding sphere may reach
+/// the ground: on a height field, below the field's bound around it
+/// ([`HeightField::top_near`]).
+#[inline(always)]
+pub fn lanes_near_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain) -> u32 {
     let r = &body.rot.0[2];
     let p = geom.pos;
     let z = r[0] * T::from_f64(p[0])
@@ -80,17 +88,75 @@ pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain)
         + r[2] * T::from_f64(p[2])
         + body.pos.0[2];
     match terrain {
-        Terrain::Plane { height } => !(z - T::from_f64(height + geom.bound))
-            .negative_mask()
-            .any_positive(),
-        Terrain::HeightField(field) => {
-            let centre = body.rot.mul_vec(V3::splat_from(p)) + body.pos;
-            (0..T::LANES).all(|i| {
-                let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
-                z.lane(i).to_f64() - geom.bound > field.max_near(x, y, geom.bound)
-            })
+        Terrain::Plane { height } => {
+            let below = (z - T::from_f64(height + geom.bound)).negative_mask();
+            (0..T::LANES)
+                .filter(|&i| below.lane(i).to_f64() > 0.0)
+                .fold(0, |m, i| m | 1 << i)
+        }
+        Terrain::HeightField(field) => lanes_near_field(geom, body, field, &[f64::INFINITY; 8]),
+    }
+}
+
+/// [`lanes_near_ground`] on a height field, given an upper bound of the
+/// field under each lane's whole robot ([`robot_tops`]): a geom above it
+/// is clear without a look at the field under the geom itself.
+#[inline(always)]
+pub fn lanes_near_field<T: Real>(
+    geom: &Geom,
+    body: &Xform<T>,
+    field: &HeightField,
+    robot_tops: &[f64; 8],
+) -> u32 {
+    let centre = body.rot.mul_vec(V3::splat_from(geom.pos)) + body.pos;
+    (0..T::LANES)
+        .filter(|&i| {
+            let bottom = centre.0[2].lane(i).to_f64() - geom.bound;
+            let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
+            bottom <= robot_tops[i] && bottom <= field.top_near(x, y, geom.bound)
+        })
+        .fold(0, |m, i| m | 1 << i)
+}
+
+/// Per lane, an upper bound of the field under a disc of `reach` around
+/// the root body at `root`: under every geom of a robot whose geoms all lie
+/// within `reach` of its root ([`reach_from_root`]).
+pub fn robot_tops<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> [f64; 8] {
+    assert!(T::LANES <= 8);
+    let mut tops = [f64::INFINITY; 8];
+    for (i, top) in tops.iter_mut().enumerate().take(T::LANES) {
+        let (x, y) = (
+            root.pos.0[0].lane(i).to_f64(),
+            root.pos.0[1].lane(i).to_f64(),
+        );
+        *top = field.top_near(x, y, reach);
+    }
+    tops
+}
+
+/// How far from the root body's origin any point of any geom can be, in
+/// any pose (m): along each chain, the joints' offsets (a revolute joint
+/// keeps its child's origin where its placement puts it), a prismatic
+/// joint's travel, then the geom's offset and bound. Infinite with a
+/// prismatic joint that has no limits.
+pub fn reach_from_root(model: &Model, geoms: &[Geom]) -> f64 {
+    let mut reach = vec![0.0f64; model.bodies.len()];
+    for (b, body) in model.bodies.iter().enumerate() {
+        if let (Some(parent), Some(joint)) = (body.parent, &body.joint) {
+            let travel = match joint.kind {
+                gait_model::JointKind::Prismatic => {
+                    let l = &joint.limits;
+                    l.lower.abs().max(l.upper.abs())
+                }
+                _ => 0.0,
+            };
+            reach[b] = reach[parent] + joint.placement.translation.length() + travel;
         }
     }
+    geoms
+        .iter()
+        .map(|g| reach[g.body] + V3(g.pos).dot(V3(g.pos)).sqrt() + g.bound)
+        .fold(0.0, f64::max)
 }
 
 /// Slots for a geom's contacts with height-field ridges (after its own):
@@ -158,9 +224,22 @@ pub struct Candidate<T> {
 /// Writes the candidates of `geom` (world pose `g`) into `out[..slots_of]`.
 /// Contacts need `dist < 0` (MuJoCo with zero margin and gap).
 pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &mut [Candidate<T>]) {
+    candidates_in_lanes(geom, g, terrain, u32::MAX, out);
+}
+
+/// [`candidates`], where a height field's are searched only in `lanes`
+/// (bit i for lane i; [`lanes_near_ground`]'s): the others get inactive
+/// slots. A plane's lanes are computed together regardless.
+pub fn candidates_in_lanes<T: Real>(
+    geom: &Geom,
+    g: &Xform<T>,
+    terrain: &Terrain,
+    lanes: u32,
+    out: &mut [Candidate<T>],
+) {
     let height = match terrain {
         Terrain::Plane { height } => *height,
-        Terrain::HeightField(field) => return field_candidates(geom, g, field, out),
+        Terrain::HeightField(field) => return field_candidates(geom, g, field, lanes, out),
     };
     // The ridge slots (after the shape's own) stay as built, inactive:
     // a plane has no ridges.
@@ -294,11 +373,12 @@ pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &m
 }
 
 /// [`candidates`] on a height field: lane by lane, as each world stands on
-/// its own cells.
+/// its own cells; lanes not in `lanes` get inactive slots unsearched.
 fn field_candidates<T: Real>(
     geom: &Geom,
     g: &Xform<T>,
     field: &HeightField,
+    lanes: u32,
     out: &mut [Candidate<T>],
 ) {
     let n = slots_of(&geom.shape);
@@ -308,7 +388,11 @@ fn field_candidates<T: Real>(
             rot: M3(g.rot.0.map(|row| row.map(|x| x.lane(i).to_f64()))),
             pos: V3(g.pos.0.map(|x| x.lane(i).to_f64())),
         };
-        lane_candidates(geom, &pose, field, &mut lane_out[..n]);
+        if lanes & (1 << i) == 0 {
+            lane_out[..n].fill(Candidate::default());
+        } else {
+            lane_candidates(geom, &pose, field, &mut lane_out[..n]);
+        }
         for (slot, c) in out.iter_mut().zip(&lane_out[..n]) {
             let set = |x: &mut T, v: f64| x.set_lane(i, T::Scalar::of(v));
             for k in 0..3 {
@@ -400,19 +484,20 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
     field.ridges_near(g.pos.0[0], g.pos.0[1], geom.bound, |a, b| {
         // An edge that stays out of the geom's bounding sphere cannot cut
         // into it (most ridges under a geom: the search below is costly).
-        let (la, lb) = (local(a), local(b));
-        let at = |t: f64| [0, 1, 2].map(|k| la[k] + t * (lb[k] - la[k]));
-        let ab = V3(lb) - V3(la);
+        // In the world frame: no rotation for the edges it rules out.
+        let (wa, ab) = (V3(a) - g.pos, V3(b) - V3(a));
         let ab2 = ab.dot(ab);
         let s = if ab2 > 0.0 {
-            (-V3(la).dot(ab) / ab2).clamp(0.0, 1.0)
+            (-wa.dot(ab) / ab2).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        let near = V3(at(s));
+        let near = wa + ab.scale(s);
         if near.dot(near) > geom.bound * geom.bound {
             return;
         }
+        let (la, lb) = (local(a), local(b));
+        let at = |t: f64| [0, 1, 2].map(|k| la[k] + t * (lb[k] - la[k]));
         let depth = |t: f64| inside(&geom.shape, at(t)).0;
         // Where the depth is level along the edge (a ridge under a flat
         // face), the point nearest the geom's centre: a face's middle, not

@@ -44,7 +44,22 @@ pub struct HeightField {
     /// bit 1: to (r + 1, c), bit 2: the diagonal to (r + 1, c + 1)) are
     /// ridges: the two triangles that share it fold down on both sides.
     ridges: Vec<u8>,
+    /// The highest sample of each block of `BLOCK × BLOCK` samples
+    /// (row-major, `block_cols` a row): the broad phase's bound, read in
+    /// one to four loads instead of a scan of every sample under a geom.
+    block_top: Vec<f32>,
+    block_rows: usize,
+    block_cols: usize,
+    /// 1 / (spacing · BLOCK): world metres to block indices.
+    block_inv: f64,
+    /// Whether any sample of a block starts a ridge edge (as `block_top`).
+    block_ridged: Vec<bool>,
+    /// 1 / spacing: the lookups multiply, as a division costs ten times more.
+    inv_spacing: f64,
 }
+
+/// Samples on a side of a block of [`HeightField`]'s `block_top`.
+const BLOCK: usize = 4;
 
 /// How far (m) a triangle's far vertex must lie below its neighbour's
 /// plane for their shared edge to be a ridge: stair and obstacle edges and
@@ -99,9 +114,33 @@ impl HeightField {
             origin,
             heights,
             ridges: Vec::new(),
+            block_top: Vec::new(),
+            block_rows: rows.div_ceil(BLOCK),
+            block_cols: cols.div_ceil(BLOCK),
+            block_inv: 1.0 / (spacing * BLOCK as f64),
+            block_ridged: Vec::new(),
+            inv_spacing: 1.0 / spacing,
         };
         field.ridges = field.find_ridges();
+        field.block_top = field.find_block_tops();
+        field.block_ridged = vec![false; field.block_top.len()];
+        for (k, &flags) in field.ridges.iter().enumerate() {
+            let (r, c) = (k / cols, k % cols);
+            field.block_ridged[(r / BLOCK) * field.block_cols + c / BLOCK] |= flags != 0;
+        }
         Ok(field)
+    }
+
+    /// Each block's highest sample (see `block_top`).
+    fn find_block_tops(&self) -> Vec<f32> {
+        let mut tops = vec![f32::MIN; self.block_rows * self.block_cols];
+        for (r, row) in self.heights.chunks_exact(self.cols).enumerate() {
+            for (c, &h) in row.iter().enumerate() {
+                let top = &mut tops[(r / BLOCK) * self.block_cols + c / BLOCK];
+                *top = top.max(h);
+            }
+        }
+        tops
     }
 
     /// Each edge's ridge flag (see `ridges`). An edge is a ridge when the
@@ -161,6 +200,15 @@ impl HeightField {
         // One sample further back: edges that start there reach into the square.
         let ([r0, r1], [c0, c1]) = self.samples_near(x, y, radius);
         let (r0, c0) = (r0.saturating_sub(1), c0.saturating_sub(1));
+        // Most ground has no ridges: look at a block's flag before its samples'.
+        let ridged = (r0 / BLOCK..=r1 / BLOCK).any(|br| {
+            self.block_ridged[br * self.block_cols..][c0 / BLOCK..=c1 / BLOCK]
+                .iter()
+                .any(|&b| b)
+        });
+        if !ridged {
+            return;
+        }
         let point = |r: usize, c: usize| {
             [
                 self.origin[0] + c as f64 * s,
@@ -230,7 +278,7 @@ impl HeightField {
 
     fn cell(&self, x: f64, y: f64) -> Cell {
         let along = |p: f64, o: f64, n: usize| {
-            let t = ((p - o) / self.spacing).clamp(0.0, (n - 1) as f64);
+            let t = ((p - o) * self.inv_spacing).clamp(0.0, (n - 1) as f64);
             // The last sample belongs to the last cell (u = 1).
             let i = (t.floor() as usize).min(n - 2);
             (i, t - i as f64)
@@ -257,7 +305,7 @@ impl HeightField {
         };
         (
             h00 + du * u + dv * v,
-            [du / self.spacing, dv / self.spacing],
+            [du * self.inv_spacing, dv * self.inv_spacing],
         )
     }
 
@@ -292,9 +340,9 @@ impl HeightField {
                 point,
             };
         }
-        let s = self.spacing;
+        let (s, inv) = (self.spacing, self.inv_spacing);
         let index =
-            |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 2) as f64) as usize;
+            |p: f64, o: f64, n: usize| ((p - o) * inv).floor().clamp(0.0, (n - 2) as f64) as usize;
         let (c0, c1) = (
             index(x - reach, self.origin[0], self.cols),
             index(x + reach, self.origin[0], self.cols),
@@ -344,9 +392,9 @@ impl HeightField {
     /// The rows and columns (first, last) of the samples at the corners
     /// of the cells a square of half-side `radius` around (x, y) overlaps.
     fn samples_near(&self, x: f64, y: f64, radius: f64) -> ([usize; 2], [usize; 2]) {
-        let s = self.spacing;
+        let inv = self.inv_spacing;
         let index =
-            |p: f64, o: f64, n: usize| ((p - o) / s).floor().clamp(0.0, (n - 1) as f64) as usize;
+            |p: f64, o: f64, n: usize| ((p - o) * inv).floor().clamp(0.0, (n - 1) as f64) as usize;
         let span = |p: f64, o: f64, n: usize| {
             [
                 index(p - radius, o, n),
@@ -370,6 +418,30 @@ impl HeightField {
             }
         }
         top
+    }
+
+    /// An upper bound of the surface under a disc of `radius` around
+    /// (x, y) (m), at least [`HeightField::max_near`]: the highest block
+    /// the disc's samples fall in. Cheaper, looser, for the broad phase.
+    #[inline]
+    pub fn top_near(&self, x: f64, y: f64, radius: f64) -> f64 {
+        // The blocks under the disc's square, widened by a sample each way
+        // so that every corner of the cells it overlaps is in them.
+        let inv = self.block_inv;
+        let reach = radius + self.spacing;
+        // `as usize` floors the non-negative and sends NaN to 0.
+        let span = |p: f64, o: f64, n: usize| {
+            let at = |p: f64| (((p - o) * inv).max(0.0) as usize).min(n - 1);
+            at(p - reach)..=at(p + reach)
+        };
+        let cols = span(x, self.origin[0], self.block_cols);
+        let mut top = f32::MIN;
+        for br in span(y, self.origin[1], self.block_rows) {
+            for &h in &self.block_top[br * self.block_cols..][cols.clone()] {
+                top = top.max(h);
+            }
+        }
+        f64::from(top)
     }
 }
 
@@ -546,6 +618,31 @@ mod tests {
                 assert!(f.height(x + dx, y + dy) <= top + 1e-6);
             }
         }
+    }
+
+    /// The block bound is never below the exact one, inside the grid and
+    /// out, over a field of distinct heights; and equals it where a block
+    /// holds the highest sample near (a flat field's everywhere).
+    #[test]
+    fn the_block_bound_holds_the_exact_one() {
+        let (rows, cols) = (23, 37);
+        let h: Vec<f32> = (0..rows * cols)
+            .map(|k| ((k * 7919) % 101) as f32 * 0.01)
+            .collect();
+        let f = HeightField::new(rows, cols, 0.1, [-1.0, -0.5], h).unwrap();
+        let mut equal = 0;
+        for k in 0..2000 {
+            let x = -1.5 + 4.6 * ((k * 37) % 1000) as f64 / 1000.0;
+            let y = -1.0 + 3.3 * ((k * 61) % 997) as f64 / 997.0;
+            let r = 0.02 + 0.5 * ((k * 13) % 89) as f64 / 89.0;
+            let (exact, block) = (f.max_near(x, y, r), f.top_near(x, y, r));
+            assert!(block >= exact, "({x}, {y}) r {r}: {block} < {exact}");
+            equal += usize::from(block == exact);
+        }
+        assert!(equal > 200, "{equal}");
+        let flat = HeightField::flat([-1.0, 1.0], [-1.0, 1.0], 0.1, 0.25).unwrap();
+        assert_eq!(flat.top_near(0.3, -0.7, 0.2), 0.25);
+        assert_eq!(flat.top_near(9.0, 9.0, 0.2), 0.25);
     }
 
     /// A step: z = 0 for x < 1, z = 0.1 for x ≥ 1.1 (the riser over one cell).

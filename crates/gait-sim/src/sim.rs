@@ -141,6 +141,8 @@ const PARAMS: usize = 2;
 struct Consts<S: Scalar> {
     tree: Tree<S>,
     geoms: Vec<Geom>,
+    /// How far any geom reaches from the root ([`collision::reach_from_root`]).
+    geom_reach: f64,
     slots: usize,
     h: f64,
     effort: Vec<f64>,
@@ -856,6 +858,7 @@ fn compile_consts<T: Real>(
     };
     let joints: Vec<_> = model.joints().cloned().collect();
     let consts = Consts {
+        geom_reach: collision::reach_from_root(model, &geoms),
         geoms,
         slots,
         h,
@@ -1188,16 +1191,28 @@ fn smooth_acceleration<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
 /// Every geom's contact candidates against the ground, and the slots active
 /// in some lane (up to `max_contacts`; the rest are counted as dropped).
 fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
+    // On a height field, one bound of the ground under each whole robot
+    // first: most geoms are above it, and then clear with one comparison.
+    let robot_tops = match &c.terrain {
+        Terrain::HeightField(field) => {
+            collision::robot_tops(field, &s.dynamics.world[0], c.geom_reach)
+        }
+        Terrain::Plane { .. } => [f64::INFINITY; 8],
+    };
     for g in &c.geoms {
         let body = &s.dynamics.world[g.body];
         let n = collision::slots_of(&g.shape);
         let out = &mut s.candidates[g.first_slot..g.first_slot + n];
-        if collision::clear_of_ground(g, body, &c.terrain) {
+        let lanes = match &c.terrain {
+            Terrain::HeightField(field) => collision::lanes_near_field(g, body, field, &robot_tops),
+            Terrain::Plane { .. } => collision::lanes_near_ground(g, body, &c.terrain),
+        };
+        if lanes == 0 {
             out.iter_mut().for_each(|slot| slot.active = T::zero());
             continue;
         }
         let pose = collision::geom_pose(g, body);
-        collision::candidates(g, &pose, &c.terrain, out);
+        collision::candidates_in_lanes(g, &pose, &c.terrain, lanes, out);
     }
     s.active.clear();
     s.dropped = 0;

@@ -209,3 +209,36 @@ fn the_broad_phase_skips_only_geoms_clear_of_the_ground() {
         assert!(skipped > 0 && skipped < 400);
     }
 }
+
+/// `reach_from_root` bounds every geom point's distance from the root over
+/// the Go2's poses (each geom's far side: centre distance + bound), and is
+/// not loose: some pose comes within 15 % of it (the offsets of a leg are
+/// not all in line, so no pose reaches the sum).
+#[test]
+fn every_geom_stays_within_its_reach_from_the_root() {
+    let model = gait_model::builtin::go2();
+    let (geoms, _) = gait_sim::collision::compile_geoms(&model);
+    let reach = gait_sim::collision::reach_from_root(&model, &geoms);
+    assert!(reach.is_finite() && reach > 0.3 && reach < 1.0, "{reach}");
+    let nj = model.joint_count();
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut farthest = 0.0f64;
+    for _ in 0..2000 {
+        let q: Vec<f64> = (0..nj)
+            .map(|_| {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                std::f64::consts::PI * (2.0 * (seed >> 11) as f64 / (1u64 << 53) as f64 - 1.0)
+            })
+            .collect();
+        let poses = model.body_poses(&Pose::IDENTITY, &q);
+        for g in &geoms {
+            let centre = poses[g.body].transform_point(DVec3::from_array(g.pos));
+            let far = centre.length() + g.bound;
+            assert!(far <= reach + 1e-12, "{far} > {reach}");
+            farthest = farthest.max(far);
+        }
+    }
+    assert!(farthest > 0.85 * reach, "{farthest} of {reach}");
+}
