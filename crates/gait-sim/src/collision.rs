@@ -382,17 +382,22 @@ fn field_candidates<T: Real>(
     out: &mut [Candidate<T>],
 ) {
     let n = slots_of(&geom.shape);
+    // Every lane inactive, then the searched lanes written over.
+    for slot in out[..n].iter_mut() {
+        *slot = Candidate {
+            pos: V3::zero(),
+            dist: T::zero(),
+            active: T::zero(),
+            normal: V3::zero(),
+        };
+    }
     let mut lane_out = [Candidate::<f64>::default(); 4 + RIDGE_SLOTS];
-    for i in 0..T::LANES {
+    for i in (0..T::LANES).filter(|&i| lanes & (1 << i) != 0) {
         let pose = Xform {
             rot: M3(g.rot.0.map(|row| row.map(|x| x.lane(i).to_f64()))),
             pos: V3(g.pos.0.map(|x| x.lane(i).to_f64())),
         };
-        if lanes & (1 << i) == 0 {
-            lane_out[..n].fill(Candidate::default());
-        } else {
-            lane_candidates(geom, &pose, field, &mut lane_out[..n]);
-        }
+        lane_candidates(geom, &pose, field, &mut lane_out[..n]);
         for (slot, c) in out.iter_mut().zip(&lane_out[..n]) {
             let set = |x: &mut T, v: f64| x.set_lane(i, T::Scalar::of(v));
             for k in 0..3 {

@@ -340,6 +340,38 @@ impl HeightField {
                 point,
             };
         }
+        self.nearest_on_plane(center, reach, h, n)
+            .unwrap_or_else(|| self.nearest_by_search(center, reach, h, n))
+    }
+
+    /// [`HeightField::nearest`] above a surface that is locally planar or
+    /// convex (no sample within reach rises above the plane under the
+    /// centre), when the foot of the perpendicular falls on that same
+    /// triangle: then the foot is the nearest point, as the surface is
+    /// nowhere nearer than its plane. `None` elsewhere.
+    fn nearest_on_plane(
+        &self,
+        center: [f64; 3],
+        reach: f64,
+        h: f64,
+        n: [f64; 3],
+    ) -> Option<Nearest> {
+        let [x, y, z] = center;
+        let depth = (z - h) * n[2];
+        let foot = [x - depth * n[0], y - depth * n[1], z - depth * n[2]];
+        (self.same_triangle([x, y], [foot[0], foot[1]]) && !self.rises_above(x, y, h, n, reach))
+            .then_some(Nearest {
+                distance: depth,
+                normal: n,
+                point: foot,
+            })
+    }
+
+    /// [`HeightField::nearest`] above the surface by a search of every
+    /// triangle of the cells under the disc (`h`, `n`: the height and
+    /// normal under the centre).
+    fn nearest_by_search(&self, center: [f64; 3], reach: f64, h: f64, n: [f64; 3]) -> Nearest {
+        let [x, y, z] = center;
         let (s, inv) = (self.spacing, self.inv_spacing);
         let index =
             |p: f64, o: f64, n: usize| ((p - o) * inv).floor().clamp(0.0, (n - 2) as f64) as usize;
@@ -387,6 +419,28 @@ impl HeightField {
             normal,
             point,
         }
+    }
+
+    /// Whether two points fall on the same triangle of the same cell.
+    fn same_triangle(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        let (ca, cb) = (self.cell(a[0], a[1]), self.cell(b[0], b[1]));
+        ca.r == cb.r && ca.c == cb.c && (ca.u >= ca.v) == (cb.u >= cb.v)
+    }
+
+    /// Whether a sample of the cells under a square of half-side `reach`
+    /// around (x, y) lies above the plane through (x, y, h) with upward
+    /// unit normal `n`.
+    fn rises_above(&self, x: f64, y: f64, h: f64, n: [f64; 3], reach: f64) -> bool {
+        let ([r0, r1], [c0, c1]) = self.samples_near(x, y, reach);
+        let (gx, gy) = (-n[0] / n[2], -n[1] / n[2]);
+        let s = self.spacing;
+        (r0..=r1).any(|r| {
+            let dy = self.origin[1] + r as f64 * s - y;
+            (c0..=c1).any(|c| {
+                let dx = self.origin[0] + c as f64 * s - x;
+                f64::from(self.heights[r * self.cols + c]) > h + gx * dx + gy * dy
+            })
+        })
     }
 
     /// The rows and columns (first, last) of the samples at the corners
@@ -643,6 +697,43 @@ mod tests {
         let flat = HeightField::flat([-1.0, 1.0], [-1.0, 1.0], 0.1, 0.25).unwrap();
         assert_eq!(flat.top_near(0.3, -0.7, 0.2), 0.25);
         assert_eq!(flat.top_near(9.0, 9.0, 0.2), 0.25);
+    }
+
+    /// The shortcut over planar and convex ground finds what the search of
+    /// every triangle finds, over bumps, pits and flat patches.
+    #[test]
+    fn the_planar_shortcut_finds_what_the_search_finds() {
+        let (rows, cols) = (30, 30);
+        let h: Vec<f32> = (0..rows * cols)
+            .map(|k| {
+                let (r, c) = (k / cols, k % cols);
+                if r < 10 {
+                    0.05 // flat
+                } else if r < 20 {
+                    0.02 * c as f32 // a slope
+                } else {
+                    ((k * 7919) % 13) as f32 * 0.004 // bumps and pits
+                }
+            })
+            .collect();
+        let f = HeightField::new(rows, cols, 0.1, [0.0, 0.0], h).unwrap();
+        let mut shortcuts = 0;
+        for k in 0..3000 {
+            let x = 0.1 + 2.7 * ((k * 37) % 1000) as f64 / 1000.0;
+            let y = 0.1 + 2.7 * ((k * 61) % 997) as f64 / 997.0;
+            let reach = 0.02 + 0.1 * ((k * 13) % 89) as f64 / 89.0;
+            let (h, n) = f.height_and_normal(x, y);
+            let z = h + reach * ((k * 17) % 101) as f64 / 100.0;
+            let searched = f.nearest_by_search([x, y, z], reach, h, n);
+            if let Some(near) = f.nearest_on_plane([x, y, z], reach, h, n) {
+                shortcuts += 1;
+                assert!(
+                    (near.distance - searched.distance).abs() < 1e-12,
+                    "({x}, {y}, {z}): {near:?} against {searched:?}"
+                );
+            }
+        }
+        assert!(shortcuts > 1000, "{shortcuts} of 3000");
     }
 
     /// A step: z = 0 for x < 1, z = 0.1 for x ≥ 1.1 (the riser over one cell).
