@@ -398,9 +398,9 @@ impl TrainConfig {
         // to walk a robot off its platform and across the tile's stairs,
         // which is what moves it up the curriculum (4 s commands wander).
         c.env.commands.resample_s = 10.0;
-        // legged_gym's air-time reward (1.0 for steps past 0.5 s): long,
-        // high swings, which clear stair risers and obstacles.
-        c.env.rewards.feet_air_time = 1.0;
+        // No air-time reward: legged_gym's (1.0 for steps past 0.5 s)
+        // taught this Go2 to stand still by iteration 400 (its trot's
+        // swings are shorter, so every step cost reward).
         c.run.iterations = 1500;
         Ok(c)
     }
