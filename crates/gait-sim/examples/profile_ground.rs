@@ -14,6 +14,8 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let ground = args.get(1).map_or("plane", String::as_str);
     let steps: usize = args.get(2).map_or(100, |s| s.parse().expect("steps"));
+    // `together` as a third argument: every world at the origin, as `gait bench sim` has them.
+    let spread = args.get(3).map(String::as_str) != Some("together");
     let model = gait_model::builtin::go2();
     let mut config = SimConfig::default();
     match ground {
@@ -42,14 +44,16 @@ fn main() {
     let worlds = 4096;
     let mut sim = Sim::<F32x8>::new(&model, config.clone(), worlds, 1).expect("sim");
     let stand = gait_model::builtin::go2_default_pose(&model);
-    let mut q = vec![0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0];
+    let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
     q.extend(&stand);
     let mut q: Vec<f32> = q.iter().map(|&x| x as f32).collect();
     let zeros = vec![0.0f32; model.nv()];
     for w in 0..worlds {
         // Spread over 0.6 × 0.6 m: the worlds of a pack on different cells.
-        q[0] = 0.01 * (w % 61) as f32 - 0.3;
-        q[1] = 0.01 * ((w / 61) % 61) as f32 - 0.3;
+        if spread {
+            q[0] = 0.01 * (w % 61) as f32 - 0.3;
+            q[1] = 0.01 * ((w / 61) % 61) as f32 - 0.3;
+        }
         sim.set_state(w, &q, &zeros);
     }
     let mut seed = 0x9e37_79b9_7f4a_7c15_u64;

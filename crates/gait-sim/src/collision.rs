@@ -511,6 +511,11 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
             let q = at(t);
             depth(t) + 1e-4 * (q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
         };
+        // The depth is convex along the edge: an edge that misses the
+        // shape's box (the shape itself for a box) has no point inside.
+        if !segment_meets_box(la, lb, half_extents(&geom.shape)) {
+            return;
+        }
         let (mut lo, mut hi) = (0.0, 1.0);
         for _ in 0..32 {
             let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
@@ -571,6 +576,41 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
             };
         }
     }
+}
+
+/// The half sizes of the box about a shape's origin (its frame) that holds it.
+fn half_extents(shape: &Shape) -> [f64; 3] {
+    match *shape {
+        Shape::Sphere { radius } => [radius; 3],
+        Shape::Capsule { radius, length } => [radius, radius, radius + 0.5 * length],
+        Shape::Box { size } => [0.5 * size.x, 0.5 * size.y, 0.5 * size.z],
+        Shape::Cylinder { radius, length } => [radius, radius, 0.5 * length],
+    }
+}
+
+/// Whether the segment from `a` to `b` meets the box of half sizes `half`
+/// centred at the origin (the slab test).
+fn segment_meets_box(a: [f64; 3], b: [f64; 3], half: [f64; 3]) -> bool {
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for k in 0..3 {
+        let d = b[k] - a[k];
+        if d.abs() < 1e-300 {
+            if a[k].abs() > half[k] {
+                return false;
+            }
+            continue;
+        }
+        let (mut near, mut far) = ((-half[k] - a[k]) / d, (half[k] - a[k]) / d);
+        if near > far {
+            std::mem::swap(&mut near, &mut far);
+        }
+        t0 = t0.max(near);
+        t1 = t1.min(far);
+        if t0 > t1 {
+            return false;
+        }
+    }
+    true
 }
 
 /// One world's own candidates on a height field.

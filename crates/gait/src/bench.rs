@@ -273,11 +273,21 @@ const MUJOCO_ROUNDS: usize = 5;
 
 #[derive(Serialize)]
 struct HeightFieldCost {
+    /// The rounds' medians of each side alone.
+    plane_us: f64,
+    field_us: f64,
+    /// The median of the rounds' ratios (field over plane).
+    ratio: f64,
+    rounds: Vec<FieldRound>,
+    /// Collision's share of the substep on the field.
+    collision_share: f64,
+}
+
+#[derive(Serialize)]
+struct FieldRound {
     plane_us: f64,
     field_us: f64,
     ratio: f64,
-    /// Collision's share of the substep on the field.
-    collision_share: f64,
 }
 
 #[derive(Serialize)]
@@ -414,7 +424,8 @@ struct StageRow {
 }
 
 /// The same 4096 worlds on a height field (flat, so that the contacts are
-/// the plane's) against the plane: what the field's collision costs.
+/// the plane's) against the plane: what the field's collision costs. In
+/// alternating rounds, as against MuJoCo: the machine's speed drifts.
 fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCost> {
     let field = gait_sim::heightfield::HeightField::flat([-10.0, 10.0], [-10.0, 10.0], 0.1, 0.0)
         .expect("a flat field");
@@ -422,17 +433,35 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
         terrain: gait_sim::collision::Terrain::HeightField(std::sync::Arc::new(field)),
         ..config.clone()
     };
-    let (plane_row, _) = bench_sim_one(model, config, 4096, 1)?;
-    let (field_row, _) = bench_sim_one(model, &on_field, 4096, 1)?;
+    let mut rounds = Vec::new();
+    for _ in 0..MUJOCO_ROUNDS {
+        let plane_us = bench_sim_one(model, config, 4096, 1)?
+            .0
+            .us_per_world_substep_per_core;
+        let field_us = bench_sim_one(model, &on_field, 4096, 1)?
+            .0
+            .us_per_world_substep_per_core;
+        rounds.push(FieldRound {
+            plane_us,
+            field_us,
+            ratio: field_us / plane_us,
+        });
+    }
+    let median = |f: fn(&FieldRound) -> f64| {
+        let mut v: Vec<f64> = rounds.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
     Ok(HeightFieldCost {
-        plane_us: plane_row.us_per_world_substep_per_core,
-        field_us: field_row.us_per_world_substep_per_core,
-        ratio: field_row.us_per_world_substep_per_core / plane_row.us_per_world_substep_per_core,
+        plane_us: median(|r| r.plane_us),
+        field_us: median(|r| r.field_us),
+        ratio: median(|r| r.ratio),
         collision_share: stage_times(model, &on_field, 4096)?
             .iter()
             .find(|r| r.stage == "collision")
             .map(|r| r.share)
             .unwrap_or(f64::NAN),
+        rounds,
     })
 }
 
@@ -520,11 +549,31 @@ fn sim_table(report: &SimReport) -> Result<String> {
         )?;
     }
     let h = &report.height_field;
+    let per_round = |f: fn(&FieldRound) -> f64, digits: usize| {
+        h.rounds
+            .iter()
+            .map(|r| format!("{:.digits$}", f(r)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     writeln!(
         s,
-        "on a flat height field (4096 worlds, 1 thread): {:.3} µs/world-substep against {:.3} on the plane, {:+.0} % (collision {:.0} % of it)",
-        h.field_us,
-        h.plane_us,
+        "on a flat height field (4096 worlds, 1 thread, {} rounds alternating with the plane):",
+        h.rounds.len()
+    )?;
+    writeln!(
+        s,
+        "  plane µs per world-substep:  {}",
+        per_round(|r| r.plane_us, 3)
+    )?;
+    writeln!(
+        s,
+        "  field µs per world-substep:  {}",
+        per_round(|r| r.field_us, 3)
+    )?;
+    writeln!(
+        s,
+        "  field over plane (median of the rounds): {:+.0} % (collision {:.0} % of the field's substep)",
         100.0 * (h.ratio - 1.0),
         100.0 * h.collision_share
     )?;
