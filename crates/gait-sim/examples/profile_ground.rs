@@ -17,7 +17,10 @@ fn main() {
     // `together` as a third argument: every world at the origin, as `gait bench sim` has them.
     let spread = args.get(3).map(String::as_str) != Some("together");
     let model = gait_model::builtin::go2();
-    let mut config = SimConfig::default();
+    let mut config = SimConfig {
+        armature: Some(0.1),
+        ..SimConfig::default()
+    };
     match ground {
         "plane" => {}
         "field" => {
@@ -70,10 +73,38 @@ fn main() {
                 .collect()
         })
         .collect();
+    if std::env::var("MEDIAN").is_ok() {
+        let mut n = 0;
+        let mut one = || {
+            sim.set_all_targets(&targets[n % targets.len()]);
+            sim.step();
+            n += 1;
+        };
+        one();
+        let mut samples: Vec<f64> = (0..7)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                one();
+                one();
+                t.elapsed().as_secs_f64() * 1e6 / (2 * worlds * config.substeps) as f64
+            })
+            .collect();
+        samples.sort_by(f64::total_cmp);
+        println!("{ground}: median {:.3} µs ({samples:.3?})", samples[3]);
+        return;
+    }
     let start = std::time::Instant::now();
+    let verbose = std::env::var("PER_STEP").is_ok();
     for n in 0..steps {
+        let t = std::time::Instant::now();
         sim.set_all_targets(&targets[n % targets.len()]);
         sim.step();
+        if verbose {
+            eprint!(
+                "{:.2} ",
+                t.elapsed().as_secs_f64() * 1e6 / (worlds * config.substeps) as f64
+            );
+        }
     }
     let us = start.elapsed().as_secs_f64() * 1e6 / (steps * worlds * config.substeps) as f64;
     let mut sum = 0.0f64;

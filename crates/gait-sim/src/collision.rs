@@ -73,28 +73,46 @@ pub fn bounding_radius(shape: &Shape) -> f64 {
 /// a standing robot is well above the ground).
 #[inline(always)]
 pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain) -> bool {
-    lanes_near_ground(geom, body, terrain) == 0
-}
-
-/// The lanes (bit i for lane i) where a geom's bounding sphere may reach
-/// the ground: on a height field, below the field's bound around it
-/// ([`HeightField::top_near`]).
-#[inline(always)]
-pub fn lanes_near_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain) -> u32 {
-    let r = &body.rot.0[2];
-    let p = geom.pos;
-    let z = r[0] * T::from_f64(p[0])
-        + r[1] * T::from_f64(p[1])
-        + r[2] * T::from_f64(p[2])
-        + body.pos.0[2];
     match terrain {
         Terrain::Plane { height } => {
-            let below = (z - T::from_f64(height + geom.bound)).negative_mask();
-            (0..T::LANES)
-                .filter(|&i| below.lane(i).to_f64() > 0.0)
-                .fold(0, |m, i| m | 1 << i)
+            let r = &body.rot.0[2];
+            let p = geom.pos;
+            let z = r[0] * T::from_f64(p[0])
+                + r[1] * T::from_f64(p[1])
+                + r[2] * T::from_f64(p[2])
+                + body.pos.0[2];
+            !(z - T::from_f64(height + geom.bound))
+                .negative_mask()
+                .any_positive()
         }
-        Terrain::HeightField(field) => lanes_near_field(geom, body, field, &[f64::INFINITY; 8]),
+        Terrain::HeightField(field) => {
+            lanes_near_field(geom, body, field, &[f64::INFINITY; 8]).near == 0
+        }
+    }
+}
+
+/// Which lanes of a geom may touch a height field, and where the ground
+/// under it is level ([`lanes_near_field`]).
+#[derive(Clone, Copy, Debug)]
+pub struct FieldLanes {
+    /// Bit i: lane i's bounding sphere may reach the ground.
+    pub near: u32,
+    /// Bit i: the ground under lane i's bounding sphere is level, at
+    /// `height[i]`: there the plane's collision is exact.
+    pub level: u32,
+    /// Per lane, the level ground's height, or elsewhere an upper bound of
+    /// the field under the geom (m).
+    pub height: [f64; 8],
+}
+
+impl FieldLanes {
+    /// Every lane near, none known level.
+    pub fn all() -> Self {
+        Self {
+            near: u32::MAX,
+            level: 0,
+            height: [0.0; 8],
+        }
     }
 }
 
@@ -107,15 +125,29 @@ pub fn lanes_near_field<T: Real>(
     body: &Xform<T>,
     field: &HeightField,
     robot_tops: &[f64; 8],
-) -> u32 {
+) -> FieldLanes {
     let centre = body.rot.mul_vec(V3::splat_from(geom.pos)) + body.pos;
-    (0..T::LANES)
-        .filter(|&i| {
-            let bottom = centre.0[2].lane(i).to_f64() - geom.bound;
-            let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
-            bottom <= robot_tops[i] && bottom <= field.top_near(x, y, geom.bound)
-        })
-        .fold(0, |m, i| m | 1 << i)
+    let mut lanes = FieldLanes {
+        near: 0,
+        level: 0,
+        height: *robot_tops,
+    };
+    for i in 0..T::LANES {
+        let bottom = centre.0[2].lane(i).to_f64() - geom.bound;
+        if bottom > robot_tops[i] {
+            continue;
+        }
+        let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
+        let (top, low) = field.bounds_near(x, y, geom.bound);
+        lanes.height[i] = top;
+        if bottom <= top {
+            lanes.near |= 1 << i;
+        }
+        if top == low {
+            lanes.level |= 1 << i;
+        }
+    }
+    lanes
 }
 
 /// Per lane, an upper bound of the field under a disc of `reach` around
@@ -237,13 +269,23 @@ pub fn candidates_in_lanes<T: Real>(
     lanes: u32,
     out: &mut [Candidate<T>],
 ) {
-    let height = match terrain {
-        Terrain::Plane { height } => *height,
-        Terrain::HeightField(field) => return field_candidates(geom, g, field, lanes, out),
-    };
-    // The ridge slots (after the shape's own) stay as built, inactive:
-    // a plane has no ridges.
-    let h = T::from_f64(height);
+    match terrain {
+        // The ridge slots (after the shape's own) stay as built, inactive:
+        // a plane has no ridges.
+        Terrain::Plane { height } => plane_candidates(geom, g, T::from_f64(*height), out),
+        Terrain::HeightField(field) => {
+            let lanes = FieldLanes {
+                near: lanes,
+                ..FieldLanes::all()
+            };
+            field_candidates(geom, g, field, &lanes, out)
+        }
+    }
+}
+
+/// The candidates of `geom` (world pose `g`) against a horizontal plane at
+/// height `h` in each lane, in its own slots.
+fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candidate<T>]) {
     let half = T::from_f64(0.5);
     let z = |p: V3<T>| p.0[2] - h;
     // The plane's normal is +z: a point's distance is its height, and the
@@ -372,27 +414,41 @@ pub fn candidates_in_lanes<T: Real>(
     }
 }
 
-/// [`candidates`] on a height field: lane by lane, as each world stands on
-/// its own cells; lanes not in `lanes` get inactive slots unsearched.
-fn field_candidates<T: Real>(
+/// [`candidates`] on a height field, for the lanes `lanes` finds near: where
+/// the ground is level, the plane's code for all of them at once; elsewhere
+/// lane by lane, as each world stands on its own cells. Lanes not near get
+/// inactive slots unsearched.
+pub fn field_candidates<T: Real>(
     geom: &Geom,
     g: &Xform<T>,
     field: &HeightField,
-    lanes: u32,
+    lanes: &FieldLanes,
     out: &mut [Candidate<T>],
 ) {
     let n = slots_of(&geom.shape);
-    // Every lane inactive, then the searched lanes written over.
-    for slot in out[..n].iter_mut() {
-        *slot = Candidate {
-            pos: V3::zero(),
-            dist: T::zero(),
-            active: T::zero(),
-            normal: V3::zero(),
-        };
+    let own = own_slots(&geom.shape);
+    let zero = Candidate {
+        pos: V3::zero(),
+        dist: T::zero(),
+        active: T::zero(),
+        normal: V3::zero(),
+    };
+    if lanes.near & lanes.level != 0 {
+        // Every lane against the plane at its height: exact where the
+        // ground is level, inactive where the geom is clear of the
+        // field's bound, and rewritten below in the other lanes.
+        let mut h = T::zero();
+        for (i, &height) in lanes.height.iter().enumerate().take(T::LANES) {
+            h.set_lane(i, T::Scalar::of(height));
+        }
+        plane_candidates(geom, g, h, &mut out[..own]);
+        out[own..n].fill(zero);
+    } else {
+        out[..n].fill(zero);
     }
     let mut lane_out = [Candidate::<f64>::default(); 4 + RIDGE_SLOTS];
-    for i in (0..T::LANES).filter(|&i| lanes & (1 << i) != 0) {
+    let scalar = lanes.near & !lanes.level;
+    for i in (0..T::LANES).filter(|&i| scalar & (1 << i) != 0) {
         let pose = Xform {
             rot: M3(g.rot.0.map(|row| row.map(|x| x.lane(i).to_f64()))),
             pos: V3(g.pos.0.map(|x| x.lane(i).to_f64())),

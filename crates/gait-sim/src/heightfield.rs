@@ -48,6 +48,9 @@ pub struct HeightField {
     /// (row-major, `block_cols` a row): the broad phase's bound, read in
     /// one to four loads instead of a scan of every sample under a geom.
     block_top: Vec<f32>,
+    /// The lowest sample of each block: where it equals the highest over
+    /// the blocks under a geom, the ground there is level.
+    block_low: Vec<f32>,
     block_rows: usize,
     block_cols: usize,
     /// 1 / (spacing · BLOCK): world metres to block indices.
@@ -115,6 +118,7 @@ impl HeightField {
             heights,
             ridges: Vec::new(),
             block_top: Vec::new(),
+            block_low: Vec::new(),
             block_rows: rows.div_ceil(BLOCK),
             block_cols: cols.div_ceil(BLOCK),
             block_inv: 1.0 / (spacing * BLOCK as f64),
@@ -122,7 +126,7 @@ impl HeightField {
             inv_spacing: 1.0 / spacing,
         };
         field.ridges = field.find_ridges();
-        field.block_top = field.find_block_tops();
+        (field.block_top, field.block_low) = field.find_block_bounds();
         field.block_ridged = vec![false; field.block_top.len()];
         for (k, &flags) in field.ridges.iter().enumerate() {
             let (r, c) = (k / cols, k % cols);
@@ -131,16 +135,18 @@ impl HeightField {
         Ok(field)
     }
 
-    /// Each block's highest sample (see `block_top`).
-    fn find_block_tops(&self) -> Vec<f32> {
+    /// Each block's highest and lowest sample (see `block_top`).
+    fn find_block_bounds(&self) -> (Vec<f32>, Vec<f32>) {
         let mut tops = vec![f32::MIN; self.block_rows * self.block_cols];
+        let mut lows = vec![f32::MAX; self.block_rows * self.block_cols];
         for (r, row) in self.heights.chunks_exact(self.cols).enumerate() {
             for (c, &h) in row.iter().enumerate() {
-                let top = &mut tops[(r / BLOCK) * self.block_cols + c / BLOCK];
-                *top = top.max(h);
+                let k = (r / BLOCK) * self.block_cols + c / BLOCK;
+                tops[k] = tops[k].max(h);
+                lows[k] = lows[k].min(h);
             }
         }
-        tops
+        (tops, lows)
     }
 
     /// Each edge's ridge flag (see `ridges`). An edge is a ridge when the
@@ -479,6 +485,14 @@ impl HeightField {
     /// the disc's samples fall in. Cheaper, looser, for the broad phase.
     #[inline]
     pub fn top_near(&self, x: f64, y: f64, radius: f64) -> f64 {
+        self.bounds_near(x, y, radius).0
+    }
+
+    /// [`HeightField::top_near`], and a lower bound of the surface there
+    /// (the lowest block): where the two are equal, the ground under the
+    /// disc is level at that height, exactly.
+    #[inline]
+    pub fn bounds_near(&self, x: f64, y: f64, radius: f64) -> (f64, f64) {
         // The blocks under the disc's square, widened by a sample each way
         // so that every corner of the cells it overlaps is in them.
         let inv = self.block_inv;
@@ -489,13 +503,18 @@ impl HeightField {
             at(p - reach)..=at(p + reach)
         };
         let cols = span(x, self.origin[0], self.block_cols);
-        let mut top = f32::MIN;
+        let (mut top, mut low) = (f32::MIN, f32::MAX);
         for br in span(y, self.origin[1], self.block_rows) {
-            for &h in &self.block_top[br * self.block_cols..][cols.clone()] {
-                top = top.max(h);
+            let row = br * self.block_cols..;
+            for (&t, &l) in self.block_top[row.clone()][cols.clone()]
+                .iter()
+                .zip(&self.block_low[row][cols.clone()])
+            {
+                top = top.max(t);
+                low = low.min(l);
             }
         }
-        f64::from(top)
+        (f64::from(top), f64::from(low))
     }
 }
 

@@ -1203,16 +1203,25 @@ fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
         let body = &s.dynamics.world[g.body];
         let n = collision::slots_of(&g.shape);
         let out = &mut s.candidates[g.first_slot..g.first_slot + n];
-        let lanes = match &c.terrain {
-            Terrain::HeightField(field) => collision::lanes_near_field(g, body, field, &robot_tops),
-            Terrain::Plane { .. } => collision::lanes_near_ground(g, body, &c.terrain),
-        };
-        if lanes == 0 {
-            out.iter_mut().for_each(|slot| slot.active = T::zero());
-            continue;
+        match &c.terrain {
+            Terrain::HeightField(field) => {
+                let lanes = collision::lanes_near_field(g, body, field, &robot_tops);
+                if lanes.near == 0 {
+                    out.iter_mut().for_each(|slot| slot.active = T::zero());
+                    continue;
+                }
+                let pose = collision::geom_pose(g, body);
+                collision::field_candidates(g, &pose, field, &lanes, out);
+            }
+            Terrain::Plane { .. } => {
+                if collision::clear_of_ground(g, body, &c.terrain) {
+                    out.iter_mut().for_each(|slot| slot.active = T::zero());
+                    continue;
+                }
+                let pose = collision::geom_pose(g, body);
+                collision::candidates(g, &pose, &c.terrain, out);
+            }
         }
-        let pose = collision::geom_pose(g, body);
-        collision::candidates_in_lanes(g, &pose, &c.terrain, lanes, out);
     }
     s.active.clear();
     s.dropped = 0;

@@ -285,3 +285,53 @@ fn a_rolling_ball_keeps_its_speed_and_height_on_a_field_as_on_the_plane() {
         assert!((a - b).abs() < 1e-9, "{:?} vs {:?}", ends[0], ends[1]);
     }
 }
+
+/// Level ground is a plane: Go2s kicking at random PD targets on a flat
+/// field at 0.25 m move bit for bit as on the plane at 0.25 m (where the
+/// ground under a geom is level, the field takes the plane's collision),
+/// and on a field with a 5 cm step under half of them they do not.
+#[test]
+fn on_level_ground_a_field_is_the_plane_bit_for_bit() {
+    let model = gait_model::builtin::go2();
+    let stand = gait_model::builtin::go2_default_pose(&model);
+    let worlds = 16;
+    let run = |terrain: Terrain| {
+        let config = SimConfig {
+            terrain,
+            ..SimConfig::default()
+        };
+        let mut sim = Sim::<gait_sim::F32x8>::new(&model, config, worlds, 1).unwrap();
+        let mut q = vec![0.0, 0.0, 0.67, 0.0, 0.0, 0.0, 1.0];
+        q.extend(&stand);
+        let zeros = vec![0.0f32; model.nv()];
+        for w in 0..worlds {
+            q[0] = 0.07 * w as f64 - 0.5;
+            let q32: Vec<f32> = q.iter().map(|&x| x as f32).collect();
+            sim.set_state(w, &q32, &zeros);
+        }
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        for _ in 0..100 {
+            let targets: Vec<f32> = (0..worlds * stand.len())
+                .map(|k| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+                    (stand[k % stand.len()] + 0.8 * (u - 0.5)) as f32
+                })
+                .collect();
+            sim.set_all_targets(&targets);
+            sim.step();
+        }
+        (0..worlds).flat_map(|w| sim.q(w)).collect::<Vec<f32>>()
+    };
+    let plane = run(Terrain::Plane { height: 0.25 });
+    let flat = HeightField::flat([-2.0, 2.0], [-2.0, 2.0], 0.1, 0.25).unwrap();
+    assert_eq!(run(Terrain::HeightField(Arc::new(flat))), plane);
+    let (rows, cols) = (41, 41);
+    let step: Vec<f32> = (0..rows * cols)
+        .map(|k| if k % cols > 20 { 0.3 } else { 0.25 })
+        .collect();
+    let step = HeightField::new(rows, cols, 0.1, [-2.0, -2.0], step).unwrap();
+    assert_ne!(run(Terrain::HeightField(Arc::new(step))), plane);
+}
