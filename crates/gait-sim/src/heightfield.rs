@@ -481,18 +481,33 @@ impl HeightField {
     }
 
     /// An upper bound of the surface under a disc of `radius` around
-    /// (x, y) (m), at least [`HeightField::max_near`]: the highest block
-    /// the disc's samples fall in. Cheaper, looser, for the broad phase.
+    /// (x, y) (m), at least [`HeightField::max_near`]: for a wide disc the
+    /// highest block the disc's samples fall in, cheaper and looser, for
+    /// the broad phase.
     #[inline]
     pub fn top_near(&self, x: f64, y: f64, radius: f64) -> f64 {
         self.bounds_near(x, y, radius).0
     }
 
-    /// [`HeightField::top_near`], and a lower bound of the surface there
-    /// (the lowest block): where the two are equal, the ground under the
-    /// disc is level at that height, exactly.
+    /// [`HeightField::top_near`], and a lower bound of the surface there:
+    /// where the two are equal, the ground under the disc is level at that
+    /// height, exactly. For a disc of up to a cell's radius (a foot, a
+    /// shin), the bounds are the highest and lowest corner of the cells
+    /// under it, so that a foot finds level ground on a stair's tread;
+    /// beyond, the highest and lowest block.
     #[inline]
     pub fn bounds_near(&self, x: f64, y: f64, radius: f64) -> (f64, f64) {
+        if radius <= self.spacing {
+            let ([r0, r1], [c0, c1]) = self.samples_near(x, y, radius);
+            let (mut top, mut low) = (f32::MIN, f32::MAX);
+            for r in r0..=r1 {
+                for &h in &self.heights[r * self.cols + c0..=r * self.cols + c1] {
+                    top = top.max(h);
+                    low = low.min(h);
+                }
+            }
+            return (f64::from(top), f64::from(low));
+        }
         // The blocks under the disc's square, widened by a sample each way
         // so that every corner of the cells it overlaps is in them.
         let inv = self.block_inv;

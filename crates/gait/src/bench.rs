@@ -273,11 +273,13 @@ const MUJOCO_ROUNDS: usize = 5;
 
 #[derive(Serialize)]
 struct HeightFieldCost {
-    /// The rounds' medians of each side alone.
+    /// The rounds' medians of each ground alone.
     plane_us: f64,
     field_us: f64,
-    /// The median of the rounds' ratios (field over plane).
+    slope_us: f64,
+    /// The medians of the rounds' ratios (flat field, and 10° slope, over plane).
     ratio: f64,
+    slope_ratio: f64,
     rounds: Vec<FieldRound>,
     /// Collision's share of the substep on the field.
     collision_share: f64,
@@ -287,7 +289,9 @@ struct HeightFieldCost {
 struct FieldRound {
     plane_us: f64,
     field_us: f64,
+    slope_us: f64,
     ratio: f64,
+    slope_ratio: f64,
 }
 
 #[derive(Serialize)]
@@ -423,28 +427,40 @@ struct StageRow {
     share: f64,
 }
 
-/// The same 4096 worlds on a height field (flat, so that the contacts are
-/// the plane's) against the plane: what the field's collision costs. In
+/// The same 4096 worlds on height fields against the plane: what the
+/// field's collision costs. On a flat field (the contacts the plane's, and
+/// its level ground taking the plane's code), and on a 10° slope (planar,
+/// not level: every contact found lane by lane on its triangles). In
 /// alternating rounds, as against MuJoCo: the machine's speed drifts.
 fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCost> {
-    let field = gait_sim::heightfield::HeightField::flat([-10.0, 10.0], [-10.0, 10.0], 0.1, 0.0)
-        .expect("a flat field");
-    let on_field = SimConfig {
-        terrain: gait_sim::collision::Terrain::HeightField(std::sync::Arc::new(field)),
+    use gait_sim::collision::Terrain;
+    use gait_sim::heightfield::HeightField;
+    let flat = HeightField::flat([-10.0, 10.0], [-10.0, 10.0], 0.1, 0.0).expect("a flat field");
+    let n = 201;
+    let tan = 10f64.to_radians().tan();
+    let slope: Vec<f32> = (0..n * n)
+        .map(|k| (tan * (-10.0 + 0.1 * (k % n) as f64)) as f32)
+        .collect();
+    let slope = HeightField::new(n, n, 0.1, [-10.0, -10.0], slope).expect("a slope");
+    let on = |field: HeightField| SimConfig {
+        terrain: Terrain::HeightField(std::sync::Arc::new(field)),
         ..config.clone()
+    };
+    let (on_flat, on_slope) = (on(flat), on(slope));
+    let time = |c: &SimConfig| -> Result<f64> {
+        Ok(bench_sim_one(model, c, 4096, 1)?
+            .0
+            .us_per_world_substep_per_core)
     };
     let mut rounds = Vec::new();
     for _ in 0..MUJOCO_ROUNDS {
-        let plane_us = bench_sim_one(model, config, 4096, 1)?
-            .0
-            .us_per_world_substep_per_core;
-        let field_us = bench_sim_one(model, &on_field, 4096, 1)?
-            .0
-            .us_per_world_substep_per_core;
+        let (plane_us, field_us, slope_us) = (time(config)?, time(&on_flat)?, time(&on_slope)?);
         rounds.push(FieldRound {
             plane_us,
             field_us,
+            slope_us,
             ratio: field_us / plane_us,
+            slope_ratio: slope_us / plane_us,
         });
     }
     let median = |f: fn(&FieldRound) -> f64| {
@@ -455,8 +471,10 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
     Ok(HeightFieldCost {
         plane_us: median(|r| r.plane_us),
         field_us: median(|r| r.field_us),
+        slope_us: median(|r| r.slope_us),
         ratio: median(|r| r.ratio),
-        collision_share: stage_times(model, &on_field, 4096)?
+        slope_ratio: median(|r| r.slope_ratio),
+        collision_share: stage_times(model, &on_flat, 4096)?
             .iter()
             .find(|r| r.stage == "collision")
             .map(|r| r.share)
@@ -558,7 +576,7 @@ fn sim_table(report: &SimReport) -> Result<String> {
     };
     writeln!(
         s,
-        "on a flat height field (4096 worlds, 1 thread, {} rounds alternating with the plane):",
+        "on height fields (4096 worlds, 1 thread, {} rounds alternating with the plane):",
         h.rounds.len()
     )?;
     writeln!(
@@ -568,14 +586,20 @@ fn sim_table(report: &SimReport) -> Result<String> {
     )?;
     writeln!(
         s,
-        "  field µs per world-substep:  {}",
+        "  flat field µs:               {}",
         per_round(|r| r.field_us, 3)
     )?;
     writeln!(
         s,
-        "  field over plane (median of the rounds): {:+.0} % (collision {:.0} % of the field's substep)",
+        "  10° slope µs:                {}",
+        per_round(|r| r.slope_us, 3)
+    )?;
+    writeln!(
+        s,
+        "  over the plane (medians of the rounds): flat field {:+.0} % (collision {:.0} % of its substep), 10° slope {:+.0} %",
         100.0 * (h.ratio - 1.0),
-        100.0 * h.collision_share
+        100.0 * h.collision_share,
+        100.0 * (h.slope_ratio - 1.0)
     )?;
     match (&report.mujoco, &report.mujoco_not_measured) {
         (Some(m), _) => {
