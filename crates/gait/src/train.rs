@@ -394,13 +394,13 @@ impl TrainConfig {
         // Level ground is not the goal there (legged_gym's rough tasks
         // drop the flat-orientation penalty).
         c.env.rewards.orientation = 0.0;
-        // legged_gym's 10 s between commands: a command held long enough
-        // to walk a robot off its platform and across the tile's stairs,
-        // which is what moves it up the curriculum (4 s commands wander).
-        c.env.commands.resample_s = 10.0;
-        // No air-time reward: legged_gym's (1.0 for steps past 0.5 s)
-        // taught this Go2 to stand still by iteration 400 (its trot's
-        // swings are shorter, so every step cost reward).
+        // The walk preset's 4 s between commands and no air-time reward.
+        // Two runs that changed them stood still by iteration 400 (where
+        // this recipe walked at 0.86 m/s by 250): legged_gym's 10 s
+        // commands (which walk a robot 10 m, off its tile into harder
+        // ones, before it can walk), and with them its air-time reward
+        // (1.0 for steps past 0.5 s: this Go2's trot swings faster, so
+        // every step cost reward).
         c.run.iterations = 1500;
         Ok(c)
     }
