@@ -1015,6 +1015,8 @@ fn learn_table(report: &LearnReport) -> Result<String> {
 #[derive(Serialize)]
 struct TrainRow {
     preset: String,
+    /// Threads of the rollout and of the learner.
+    threads: usize,
     envs: usize,
     steps_per_env: usize,
     network: String,
@@ -1028,6 +1030,8 @@ struct TrainRow {
     /// measured on this machine and quoted by the issue, not re-measured here
     /// (Genesis is not installed by gait's tools).
     ratio_vs_genesis_quoted: f64,
+    /// Steps per second over this preset's at the first thread count.
+    scaling: f64,
 }
 
 #[derive(Serialize)]
@@ -1039,14 +1043,24 @@ struct TrainReport {
 
 /// End-to-end training throughput (collection and learning) of the `seed`
 /// and `cpu` presets: one warm-up iteration, then `iterations` timed.
-pub fn train(iterations: usize, json: bool) -> Result<String> {
+pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String> {
     const GENESIS: f64 = 1170.0;
     let model = gait_model::builtin::go2();
-    let mut rows = Vec::new();
-    let progress = progress_bar((2 * (iterations + 1)) as u64, "bench train", "iterations ");
-    for preset in ["cpu", "seed"] {
-        progress.set_message(preset);
-        let cfg = crate::train::TrainConfig::preset(preset)?;
+    let mut rows: Vec<TrainRow> = Vec::new();
+    let runs = 2 * threads.len();
+    let progress = progress_bar(
+        (runs * (iterations + 1)) as u64,
+        "bench train",
+        "iterations ",
+    );
+    for (preset, t) in ["cpu", "seed"]
+        .into_iter()
+        .flat_map(|p| threads.iter().map(move |&t| (p, t)))
+    {
+        progress.set_message(format!("{preset}, {t} thread(s)"));
+        let mut cfg = crate::train::TrainConfig::preset(preset)?;
+        cfg.env.threads = t;
+        cfg.ppo.threads = t;
         let network = cfg
             .ppo
             .actor_hidden
@@ -1070,8 +1084,14 @@ pub fn train(iterations: usize, json: bool) -> Result<String> {
         let _ = std::fs::remove_dir_all(&dir);
         samples.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
         let (fps, c, l) = samples[samples.len() / 2];
+        let first = rows
+            .iter()
+            .find(|r| r.preset == preset)
+            .map_or(fps, |r| r.steps_per_s);
         rows.push(TrainRow {
             preset: preset.into(),
+            threads: t,
+            scaling: fps / first,
             envs: cfg.env.num_envs,
             steps_per_env: cfg.ppo.steps_per_env,
             network,
@@ -1095,23 +1115,39 @@ pub fn train(iterations: usize, json: bool) -> Result<String> {
     writeln!(s, "gait train throughput ({})", report.what)?;
     writeln!(
         s,
-        "{:<6} {:>6} {:>6} {:>12} {:>12} {:>10} {:>10} {:>14}",
-        "preset", "envs", "steps", "network", "steps/s", "collect s", "learn s", "× Genesis*"
+        "{:<6} {:>7} {:>6} {:>6} {:>12} {:>12} {:>10} {:>10} {:>8} {:>14}",
+        "preset",
+        "threads",
+        "envs",
+        "steps",
+        "network",
+        "steps/s",
+        "collect s",
+        "learn s",
+        "scaling",
+        "× Genesis*"
     )?;
     for r in &report.rows {
         writeln!(
             s,
-            "{:<6} {:>6} {:>6} {:>12} {:>12.0} {:>10.3} {:>10.3} {:>14.1}",
+            "{:<6} {:>7} {:>6} {:>6} {:>12} {:>12.0} {:>10.3} {:>10.3} {:>7.2}× {:>14.1}",
             r.preset,
+            r.threads,
             r.envs,
             r.steps_per_env,
             r.network,
             r.steps_per_s,
             r.collection_s,
             r.learning_s,
+            r.scaling,
             r.ratio_vs_genesis_quoted
         )?;
     }
+    writeln!(
+        s,
+        "scaling: steps/s over the preset's at {} thread(s), the rollout and the learner both on the threads given.",
+        threads.first().copied().unwrap_or(1)
+    )?;
     writeln!(
         s,
         "* Genesis (CPU backend) + rsl_rl, Go2 example, 4096 × 24 steps: {GENESIS} steps/s, measured on this machine \

@@ -380,6 +380,10 @@ enum BenchCommand {
         /// Iterations timed per preset (after one warm-up).
         #[arg(long, default_value_t = 3)]
         iterations: usize,
+        /// Thread counts to time each preset at, e.g. `1,2,4,8,16` (default:
+        /// 1 and this machine's cores).
+        #[arg(long, value_delimiter = ',')]
+        threads: Vec<usize>,
         #[arg(long)]
         json: bool,
     },
@@ -500,8 +504,25 @@ fn main() -> Result<()> {
                 print!("{}", env_cmd::describe(&cfg));
             }
         }
-        Command::Bench(BenchCommand::Train { iterations, json }) => {
-            print!("{}", bench::train(iterations.max(1), json)?);
+        Command::Bench(BenchCommand::Train {
+            iterations,
+            threads,
+            json,
+        }) => {
+            let threads = if threads.is_empty() {
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                if cores > 1 {
+                    vec![1, cores]
+                } else {
+                    vec![1]
+                }
+            } else {
+                threads
+            };
+            if threads.contains(&0) {
+                anyhow::bail!("--threads: thread counts start at 1 (got {threads:?})");
+            }
+            print!("{}", bench::train(iterations.max(1), &threads, json)?);
             if json {
                 println!();
             }
