@@ -2,14 +2,9 @@
 //! numbers out.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn gait(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(args)
-        .output()
-        .expect("gait runs")
-}
+mod common;
+use common::gait;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")

@@ -1,13 +1,8 @@
 //! `gait env` and `gait bench env` end to end.
 
-use std::process::{Command, Output};
 
-fn gait(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(args)
-        .output()
-        .expect("gait runs")
-}
+mod common;
+use common::gait;
 
 #[test]
 fn describes_the_task() {

@@ -8,12 +8,8 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-fn gait(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(args)
-        .output()
-        .expect("gait runs")
-}
+mod common;
+use common::gait;
 
 fn text(out: &Output) -> String {
     format!(

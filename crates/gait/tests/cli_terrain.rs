@@ -4,12 +4,8 @@
 
 use std::process::Command;
 
-fn gait(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod common;
+use common::gait;
 
 #[test]
 fn describe_shows_the_scan_and_the_ground() {
