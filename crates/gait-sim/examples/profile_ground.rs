@@ -1,6 +1,7 @@
 //! Steps 4096 Go2 worlds on one thread for `perf record`: on the plane,
 //! with `field` on a flat height field (the ground `gait bench sim`
-//! prices), or with `stairs` on 8 cm stairs with 1 cm bumps. Prints the
+//! prices), or with `slope` on a 10° slope, or with `stairs` on 8 cm stairs with
+//! 1 cm bumps. Prints the
 //! time and a checksum of the final states, so that a change to the
 //! collision code can be checked to leave the motion bit for bit.
 //! `cargo run --release -p gait-sim --example profile_ground -- stairs 100`
@@ -42,7 +43,17 @@ fn main() {
             let field = HeightField::new(n, n, 0.1, [-2.0, -2.0], heights).expect("stairs");
             config.terrain = Terrain::HeightField(Arc::new(field));
         }
-        other => panic!("ground: plane, field or stairs, not {other}"),
+        "slope" => {
+            // 10° along x: planar, not level.
+            let n = 201;
+            let tan = 10f64.to_radians().tan();
+            let heights = (0..n * n)
+                .map(|k| (tan * (-10.0 + 0.1 * (k % n) as f64)) as f32)
+                .collect();
+            let field = HeightField::new(n, n, 0.1, [-10.0, -10.0], heights).expect("a slope");
+            config.terrain = Terrain::HeightField(Arc::new(field));
+        }
+        other => panic!("ground: plane, field, slope or stairs, not {other}"),
     }
     let worlds = 4096;
     let mut sim = Sim::<F32x8>::new(&model, config.clone(), worlds, 1).expect("sim");
