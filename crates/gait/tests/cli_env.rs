@@ -72,3 +72,11 @@ fn bench_env_reports_the_overhead() {
     assert!(r["physics_ms_per_step"].as_f64().unwrap() > 0.0);
     assert!(r["overhead_fraction"].is_number());
 }
+
+#[test]
+fn bench_train_refuses_zero_threads() {
+    let out = gait(&["bench", "train", "--threads", "1,0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--threads") && err.contains("[1, 0]"), "{err}");
+}
