@@ -401,6 +401,13 @@ impl TrainConfig {
         // ones, before it can walk), and with them its air-time reward
         // (1.0 for steps past 0.5 s: this Go2's trot swings faster, so
         // every step cost reward).
+        // Randomisation, pushes and the narrow kernel 300 iterations later
+        // than on the plane: in four runs the tracking reward halved when
+        // they began at 200, and three of them stood still from then on;
+        // a gait that is still forming on terrain is lost to them.
+        for stage in c.run.stages.iter_mut().filter(|s| s.from_iteration >= 200) {
+            stage.from_iteration += 300;
+        }
         c.run.iterations = 1500;
         Ok(c)
     }
