@@ -271,6 +271,10 @@ struct SimRow {
 /// Rounds of gait (4096 worlds, 1 thread) and MuJoCo timed one after the other.
 const MUJOCO_ROUNDS: usize = 5;
 
+/// Rounds of the plane and the height fields timed one after the other
+/// (a third of a second each: more of them than of MuJoCo's).
+const FIELD_ROUNDS: usize = 15;
+
 #[derive(Serialize)]
 struct HeightFieldCost {
     /// The rounds' medians of each ground alone.
@@ -453,7 +457,7 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
             .us_per_world_substep_per_core)
     };
     let mut rounds = Vec::new();
-    for _ in 0..MUJOCO_ROUNDS {
+    for _ in 0..FIELD_ROUNDS {
         let (plane_us, field_us, slope_us) = (time(config)?, time(&on_flat)?, time(&on_slope)?);
         rounds.push(FieldRound {
             plane_us,

@@ -1,6 +1,5 @@
 //! `gait env` and `gait bench env` end to end.
 
-
 mod common;
 use common::gait;
 
