@@ -402,9 +402,10 @@ impl TrainConfig {
         // (1.0 for steps past 0.5 s: this Go2's trot swings faster, so
         // every step cost reward).
         // Randomisation, pushes and the narrow kernel 300 iterations later
-        // than on the plane: in four runs the tracking reward halved when
-        // they began at 200, and three of them stood still from then on;
-        // a gait that is still forming on terrain is lost to them.
+        // than on the plane, so that they do not meet a gait still forming:
+        // on terrain the deterministic policy stands still in `gait eval`
+        // until well after the full commands begin at 150 (one run walked
+        // from 200; three others still stood at 300–450).
         for stage in c.run.stages.iter_mut().filter(|s| s.from_iteration >= 200) {
             stage.from_iteration += 300;
         }
