@@ -4,7 +4,10 @@
 //! 1 cm bumps. Prints the
 //! time and a checksum of the final states, so that a change to the
 //! collision code can be checked to leave the motion bit for bit.
-//! `cargo run --release -p gait-sim --example profile_ground -- stairs 100`
+//! `cargo run --release -p gait-sim --example profile_ground -- stairs 100`;
+//! a third argument `together` puts every world at the origin (as `gait
+//! bench sim` does); `PER_STEP=1` prints each step's time, `MEDIAN=1` times
+//! as `gait bench sim` does (the median of 7 two-step samples).
 
 use gait_sim::collision::Terrain;
 use gait_sim::heightfield::HeightField;

@@ -116,9 +116,9 @@ impl FieldLanes {
     }
 }
 
-/// [`lanes_near_ground`] on a height field, given an upper bound of the
-/// field under each lane's whole robot ([`robot_tops`]): a geom above it
-/// is clear without a look at the field under the geom itself.
+/// The lanes where a geom may touch a height field, given an upper bound
+/// of the field under each lane's whole robot ([`robot_tops`]): a geom
+/// above it is clear without a look at the field under the geom itself.
 #[inline(always)]
 pub fn lanes_near_field<T: Real>(
     geom: &Geom,
@@ -256,30 +256,11 @@ pub struct Candidate<T> {
 /// Writes the candidates of `geom` (world pose `g`) into `out[..slots_of]`.
 /// Contacts need `dist < 0` (MuJoCo with zero margin and gap).
 pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &mut [Candidate<T>]) {
-    candidates_in_lanes(geom, g, terrain, u32::MAX, out);
-}
-
-/// [`candidates`], where a height field's are searched only in `lanes`
-/// (bit i for lane i; [`lanes_near_ground`]'s): the others get inactive
-/// slots. A plane's lanes are computed together regardless.
-pub fn candidates_in_lanes<T: Real>(
-    geom: &Geom,
-    g: &Xform<T>,
-    terrain: &Terrain,
-    lanes: u32,
-    out: &mut [Candidate<T>],
-) {
     match terrain {
         // The ridge slots (after the shape's own) stay as built, inactive:
         // a plane has no ridges.
         Terrain::Plane { height } => plane_candidates(geom, g, T::from_f64(*height), out),
-        Terrain::HeightField(field) => {
-            let lanes = FieldLanes {
-                near: lanes,
-                ..FieldLanes::all()
-            };
-            field_candidates(geom, g, field, &lanes, out)
-        }
+        Terrain::HeightField(field) => field_candidates(geom, g, field, &FieldLanes::all(), out),
     }
 }
 
