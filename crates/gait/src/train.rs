@@ -409,6 +409,11 @@ impl TrainConfig {
         for stage in c.run.stages.iter_mut().filter(|s| s.from_iteration >= 200) {
             stage.from_iteration += 300;
         }
+        // The command curriculum (ranges from 30 % of their size, widened
+        // as the robots track them): the one run with it (rough7) walked
+        // by 250 and reached terrain level 3.1 by 460; four without it
+        // (rough3–6) stood still in eval at 250–850.
+        c.env.commands.curriculum = true;
         c.run.iterations = 1500;
         Ok(c)
     }
