@@ -523,6 +523,7 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
     // outward normal in the geom's frame), deepest first.
     type Stretch = (f64, [[f64; 3]; 2], [f64; 3]);
     let mut deepest: [Stretch; RIDGE_SLOTS / 2] = [(0.0, [[0.0; 3]; 2], [0.0; 3]); RIDGE_SLOTS / 2];
+    let half = half_extents(&geom.shape);
     field.ridges_near(g.pos.0[0], g.pos.0[1], geom.bound, |a, b| {
         // An edge that stays out of the geom's bounding sphere cannot cut
         // into it (most ridges under a geom: the search below is costly).
@@ -550,7 +551,7 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
         };
         // The depth is convex along the edge: an edge that misses the
         // shape's box (the shape itself for a box) has no point inside.
-        if !segment_meets_box(la, lb, half_extents(&geom.shape)) {
+        if !segment_meets_box(la, lb, half) {
             return;
         }
         let (mut lo, mut hi) = (0.0, 1.0);

@@ -470,14 +470,21 @@ impl HeightField {
     /// The highest sample of the cells a disc of `radius` around (x, y)
     /// overlaps (m): an upper bound of the surface there, for a broad phase.
     pub fn max_near(&self, x: f64, y: f64, radius: f64) -> f64 {
+        self.sample_bounds(x, y, radius).0
+    }
+
+    /// The highest and lowest sample of the cells a disc of `radius`
+    /// around (x, y) overlaps (m).
+    fn sample_bounds(&self, x: f64, y: f64, radius: f64) -> (f64, f64) {
         let ([r0, r1], [c0, c1]) = self.samples_near(x, y, radius);
-        let mut top = f64::MIN;
+        let (mut top, mut low) = (f32::MIN, f32::MAX);
         for r in r0..=r1 {
             for &h in &self.heights[r * self.cols + c0..=r * self.cols + c1] {
-                top = top.max(f64::from(h));
+                top = top.max(h);
+                low = low.min(h);
             }
         }
-        top
+        (f64::from(top), f64::from(low))
     }
 
     /// An upper bound of the surface under a disc of `radius` around
@@ -498,15 +505,7 @@ impl HeightField {
     #[inline]
     pub fn bounds_near(&self, x: f64, y: f64, radius: f64) -> (f64, f64) {
         if radius <= self.spacing {
-            let ([r0, r1], [c0, c1]) = self.samples_near(x, y, radius);
-            let (mut top, mut low) = (f32::MIN, f32::MAX);
-            for r in r0..=r1 {
-                for &h in &self.heights[r * self.cols + c0..=r * self.cols + c1] {
-                    top = top.max(h);
-                    low = low.min(h);
-                }
-            }
-            return (f64::from(top), f64::from(low));
+            return self.sample_bounds(x, y, radius);
         }
         // The blocks under the disc's square, widened by a sample each way
         // so that every corner of the cells it overlaps is in them.
