@@ -400,7 +400,7 @@ class Env:
 
     def observe(self):
         c, r, d = self.c, self.r, self.d
-        rot, _, _, omega, _ = self.state()
+        rot, _, v_base, omega, _ = self.state()
         gravity = -rot[2, :]
         cmd = self.c["commands"]
         h = self.jump.apex if self.jump.active() else self.command[3]
@@ -413,6 +413,8 @@ class Env:
             "dof_pos": d.qpos[r.qadr] - self.default,
             "dof_vel": d.qvel[r.dadr],
             "last_action": self.action,
+            # What a state estimator gives on the robot; here MuJoCo's truth.
+            "base_lin_vel": v_base,
         }
         if any(b["name"] == "height_scan" for b in c["observation"]):
             parts["height_scan"] = self.height_scan(rot)

@@ -197,6 +197,15 @@ pub struct ObservationConfig {
     /// sees how its joints answered the target it last applied, which is
     /// how it can tell a damped actuator from a free one. 0: SPEC.
     pub history_steps: usize,
+    /// The base's linear velocity in the base frame (m/s, × `lin_vel_scale`)
+    /// after the history frames, as legged_gym's and Isaac Lab's rough-terrain
+    /// policies read it. Off in SPEC: the robot has no sensor for it, so a
+    /// policy that reads it needs the robot's state estimator (the deploy
+    /// contract's `base_lin_vel` block says so).
+    pub base_lin_vel: bool,
+    pub lin_vel_scale: f64,
+    /// Uniform noise on each velocity component (m/s), when `noise` is on.
+    pub noise_lin_vel: f64,
     /// The height scan (`scan`'s grid of base height − ground height −
     /// offset, clipped): to the actor, the critic, both, or off.
     pub height_scan: ScanUse,
@@ -205,6 +214,42 @@ pub struct ObservationConfig {
     pub height_scan_scale: f64,
     /// Uniform noise on each scan point (m), when `noise` is on.
     pub noise_height_scan: f64,
+}
+
+impl ObservationConfig {
+    /// Numbers of the actor's base-velocity block (0 or 3).
+    pub fn lin_vel_len(&self) -> usize {
+        if self.base_lin_vel {
+            3
+        } else {
+            0
+        }
+    }
+
+    /// Height-scan points in the actor's observation.
+    pub fn actor_scan_len(&self) -> usize {
+        if self.height_scan.actor() {
+            self.scan.len()
+        } else {
+            0
+        }
+    }
+
+    /// Where the actor's blocks after SPEC's layout begin, for a robot of
+    /// `joints` joints: the history frames, then the base velocity, then the scan.
+    pub fn lin_vel_start(&self, joints: usize) -> usize {
+        crate::env::base_obs_len(joints)
+            + self.history_steps * crate::env::history_frame_len(joints)
+    }
+
+    pub fn scan_start(&self, joints: usize) -> usize {
+        self.lin_vel_start(joints) + self.lin_vel_len()
+    }
+
+    /// The actor's observation length.
+    pub fn actor_len(&self, joints: usize) -> usize {
+        self.scan_start(joints) + self.actor_scan_len()
+    }
 }
 
 impl Default for ObservationConfig {
@@ -223,6 +268,9 @@ impl Default for ObservationConfig {
             noise_dof_vel: 1.5,
             privileged: false,
             history_steps: 0,
+            base_lin_vel: false,
+            lin_vel_scale: 2.0,
+            noise_lin_vel: 0.1,
             height_scan: ScanUse::Off,
             scan: ScanConfig::default(),
             height_scan_scale: 5.0,
@@ -566,6 +614,10 @@ impl EnvConfig {
             (
                 "observation.history_steps",
                 self.observation.history_steps == other.observation.history_steps,
+            ),
+            (
+                "observation.base_lin_vel",
+                self.observation.base_lin_vel == other.observation.base_lin_vel,
             ),
             (
                 "observation.height_scan",

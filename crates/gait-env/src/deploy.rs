@@ -143,7 +143,8 @@ pub struct Training {
 }
 
 /// The observation blocks: SPEC's six, then each history frame's (all but
-/// the commands), with `steps_ago`.
+/// the commands), with `steps_ago`, then the base velocity and the height
+/// scan when the policy reads them.
 fn observation_blocks(cfg: &EnvConfig, nj: usize) -> Vec<ObservationBlock> {
     let o = &cfg.observation;
     let noise = |x: f64| if o.noise { x } else { 0.0 };
@@ -225,12 +226,23 @@ fn observation_blocks(cfg: &EnvConfig, nj: usize) -> Vec<ObservationBlock> {
             observation.push(past);
         }
     }
+    if o.base_lin_vel {
+        observation.push(block(
+            "base_lin_vel",
+            o.lin_vel_start(nj),
+            3,
+            vec![o.lin_vel_scale; 3],
+            "the base's linear velocity in the base frame (m/s): not sensed, so on the \
+             robot it comes from a state estimator",
+            noise(o.noise_lin_vel),
+        ));
+    }
     if o.height_scan.actor() {
         let sc = &o.scan;
         let [nx, ny] = sc.points;
         observation.push(block(
             "height_scan",
-            base_obs_len(nj) + o.history_steps * frame,
+            o.scan_start(nj),
             sc.len(),
             vec![o.height_scan_scale; sc.len()],
             &format!(
@@ -264,7 +276,6 @@ pub fn contract(model: &Model, cfg: &EnvConfig) -> Result<DeployContract, RobotE
         .collect::<Vec<_>>();
     let nj = joints.len();
     let o = &cfg.observation;
-    let frame = crate::env::history_frame_len(nj);
     let observation = observation_blocks(cfg, nj);
     let c = &cfg.commands;
     let ranges = [
@@ -288,13 +299,7 @@ pub fn contract(model: &Model, cfg: &EnvConfig) -> Result<DeployContract, RobotE
         policy: PolicyIo {
             input: "obs".into(),
             output: "actions".into(),
-            obs_dim: base_obs_len(nj)
-                + o.history_steps * frame
-                + if o.height_scan.actor() {
-                    o.scan.len()
-                } else {
-                    0
-                },
+            obs_dim: o.actor_len(nj),
             action_dim: nj,
         },
         joints,

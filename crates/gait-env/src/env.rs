@@ -373,8 +373,7 @@ impl LocomotionEnv {
         } else {
             1.0
         };
-        let obs_dim =
-            base_obs_len(nj) + cfg.observation.history_steps * history_frame_len(nj) + actor_scan;
+        let obs_dim = cfg.observation.actor_len(nj);
         let privileged_dim = privileged_len(nf) + critic_scan;
         let mirror = if cfg.robot.mirror {
             crate::mirror::mirror(
@@ -382,6 +381,7 @@ impl LocomotionEnv {
                 &robot.joint_names,
                 &default_pose,
                 cfg.observation.history_steps,
+                cfg.observation.base_lin_vel,
                 (actor_scan > 0).then_some(cfg.observation.scan.points),
             )
         } else {
@@ -943,6 +943,7 @@ impl LocomotionEnv {
         let base = base_obs_len(nj);
         let terrain = self.terrain.as_deref();
         let (actor_scan, critic_scan) = (self.actor_scan, self.critic_scan);
+        let lin_vel = cfg.lin_vel_len();
         let scan_cfg = &cfg.scan;
         self.pool.install(|| {
             self.envs
@@ -953,7 +954,8 @@ impl LocomotionEnv {
                 .with_min_len(64)
                 .for_each(|(w, ((e, o), pr))| {
                     let (o, rest) = o.split_at_mut(base);
-                    let (past, actor_out) = rest.split_at_mut(rest.len() - actor_scan);
+                    let (past, rest) = rest.split_at_mut(rest.len() - lin_vel - actor_scan);
+                    let (lin_out, actor_out) = rest.split_at_mut(lin_vel);
                     if advance && !e.history_fresh && history > 0 {
                         // The frame observed last becomes one step old.
                         let f = history_frame_len(nj);
@@ -996,6 +998,11 @@ impl LocomotionEnv {
                         o[12 + nj + p] = ((vw[6 + m] as f64 + noise(cfg.noise_dof_vel))
                             * cfg.dof_vel_scale) as f32;
                         o[12 + 2 * nj + p] = (e.action[p] as f64 * cfg.action_scale) as f32;
+                    }
+                    for (k, out) in lin_out.iter_mut().enumerate() {
+                        // The free joint's linear velocity is in the base frame.
+                        *out =
+                            ((vw[k] as f64 + noise(cfg.noise_lin_vel)) * cfg.lin_vel_scale) as f32;
                     }
                     if e.history_fresh {
                         // No past yet: every history frame is the present one.

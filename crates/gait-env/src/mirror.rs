@@ -132,6 +132,7 @@ fn base_frame_axes(model: &Model) -> Vec<(String, DVec3)> {
 /// The mirror of the 48-number observation (SPEC §4), its `history` frames
 /// (each mirrored as the blocks it copies), and the action, for joints in
 /// `order` (the policy's) with `default_pose` in that order.
+/// `lin_vel`: the base's velocity follows the history (x, −y, z).
 /// `scan`: the height scan's grid (`[nx, ny]`, x the inner index,
 /// symmetric about the base's x axis) when it follows the history: point
 /// (ix, iy) swaps with (ix, ny − 1 − iy), a height unchanged.
@@ -140,6 +141,7 @@ pub fn mirror(
     order: &[String],
     default_pose: &[f64],
     history: usize,
+    lin_vel: bool,
     scan: Option<[usize; 2]>,
 ) -> Result<Mirror, MirrorError> {
     let axes = base_frame_axes(model);
@@ -199,6 +201,13 @@ pub fn mirror(
                 observation_index.push(start + 6 + block * nj + joint_index[p]);
                 observation_sign.push(joint_sign[p]);
             }
+        }
+    }
+    if lin_vel {
+        let start = observation_index.len();
+        for (i, sign) in [1.0, -1.0, 1.0].into_iter().enumerate() {
+            observation_index.push(start + i);
+            observation_sign.push(sign);
         }
     }
     if let Some([nx, ny]) = scan {

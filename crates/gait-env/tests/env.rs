@@ -755,14 +755,15 @@ fn apply(index: &[usize], sign: &[f32], x: &[f32]) -> Vec<f32> {
 
 #[test]
 fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_robot() {
-    for history in [0, 2] {
-        mirror_check(history);
+    for (history, lin_vel) in [(0, false), (2, false), (1, true)] {
+        mirror_check(history, lin_vel);
     }
 }
 
 /// With `history` frames: the mirror map of the whole observation, history
-/// frames included, against the observation of a mirrored robot.
-fn mirror_check(history: usize) {
+/// frames included (and the base velocity with `lin_vel`), against the
+/// observation of a mirrored robot.
+fn mirror_check(history: usize, lin_vel: bool) {
     let go2 = gait_model::builtin::go2();
     let mut cfg = EnvConfig {
         num_envs: 2,
@@ -770,9 +771,10 @@ fn mirror_check(history: usize) {
         ..EnvConfig::preset("seed").unwrap()
     };
     cfg.observation.history_steps = history;
+    cfg.observation.base_lin_vel = lin_vel;
     let mut e = LocomotionEnv::new(&go2, cfg).unwrap();
     let d = e.obs_dim();
-    assert_eq!(d, 48 + history * 42);
+    assert_eq!(d, 48 + history * 42 + if lin_vel { 3 } else { 0 });
     let mirror = e.mirror().unwrap().clone();
     // A tilted, turning, moving robot with bent legs, in the air.
     let default = gait_model::builtin::go2_default_pose(&go2);
@@ -843,6 +845,63 @@ fn mirror_check(history: usize) {
         worst < 1e-2,
         "history {history}: the mirrored robot drifted apart by {worst}"
     );
+}
+
+/// The base-velocity block is the base's velocity in its own frame, × 2:
+/// checked against the world-frame displacement of a robot in free flight
+/// over one step (no rotation, no joint motion, so its horizontal velocity
+/// is constant), turned into the base frame by hand.
+#[test]
+fn the_base_velocity_block_is_the_velocity_in_the_base_frame() {
+    let go2 = gait_model::builtin::go2();
+    let mut cfg = EnvConfig {
+        num_envs: 1,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    cfg.observation.history_steps = 1;
+    cfg.observation.base_lin_vel = true;
+    cfg.robot.height_range = [0.1, 5.0];
+    cfg.episode.max_tilt_deg = 90.0;
+    let mut e = LocomotionEnv::new(&go2, cfg.clone()).unwrap();
+    assert_eq!(e.obs_dim(), 48 + 42 + 3);
+    let yaw: f64 = 0.7;
+    let default = gait_model::builtin::go2_default_pose(&go2);
+    let mut q = vec![1.0, 2.0, 3.0];
+    let quat = glam::DQuat::from_rotation_z(yaw);
+    q.extend([quat.x, quat.y, quat.z, quat.w].map(|x| x as f32));
+    q.extend(default.iter().map(|&x| x as f32));
+    let mut v = vec![0.0f32; 18];
+    (v[0], v[1], v[2]) = (0.4, -0.3, 0.2);
+    e.set_state(0, &q, &v);
+    e.set_last_action(0, &[0.0; 12]);
+    e.refresh_observations();
+    let seen: Vec<f64> = e.observations()[90..93]
+        .iter()
+        .map(|&x| x as f64 / 2.0)
+        .collect();
+    e.step(&[0.0; 12]).unwrap();
+    let (q1, _) = e.state(0);
+    let dt = cfg.sim.dt;
+    let (dx, dy) = ((q1[0] as f64 - 1.0) / dt, (q1[1] as f64 - 2.0) / dt);
+    // The world displacement turned back by the yaw: the base frame's.
+    let (s, c) = yaw.sin_cos();
+    let (bx, by) = (c * dx + s * dy, -s * dx + c * dy);
+    assert!(
+        (seen[0] - bx).abs() < 2e-3 && (seen[1] - by).abs() < 2e-3,
+        "observed ({}, {}), flew ({bx}, {by}) m/s",
+        seen[0],
+        seen[1]
+    );
+    assert!((seen[2] - 0.2).abs() < 1e-6, "vz {}", seen[2]);
+    let c = gait_env::deploy::contract(&go2, &cfg).unwrap();
+    let b = c
+        .observation
+        .iter()
+        .find(|b| b.name == "base_lin_vel")
+        .expect("the contract names the block");
+    assert_eq!((b.start, b.size, b.scale.clone()), (90, 3, vec![2.0; 3]));
+    assert_eq!(c.policy.obs_dim, 93);
 }
 
 /// History frames: after a reset every frame is the present one; after a

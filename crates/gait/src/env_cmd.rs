@@ -39,7 +39,7 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
     let _ = writeln!(
         s,
         "observation ({} numbers, joints in policy order):",
-        base + o.history_steps * frame + actor_scan
+        o.actor_len(nj)
     );
     let joints = if robot.joint_order.is_empty() {
         "the URDF's order".to_string()
@@ -95,8 +95,18 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
         "height scan: {} × {} points over {} × {} m, yaw-aligned, x inner; base z − ground z − {}, clipped ±{}",
         o.scan.points[0], o.scan.points[1], o.scan.size[0], o.scan.size[1], o.scan.offset, o.scan.clip
     );
+    if o.base_lin_vel {
+        let start = o.lin_vel_start(nj);
+        let _ = writeln!(
+            s,
+            "  {:<7} {:<52} × {}",
+            format!("{start}..{}", start + 3),
+            "base linear velocity (base frame; a state estimate)",
+            o.lin_vel_scale
+        );
+    }
     if actor_scan > 0 {
-        let start = base + o.history_steps * frame;
+        let start = o.scan_start(nj);
         let _ = writeln!(
             s,
             "  {:<7} {:<52} × {}",
