@@ -3,10 +3,13 @@
 and runs it in the same session): actor and critic MLPs (ELU), Gaussian policy with a
 state-independent std, rsl_rl's loss (clipped surrogate, clipped value loss, entropy),
 Adam with gradient-norm clipping; one learning iteration (epochs × mini-batches) and one
-rollout inference over the environments' observations. Prints one JSON object.
+rollout inference over the environments' observations, in f32 and again under bf16
+autocast (PyTorch's mixed precision: bf16 matrix products, on AMX through oneDNN where the
+CPU has it). Prints one JSON object.
 
     python3 tools/bench_torch.py OBS ACTIONS HIDDEN(,-separated) SAMPLES EPOCHS MINIBATCHES ENVS THREADS
 """
+import contextlib
 import json
 import sys
 import time
@@ -41,19 +44,23 @@ def main():
     old_v = torch.randn(samples)
     mb = samples // minibatches
 
-    def iteration():
+    def iteration(bf16=False):
+        cast = torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
         for _ in range(epochs):
             perm = torch.randperm(samples)
             for k in range(minibatches):
                 idx = perm[k * mb:(k + 1) * mb]
-                mu = actor(x[idx])
+                with cast:
+                    mu = actor(x[idx])
+                    v = critic(x[idx]).squeeze(-1)
+                # The loss in f32, as autocast leaves it.
+                mu, v = mu.float(), v.float()
                 dist = torch.distributions.Normal(mu, std)
                 logp = dist.log_prob(a[idx]).sum(-1)
                 ratio = torch.exp(logp - old_logp[idx])
                 s1 = -adv[idx] * ratio
                 s2 = -adv[idx] * torch.clamp(ratio, 0.8, 1.2)
                 surrogate = torch.max(s1, s2).mean()
-                v = critic(x[idx]).squeeze(-1)
                 vc = old_v[idx] + (v - old_v[idx]).clamp(-0.2, 0.2)
                 value = torch.max((v - ret[idx]) ** 2, (vc - ret[idx]) ** 2).mean()
                 loss = surrogate + 0.5 * value - 0.01 * dist.entropy().sum(-1).mean()
@@ -69,10 +76,14 @@ def main():
             _ = mu + std * torch.randn_like(mu)
             _ = critic(o)
 
-    iteration()
-    start = time.perf_counter()
-    iteration()
-    learn = time.perf_counter() - start
+    def timed(bf16):
+        iteration(bf16)  # warm-up: the first touches every buffer (and oneDNN's kernels)
+        start = time.perf_counter()
+        iteration(bf16)
+        return time.perf_counter() - start
+
+    learn = timed(False)
+    learn_bf16 = timed(True)
     inference()
     samples_inf = []
     for _ in range(10):
@@ -81,7 +92,8 @@ def main():
         samples_inf.append(time.perf_counter() - start)
     samples_inf.sort()
     print(json.dumps({"torch_version": torch.__version__, "threads": threads,
-                      "learn_iteration_s": learn, "inference_s": samples_inf[len(samples_inf) // 2]}))
+                      "learn_iteration_s": learn, "learn_iteration_bf16_s": learn_bf16,
+                      "inference_s": samples_inf[len(samples_inf) // 2]}))
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adam;
+pub mod bf16;
 pub mod checkpoint;
 pub mod gae;
 pub mod gaussian;

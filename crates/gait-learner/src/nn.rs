@@ -183,6 +183,82 @@ fn matmul(
     }
 }
 
+/// The arithmetic of a pass's matrix products.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// f32 throughout (`gemm`).
+    #[default]
+    F32,
+    /// bf16 inputs with f32 accumulation on AMX ([`crate::bf16`]), where a
+    /// product fills whole tiles (at least 32 rows, 16 columns and 32 of
+    /// the inner dimension); f32 for the small ones (the output layers).
+    Bf16,
+}
+
+/// `dst (m×n, row-major with row stride dst_rs) = [dst +] lhs · rhs` in
+/// `precision`; `packed`: `rhs` packed before, for bf16.
+#[allow(clippy::too_many_arguments)]
+fn product(
+    precision: Precision,
+    (m, n, k): (usize, usize, usize),
+    dst: &mut [f32],
+    dst_rs: usize,
+    accumulate: bool,
+    lhs: (&[f32], (usize, usize)),
+    rhs: (&[f32], (usize, usize)),
+    packed: Option<&crate::bf16::PackedB>,
+    threads: usize,
+) {
+    if precision == Precision::Bf16 && fills_tiles(m, n, k) {
+        use crate::bf16::View;
+        let (l, r) = (
+            View {
+                data: lhs.0,
+                rs: lhs.1 .0,
+                cs: lhs.1 .1,
+            },
+            View {
+                data: rhs.0,
+                rs: rhs.1 .0,
+                cs: rhs.1 .1,
+            },
+        );
+        match packed {
+            Some(b) => crate::bf16::matmul_packed(m, dst, dst_rs, accumulate, l, b, threads),
+            None => crate::bf16::matmul(m, n, k, dst, dst_rs, accumulate, l, r, threads),
+        }
+    } else {
+        matmul(
+            m,
+            n,
+            k,
+            dst,
+            (dst_rs, 1),
+            accumulate,
+            lhs.0,
+            lhs.1,
+            rhs.0,
+            rhs.1,
+            threads,
+        );
+    }
+}
+
+/// Whether an m × n × k product goes to AMX in bf16: it fills whole tiles.
+fn fills_tiles(m: usize, n: usize, k: usize) -> bool {
+    m >= 32 && n >= 16 && k >= 32
+}
+
+/// An MLP's weight matrices packed for bf16 products (each layer's Wᵀ for
+/// the forward pass and W for the input gradients): made once after each
+/// parameter update and read by every block of rows until the next.
+#[derive(Clone, Debug, Default)]
+pub struct PackedWeights {
+    forward: Vec<crate::bf16::PackedB>,
+    backward: Vec<crate::bf16::PackedB>,
+}
+
 /// The shape of an MLP: `sizes[0]` inputs, hidden layers, `sizes.last()` outputs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Mlp {
@@ -193,6 +269,8 @@ pub struct Mlp {
 /// Activations kept by a forward pass for the backward pass.
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
+    /// The matrix products' arithmetic (f32 unless set).
+    precision: Precision,
     batch: usize,
     /// Per layer: the outputs a (batch × out); the backward pass needs
     /// no pre-activations.
@@ -248,6 +326,39 @@ impl Mlp {
         }
     }
 
+    /// Packs the weight matrices of `params` for bf16 passes
+    /// ([`Mlp::forward_packed`], [`Mlp::backward_packed`]), reusing `packed`.
+    pub fn pack_weights(&self, params: &[f32], packed: &mut PackedWeights) {
+        use crate::bf16::{PackedB, View};
+        let layers = self.layers();
+        packed.forward.resize_with(layers, PackedB::new);
+        packed.backward.resize_with(layers, PackedB::new);
+        for l in 0..layers {
+            let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, b) = self.layout(l);
+            let data = &params[w..b];
+            // Forward: x Wᵀ, Wᵀ being n_in × n_out. Input gradients: dZ W.
+            packed.forward[l].pack(
+                View {
+                    data,
+                    rs: 1,
+                    cs: n_in,
+                },
+                n_in,
+                n_out,
+            );
+            packed.backward[l].pack(
+                View {
+                    data,
+                    rs: n_in,
+                    cs: 1,
+                },
+                n_out,
+                n_in,
+            );
+        }
+    }
+
     /// Forward pass of `batch` rows of `input`; the output is
     /// `tape.output()` (batch × outputs). The last layer is linear.
     pub fn forward(
@@ -258,7 +369,22 @@ impl Mlp {
         tape: &mut Tape,
         threads: usize,
     ) {
+        self.forward_packed(params, None, input, batch, tape, threads);
+    }
+
+    /// [`Mlp::forward`] with the weights also packed ([`Mlp::pack_weights`]
+    /// of the same `params`), which bf16 passes then do not pack again.
+    pub fn forward_packed(
+        &self,
+        params: &[f32],
+        packed: Option<&PackedWeights>,
+        input: &[f32],
+        batch: usize,
+        tape: &mut Tape,
+        threads: usize,
+    ) {
         let layers = self.layers();
+        let precision = tape.precision;
         tape.batch = batch;
         tape.a.resize_with(layers, Vec::new);
         tape.grad_a.resize_with(layers, Vec::new);
@@ -270,17 +396,15 @@ impl Mlp {
             out.resize(batch * n_out, 0.0);
             // a = x Wᵀ, then, row by row on every thread, a = act(a + bias).
             let x: &[f32] = if l == 0 { input } else { &below[l - 1] };
-            matmul(
-                batch,
-                n_out,
-                n_in,
+            product(
+                precision,
+                (batch, n_out, n_in),
                 out,
-                (n_out, 1),
+                n_out,
                 false,
-                x,
-                (n_in, 1),
-                &params[w..b],
-                (1, n_in),
+                (x, (n_in, 1)),
+                (&params[w..b], (1, n_in)),
+                packed.map(|p| &p.forward[l]),
                 threads,
             );
             let bias = &params[b..b + n_out];
@@ -312,8 +436,23 @@ impl Mlp {
         grads: &mut [f32],
         threads: usize,
     ) {
+        self.backward_packed(params, None, input, tape, grad_output, grads, threads);
+    }
+
+    /// [`Mlp::backward`] with the weights also packed, as [`Mlp::forward_packed`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_packed(
+        &self,
+        params: &[f32],
+        packed: Option<&PackedWeights>,
+        input: &[f32],
+        tape: &mut Tape,
+        grad_output: &[f32],
+        grads: &mut [f32],
+        threads: usize,
+    ) {
         let layers = self.layers();
-        let batch = tape.batch;
+        let (batch, precision) = (tape.batch, tape.precision);
         tape.dz.resize_with(layers, Vec::new);
         for l in (0..layers).rev() {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
@@ -367,34 +506,30 @@ impl Mlp {
             }
             // dW (out × in) += dZᵀ X
             let x: &[f32] = if l == 0 { input } else { &a[l - 1] };
-            matmul(
-                n_out,
-                n_in,
-                batch,
+            product(
+                precision,
+                (n_out, n_in, batch),
                 &mut grads[w..b],
-                (n_in, 1),
+                n_in,
                 true,
-                dz_l,
-                (1, n_out),
-                x,
-                (n_in, 1),
+                (dz_l, (1, n_out)),
+                (x, (n_in, 1)),
+                None,
                 threads,
             );
             // dL/da of the layer below = dZ W
             if l > 0 {
                 let below = &mut grad_a[l - 1];
                 below.resize(batch * n_in, 0.0);
-                matmul(
-                    batch,
-                    n_in,
-                    n_out,
+                product(
+                    precision,
+                    (batch, n_in, n_out),
                     below,
-                    (n_in, 1),
+                    n_in,
                     false,
-                    dz_l,
-                    (n_out, 1),
-                    &params[w..b],
-                    (n_in, 1),
+                    (dz_l, (n_out, 1)),
+                    (&params[w..b], (n_in, 1)),
+                    packed.map(|p| &p.backward[l]),
                     threads,
                 );
             }
@@ -403,6 +538,18 @@ impl Mlp {
 }
 
 impl Tape {
+    /// A tape whose passes multiply in `precision`.
+    pub fn with_precision(precision: Precision) -> Self {
+        Self {
+            precision,
+            ..Self::default()
+        }
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
     pub fn output(&self) -> &[f32] {
         self.a.last().map_or(&[], |a| a.as_slice())
     }
@@ -489,6 +636,54 @@ mod tests {
                 worst < 2e-2,
                 "{act:?}: worst relative gradient error {worst:e}"
             );
+        }
+    }
+
+    /// Mixed precision against f32 on a network and batch of a real
+    /// update's shape (every hidden product on AMX): outputs within 1 % and
+    /// each layer's weight and bias gradients within 2 % (relative norms),
+    /// where bf16's 8-bit mantissa rounds each input by up to 0.4 %.
+    #[test]
+    fn bf16_products_agree_with_f32_in_outputs_and_gradients() {
+        if !crate::bf16::amx_available() {
+            eprintln!("no AMX-BF16 here: skipped");
+            return;
+        }
+        let mlp = Mlp::new(vec![48, 256, 128, 12], Activation::Elu);
+        let mut seed = 5u64;
+        let mut params = vec![0.0; mlp.parameter_count()];
+        mlp.init(&mut params, || rng(&mut seed));
+        let batch = 300;
+        let input: Vec<f32> = (0..batch * 48)
+            .map(|_| 4.0 * rng(&mut seed) - 2.0)
+            .collect();
+        let upstream: Vec<f32> = (0..batch * 12).map(|_| rng(&mut seed) - 0.5).collect();
+        let run = |precision: Precision| {
+            let mut tape = Tape::with_precision(precision);
+            mlp.forward(&params, &input, batch, &mut tape, 1);
+            let out = tape.output().to_vec();
+            let mut grads = vec![0.0; params.len()];
+            mlp.backward(&params, &input, &mut tape, &upstream, &mut grads, 1);
+            (out, grads)
+        };
+        let (out32, g32) = run(Precision::F32);
+        let (out16, g16) = run(Precision::Bf16);
+        let relative = |a: &[f32], b: &[f32]| {
+            let d: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum();
+            let n: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
+            (d / n).sqrt()
+        };
+        let e = relative(&out16, &out32);
+        assert!(e > 0.0 && e < 1e-2, "outputs differ by {e:e}");
+        for l in 0..mlp.layers() {
+            let (w, b) = mlp.layout(l);
+            let end = b + mlp.sizes[l + 1];
+            let (ew, eb) = (
+                relative(&g16[w..b], &g32[w..b]),
+                relative(&g16[b..end], &g32[b..end]),
+            );
+            eprintln!("layer {l}: weight gradients {ew:.2e}, bias {eb:.2e}");
+            assert!(ew < 2e-2 && eb < 2e-2, "layer {l}: {ew:e}, {eb:e}");
         }
     }
 }

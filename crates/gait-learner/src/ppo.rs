@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::adam::Adam;
 use crate::gae;
 use crate::gaussian::{self, HALF_LOG_2PI};
-use crate::nn::{Activation, Mlp, Tape};
+use crate::nn::{Activation, Mlp, PackedWeights, Precision, Tape};
 use crate::normalizer::Normalizer;
 use crate::symmetry::{Symmetry, SymmetryError};
 
@@ -75,6 +75,12 @@ pub struct PpoConfig {
     /// a mini-batch step on a CPU, and it pays more to run it on a whole
     /// mini-batch now and then than on a few rows of each.
     pub symmetry_share: f64,
+    /// The update's and the rollout's matrix products: `f32`, or `bf16`
+    /// (bf16 inputs, f32 accumulation on AMX, as PyTorch's autocast; f32
+    /// weights, Adam and everything else) where the CPU has AMX-BF16, f32
+    /// where it has not ([`Ppo::precision`] says which ran). Evaluation,
+    /// play and export always run f32.
+    pub precision: Precision,
 }
 
 impl Default for PpoConfig {
@@ -104,6 +110,7 @@ impl Default for PpoConfig {
             threads: 0,
             symmetry_coef: 0.0,
             symmetry_share: 1.0,
+            precision: Precision::F32,
         }
     }
 }
@@ -302,11 +309,55 @@ impl ActorCritic {
         critic_tape: &mut Tape,
         threads: usize,
     ) {
+        self.forward_packed(
+            None,
+            actor_input,
+            critic_input,
+            rows,
+            actor_tape,
+            critic_tape,
+            threads,
+        );
+    }
+
+    /// [`ActorCritic::forward`] with both networks' weights packed for bf16
+    /// ([`ActorCritic::pack_weights`]).
+    #[allow(clippy::too_many_arguments)]
+    fn forward_packed(
+        &self,
+        packed: Option<&[PackedWeights; 2]>,
+        actor_input: &[f32],
+        critic_input: &[f32],
+        rows: usize,
+        actor_tape: &mut Tape,
+        critic_tape: &mut Tape,
+        threads: usize,
+    ) {
         let (a, c) = self.split();
-        self.actor
-            .forward(&self.params[..a], actor_input, rows, actor_tape, threads);
-        self.critic
-            .forward(&self.params[a..c], critic_input, rows, critic_tape, threads);
+        let (pa, pc) = (packed.map(|p| &p[0]), packed.map(|p| &p[1]));
+        self.actor.forward_packed(
+            &self.params[..a],
+            pa,
+            actor_input,
+            rows,
+            actor_tape,
+            threads,
+        );
+        self.critic.forward_packed(
+            &self.params[a..c],
+            pc,
+            critic_input,
+            rows,
+            critic_tape,
+            threads,
+        );
+    }
+
+    /// Both networks' weights packed for bf16 passes.
+    fn pack_weights(&self, packed: &mut [PackedWeights; 2]) {
+        let (a, c) = self.split();
+        self.actor.pack_weights(&self.params[..a], &mut packed[0]);
+        self.critic.pack_weights(&self.params[a..c], &mut packed[1]);
     }
 
     /// Lowers every action std above `max` to `max`.
@@ -418,9 +469,18 @@ pub struct Ppo {
     mirror_obs: Vec<f32>,
     mirror_target: Vec<f32>,
     mirror_tape: Tape,
+    /// The matrix products' arithmetic as run (`cfg.precision` where the CPU allows).
+    precision: Precision,
+    /// Actor and critic weights packed for bf16, once per mini-batch step.
+    packed: [PackedWeights; 2],
 }
 
 impl Ppo {
+    /// The matrix products' arithmetic this learner runs.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
     pub fn new(obs: usize, actions: usize, envs: usize, cfg: PpoConfig) -> Self {
         Self::asymmetric(obs, 0, actions, envs, cfg)
     }
@@ -442,7 +502,13 @@ impl Ppo {
         } else {
             cfg.threads
         };
+        let precision = match cfg.precision {
+            Precision::Bf16 if !crate::bf16::amx_available() => Precision::F32,
+            p => p,
+        };
         Self {
+            precision,
+            packed: Default::default(),
             adam: Adam::new(ac.params.len()),
             max_std: None,
             learning_rate: cfg.learning_rate,
@@ -462,8 +528,8 @@ impl Ppo {
             sigmas: vec![0.0; n * actions],
             advantages: vec![0.0; n],
             returns: vec![0.0; n],
-            actor_tape: Tape::default(),
-            critic_tape: Tape::default(),
+            actor_tape: Tape::with_precision(precision),
+            critic_tape: Tape::with_precision(precision),
             grads: vec![0.0; ac.params.len()],
             sigma: Vec::with_capacity(actions),
             shards: Vec::new(),
@@ -477,7 +543,7 @@ impl Ppo {
             symmetry: None,
             mirror_obs: Vec::new(),
             mirror_target: Vec::new(),
-            mirror_tape: Tape::default(),
+            mirror_tape: Tape::with_precision(precision),
             ac,
             cfg,
         }
@@ -727,7 +793,11 @@ impl Ppo {
     /// Losses and their gradients on one mini-batch, then an Adam step:
     /// on one thread, or on `threads` shards of its rows.
     fn minibatch_step(&mut self, mb: &mut MiniBatch, with_mirror: bool) -> UpdateStats {
-        if self.threads > 1 && mb.size >= 2 * SHARD_MIN_ROWS {
+        // bf16 always takes the shards' path: its row blocks keep the
+        // activations in cache, which AMX's speed needs. (f32 keeps the
+        // numbers of the path it had.)
+        let bf16 = self.precision == Precision::Bf16;
+        if (self.threads > 1 && mb.size >= 2 * SHARD_MIN_ROWS) || bf16 {
             return self.sharded_step(mb, with_mirror);
         }
         self.serial_step(mb, with_mirror)
@@ -739,9 +809,15 @@ impl Ppo {
         let na = self.ac.num_actions();
         let (_, c_end) = self.ac.split();
         let shards = self.threads.min(mb.size / SHARD_MIN_ROWS).max(1);
-        self.shards.resize_with(shards, Shard::default);
+        let precision = self.precision;
+        self.shards
+            .resize_with(shards, || Shard::with_precision(precision));
         self.ac.sigma_into(&mut self.sigma);
         let per = mb.size.div_ceil(shards);
+        let bf16 = precision == Precision::Bf16;
+        if bf16 {
+            self.ac.pack_weights(&mut self.packed);
+        }
         {
             let input = ShardInput {
                 ac: &self.ac,
@@ -750,6 +826,7 @@ impl Ppo {
                 mb,
                 sigma: &self.sigma,
                 with_mirror,
+                packed: bf16.then_some(&self.packed),
             };
             let size = mb.size;
             self.shards[..shards]
@@ -1087,6 +1164,17 @@ struct Shard {
     mirror_loss: f64,
 }
 
+impl Shard {
+    fn with_precision(precision: Precision) -> Self {
+        Self {
+            actor_tape: Tape::with_precision(precision),
+            critic_tape: Tape::with_precision(precision),
+            mirror_tape: Tape::with_precision(precision),
+            ..Self::default()
+        }
+    }
+}
+
 /// What every shard reads: the networks, the settings, the mini-batch.
 struct ShardInput<'a> {
     ac: &'a ActorCritic,
@@ -1095,11 +1183,43 @@ struct ShardInput<'a> {
     mb: &'a MiniBatch,
     sigma: &'a [f32],
     with_mirror: bool,
+    /// The networks' weights packed for bf16 passes.
+    packed: Option<&'a [PackedWeights; 2]>,
 }
 
+/// Rows a bf16 shard takes through forward and backward at once: their
+/// activations (≤ 512 KB a layer at 512 units) stay in the core's L2 cache
+/// through both passes, instead of going to memory and back (measured
+/// beside a training run: the bf16 update 1.6× faster than on whole shards).
+const BLOCK_ROWS: usize = 256;
+
 /// The losses' gradients on rows `rows` of the mini-batch, into the shard
-/// (means over the whole mini-batch: each row weighs 1 / `mb.size`).
+/// (means over the whole mini-batch: each row weighs 1 / `mb.size`), taken
+/// [`BLOCK_ROWS`] rows at a time. Each row's loss is its own, so the blocks'
+/// gradients add up to the whole shard's.
 fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard) {
+    let na = inp.ac.num_actions();
+    (sh.kl, sh.surrogate, sh.value_loss, sh.mirror_loss) = (0.0, 0.0, 0.0, 0.0);
+    sh.grad_sigma.clear();
+    sh.grad_sigma.resize(na, 0.0);
+    sh.grads.clear();
+    sh.grads.resize(inp.ac.params.len(), 0.0);
+    // f32 takes the shard whole, as before row blocks (its numbers unchanged).
+    let block = if inp.packed.is_some() {
+        BLOCK_ROWS
+    } else {
+        rows.len().max(1)
+    };
+    let mut start = rows.start;
+    while start < rows.end {
+        let end = (start + block).min(rows.end);
+        block_step(inp, start..end, sh);
+        start = end;
+    }
+}
+
+/// [`shard_step`] on one block of rows, adding to the shard's sums.
+fn block_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard) {
     let (ac, cfg, mb, sigma) = (inp.ac, inp.cfg, inp.mb, inp.sigma);
     let (no, na) = (ac.num_obs(), ac.num_actions());
     let ci = ac.num_obs() + ac.critic_extra();
@@ -1107,7 +1227,10 @@ fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard
     let n = rows.len();
     let obs = &mb.obs[rows.start * no..rows.end * no];
     let critic_in = &mb.critic_input()[rows.start * ci..rows.end * ci];
-    ac.forward(
+    let packed = inp.packed;
+    let (pa, pc) = (packed.map(|p| &p[0]), packed.map(|p| &p[1]));
+    ac.forward_packed(
+        packed,
         obs,
         critic_in,
         n,
@@ -1121,8 +1244,6 @@ fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard
     let eps = cfg.clip_param;
     sh.grad_mu.resize(n * na, 0.0);
     sh.grad_v.resize(n, 0.0);
-    sh.grad_sigma.clear();
-    sh.grad_sigma.resize(na, 0.0);
     let (mut kl, mut surrogate_total, mut value_loss) = (0.0, 0.0, 0.0);
     for (e, i) in rows.clone().enumerate() {
         let r = i * na..(i + 1) * na;
@@ -1158,28 +1279,29 @@ fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard
         };
         sh.grad_v[e] = (cfg.value_loss_coef * dv * inv_b) as f32;
     }
-    (sh.kl, sh.surrogate, sh.value_loss) = (kl, surrogate_total, value_loss);
-    sh.grads.clear();
-    sh.grads.resize(ac.params.len(), 0.0);
+    sh.kl += kl;
+    sh.surrogate += surrogate_total;
+    sh.value_loss += value_loss;
     let (ga, rest) = sh.grads.split_at_mut(a_end);
     let (gc, _) = rest.split_at_mut(c_end - a_end);
-    ac.actor.backward(
+    ac.actor.backward_packed(
         &ac.params[..a_end],
+        pa,
         obs,
         &mut sh.actor_tape,
         &sh.grad_mu,
         ga,
         1,
     );
-    ac.critic.backward(
+    ac.critic.backward_packed(
         &ac.params[a_end..c_end],
+        pc,
         critic_in,
         &mut sh.critic_tape,
         &sh.grad_v,
         gc,
         1,
     );
-    sh.mirror_loss = 0.0;
     let coef = cfg.symmetry_coef;
     if let Some(symmetry) = inp.symmetry.filter(|_| inp.with_mirror && coef > 0.0) {
         sh.mirror_obs.resize(n * no, 0.0);
@@ -1202,7 +1324,7 @@ fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard
             .apply_rows(sh.actor_tape.output(), &mut sh.mirror_target);
         let params = &ac.params[..a_end];
         ac.actor
-            .forward(params, &sh.mirror_obs, n, &mut sh.mirror_tape, 1);
+            .forward_packed(params, pa, &sh.mirror_obs, n, &mut sh.mirror_tape, 1);
         let scale = 1.0 / (mb.size * na) as f64;
         let mut loss = 0.0;
         for (target, &out) in sh.mirror_target.iter_mut().zip(sh.mirror_tape.output()) {
@@ -1210,15 +1332,16 @@ fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard
             loss += d * d;
             *target = (2.0 * coef * d * scale) as f32;
         }
-        ac.actor.backward(
+        ac.actor.backward_packed(
             params,
+            pa,
             &sh.mirror_obs,
             &mut sh.mirror_tape,
             &sh.mirror_target,
             &mut sh.grads[..a_end],
             1,
         );
-        sh.mirror_loss = coef * loss * scale;
+        sh.mirror_loss += coef * loss * scale;
     }
 }
 

@@ -46,6 +46,46 @@ fn ppo_drives_point_masses_to_the_goal() {
     );
 }
 
+/// Mixed precision (bf16 products on AMX) learns the task as well as f32:
+/// the same 40 iterations from the same seed end within 1.0 of each
+/// other's mean return, and both below −10 (the f32 run's figure, a
+/// tolerance of about 15 % of the 20 they gain).
+#[test]
+fn bf16_learns_the_point_masses_as_well_as_f32() {
+    if !gait_learner::bf16::amx_available() {
+        eprintln!("no AMX-BF16 here: skipped");
+        return;
+    }
+    let n = 1024;
+    let run = |precision| {
+        let cfg = PpoConfig {
+            actor_hidden: vec![64, 64],
+            critic_hidden: vec![64, 64],
+            steps_per_env: 40,
+            num_mini_batches: 4,
+            precision,
+            ..PpoConfig::preset("rsl").unwrap()
+        };
+        let mut ppo = Ppo::new(4, 2, n, cfg);
+        assert_eq!(ppo.precision(), precision);
+        let mut env = PointMasses::new(n);
+        let mut returns = Vec::new();
+        for _ in 0..40 {
+            returns.push(iterate(&mut ppo, &mut env).0);
+        }
+        // The last five iterations' mean.
+        returns[35..].iter().sum::<f64>() / 5.0
+    };
+    use gait_learner::nn::Precision;
+    let (f32_return, bf16_return) = (run(Precision::F32), run(Precision::Bf16));
+    eprintln!("final mean return: f32 {f32_return:.2}, bf16 {bf16_return:.2}");
+    assert!(f32_return > -10.0 && bf16_return > -10.0);
+    assert!(
+        (f32_return - bf16_return).abs() < 1.0,
+        "f32 {f32_return:.2} against bf16 {bf16_return:.2}"
+    );
+}
+
 /// A strong entropy bonus pushes the action std up; `set_max_std` holds it
 /// at the bound through every update (and the same run without the bound
 /// shows the push is real).

@@ -10,7 +10,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use gait_learner::nn::{Activation, Mlp, Tape};
+use gait_learner::nn::{Activation, Mlp, Precision, Tape};
 use gait_learner::{Ppo, PpoConfig};
 
 /// Allocations of `f` after one warm-up call.
@@ -40,12 +40,22 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 #[test]
 fn a_rollout_step_allocates_nothing() {
     let (obs, actions, envs, extra) = (10, 3, 64, 4);
-    for threads in [1, 2] {
+    // bf16 where AMX is (its 32 → 16 layer multiplies on tiles, from packs
+    // kept per thread).
+    let mut precisions = vec![Precision::F32];
+    if gait_learner::bf16::amx_available() {
+        precisions.push(Precision::Bf16);
+    }
+    for (threads, precision) in [1, 2]
+        .into_iter()
+        .flat_map(|t| precisions.iter().map(move |&p| (t, p)))
+    {
         let cfg = PpoConfig {
             actor_hidden: vec![32, 16],
             critic_hidden: vec![32, 16],
             steps_per_env: 8,
             threads,
+            precision,
             ..PpoConfig::preset("rsl").unwrap()
         };
         let mut ppo = Ppo::asymmetric(obs, extra, actions, envs, cfg);
@@ -73,13 +83,13 @@ fn a_rollout_step_allocates_nothing() {
             let mlp = Mlp::new(sizes, Activation::Elu);
             let params = vec![0.01f32; mlp.parameter_count()];
             let x = vec![0.3f32; envs * input];
-            let mut tape = Tape::default();
+            let mut tape = Tape::with_precision(precision);
             gemm_share += allocations(|| mlp.forward(&params, &x, envs, &mut tape, threads));
         }
         assert_eq!(
             during,
             8 * gemm_share,
-            "8 rollout steps, {threads} threads: {during} allocations, gemm's share {gemm_share} per step"
+            "8 rollout steps, {threads} threads, {precision:?}: {during} allocations, gemm's share {gemm_share} per step"
         );
     }
 }

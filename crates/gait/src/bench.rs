@@ -704,21 +704,28 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
 struct LearnRow {
     network: String,
     threads: usize,
+    /// gait's matrix products: `f32` or `bf16` (AMX, f32 accumulation).
+    precision: &'static str,
     samples: usize,
     epochs: usize,
     mini_batches: usize,
     learn_iteration_s: f64,
     inference_4096_ms: f64,
+    /// PyTorch in f32, and under bf16 autocast, on the same work.
     torch_learn_iteration_s: Option<f64>,
+    torch_bf16_learn_iteration_s: Option<f64>,
     torch_inference_4096_ms: Option<f64>,
-    /// PyTorch's time over gait's for the learning iteration (> 1: gait is faster).
+    /// PyTorch f32's time over gait's for the learning iteration (> 1: gait is faster).
     ratio_vs_pytorch: Option<f64>,
+    /// PyTorch bf16 autocast's time over gait's.
+    ratio_vs_pytorch_bf16: Option<f64>,
     /// The matrix products' flops (6 per weight per sample per epoch:
     /// forward, and the input and weight gradients) over the time.
     gflop_per_s: f64,
     torch_gflop_per_s: Option<f64>,
-    /// `gflop_per_s` over the f32 peak of `threads` cores.
-    f32_peak_fraction: Option<f64>,
+    /// `gflop_per_s` over the peak of `threads` cores in this row's
+    /// precision (f32 FMA units, or AMX tiles for bf16).
+    peak_fraction: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -771,6 +778,10 @@ impl CpuPeak {
     pub fn f32_gflops(&self) -> Option<f64> {
         self.ghz.map(|g| g * self.f32_flop_per_cycle)
     }
+    /// bf16 GFLOP/s of one core's AMX tiles.
+    pub fn amx_gflops(&self) -> Option<f64> {
+        Some(self.ghz? * self.amx_bf16_flop_per_cycle?)
+    }
     pub fn describe(&self) -> String {
         match self.ghz {
             None => "CPU clock unknown: no peak".into(),
@@ -820,12 +831,13 @@ fn run_torch(args: &[String]) -> std::result::Result<serde_json::Value, String> 
     serde_json::from_str(text.lines().last().unwrap_or("")).map_err(|e| e.to_string())
 }
 
-/// One learning iteration of the seed's PPO settings (or one 51,200-sample
-/// mini-batch step with `quick`), on synthetic rollouts of 48 observations
-/// and 12 actions, against PyTorch doing the same work.
-/// The learner's PPO iteration and rollout inference against PyTorch's, for
-/// two networks at 1 and 2 threads.
+/// The learner's PPO iteration and rollout inference against PyTorch's
+/// (f32, and bf16 autocast), for two networks at 1 and 2 threads, in f32
+/// and, where the CPU has AMX, in bf16: one learning iteration of the seed's
+/// PPO settings (or, with `quick`, one 51,200-sample mini-batch step) on
+/// synthetic rollouts of 48 observations and 12 actions.
 pub fn learn(quick: bool, json: bool) -> Result<String> {
+    use gait_learner::nn::Precision;
     use gait_learner::PpoConfig;
     let (obs, actions, envs) = (48, 12, 4096);
     let networks: [(&str, Vec<usize>); 2] = [
@@ -837,27 +849,18 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     // With `quick` one epoch of 4 mini-batches is timed and a single
     // mini-batch's share reported.
     let per = if quick { minibatches as f64 } else { 1.0 };
-    let progress = progress_bar(4, "bench learn", "");
+    let precisions: Vec<Precision> = if gait_learner::bf16::amx_available() {
+        vec![Precision::F32, Precision::Bf16]
+    } else {
+        vec![Precision::F32]
+    };
+    let progress = progress_bar(4 * precisions.len() as u64, "bench learn", "");
     let cpu = CpuPeak::detect();
     let mut rows = Vec::new();
     let mut torch_error = None;
     for (name, hidden) in &networks {
         for threads in [1, 2] {
-            progress.set_message(format!("{name}, {threads} threads"));
-            let cfg = PpoConfig {
-                actor_hidden: hidden.clone(),
-                critic_hidden: hidden.clone(),
-                num_learning_epochs: epochs,
-                num_mini_batches: minibatches,
-                steps_per_env: steps,
-                threads,
-                ..PpoConfig::preset("seed").expect("seed preset")
-            };
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()?;
-            let (learn, infer_s) = pool.install(|| time_learner(cfg, obs, actions, envs));
-            let learn_s = learn / per;
+            progress.set_message(format!("{name}, {threads} threads, PyTorch"));
             let torch = run_torch(&[
                 obs.to_string(),
                 actions.to_string(),
@@ -872,42 +875,67 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
                 envs.to_string(),
                 threads.to_string(),
             ]);
-            let (torch_learn, torch_infer) = match &torch {
-                Ok(t) => (
-                    t["learn_iteration_s"].as_f64().map(|x| x / per),
-                    t["inference_s"].as_f64(),
-                ),
-                Err(e) => {
-                    torch_error = Some(e.clone());
-                    (None, None)
-                }
-            };
-            let row_samples = if quick {
-                samples / minibatches
-            } else {
-                samples
-            };
-            // Actor and critic (the critic here sees the same observations).
-            let weights = mlp_weights(obs, hidden, actions) + mlp_weights(obs, hidden, 1);
-            let gflop = 6.0 * (weights * row_samples * epochs) as f64 / 1e9;
-            rows.push(LearnRow {
-                network: name.to_string(),
-                threads,
-                samples: row_samples,
-                epochs,
-                mini_batches: if quick { 1 } else { minibatches },
-                learn_iteration_s: learn_s,
-                inference_4096_ms: infer_s * 1e3,
-                torch_learn_iteration_s: torch_learn,
-                torch_inference_4096_ms: torch_infer.map(|x| x * 1e3),
-                ratio_vs_pytorch: torch_learn.map(|t| t / learn_s),
-                gflop_per_s: gflop / learn_s,
-                torch_gflop_per_s: torch_learn.map(|t| gflop / t),
-                f32_peak_fraction: cpu
-                    .f32_gflops()
-                    .map(|p| gflop / learn_s / (p * threads as f64)),
-            });
-            progress.inc(1);
+            let field = |key: &str| torch.as_ref().ok().and_then(|t| t[key].as_f64());
+            let (torch_learn, torch_bf16, torch_infer) = (
+                field("learn_iteration_s").map(|x| x / per),
+                field("learn_iteration_bf16_s").map(|x| x / per),
+                field("inference_s"),
+            );
+            if let Err(e) = &torch {
+                torch_error = Some(e.clone());
+            }
+            for &precision in &precisions {
+                progress.set_message(format!("{name}, {threads} threads, {precision:?}"));
+                let cfg = PpoConfig {
+                    actor_hidden: hidden.clone(),
+                    critic_hidden: hidden.clone(),
+                    num_learning_epochs: epochs,
+                    num_mini_batches: minibatches,
+                    steps_per_env: steps,
+                    threads,
+                    precision,
+                    ..PpoConfig::preset("seed").expect("seed preset")
+                };
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()?;
+                let (learn, infer_s) = pool.install(|| time_learner(cfg, obs, actions, envs));
+                let learn_s = learn / per;
+                let row_samples = if quick {
+                    samples / minibatches
+                } else {
+                    samples
+                };
+                // Actor and critic (the critic here sees the same observations).
+                let weights = mlp_weights(obs, hidden, actions) + mlp_weights(obs, hidden, 1);
+                let gflop = 6.0 * (weights * row_samples * epochs) as f64 / 1e9;
+                let peak = match precision {
+                    Precision::F32 => cpu.f32_gflops(),
+                    Precision::Bf16 => cpu.amx_gflops(),
+                };
+                rows.push(LearnRow {
+                    network: name.to_string(),
+                    threads,
+                    precision: match precision {
+                        Precision::F32 => "f32",
+                        Precision::Bf16 => "bf16",
+                    },
+                    samples: row_samples,
+                    epochs,
+                    mini_batches: if quick { 1 } else { minibatches },
+                    learn_iteration_s: learn_s,
+                    inference_4096_ms: infer_s * 1e3,
+                    torch_learn_iteration_s: torch_learn,
+                    torch_bf16_learn_iteration_s: torch_bf16,
+                    torch_inference_4096_ms: torch_infer.map(|x| x * 1e3),
+                    ratio_vs_pytorch: torch_learn.map(|t| t / learn_s),
+                    ratio_vs_pytorch_bf16: torch_bf16.map(|t| t / learn_s),
+                    gflop_per_s: gflop / learn_s,
+                    torch_gflop_per_s: torch_learn.map(|t| gflop / t),
+                    peak_fraction: peak.map(|p| gflop / learn_s / (p * threads as f64)),
+                });
+                progress.inc(1);
+            }
         }
     }
     progress.finish_and_clear();
@@ -979,36 +1007,42 @@ fn learn_table(report: &LearnReport) -> Result<String> {
     writeln!(s, "{}", report.cpu.describe())?;
     writeln!(
         s,
-        "{:<20} {:>7} {:>9} {:>9} {:>9} {:>9} {:>12} {:>11} {:>7}",
+        "{:<20} {:>7} {:>5} {:>8} {:>8} {:>7} {:>9} {:>9} {:>10} {:>9} {:>9}",
         "network",
         "threads",
+        "prec",
         "learn s",
         "GFLOP/s",
         "% peak",
         "infer ms",
         "torch s",
-        "torch GF/s",
-        "ratio"
+        "torch bf16",
+        "× torch",
+        "× bf16"
     )?;
     for r in &report.rows {
         let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
         writeln!(
             s,
-            "{:<20} {:>7} {:>9.3} {:>9.1} {:>9} {:>9.2} {:>12} {:>11} {:>7}",
+            "{:<20} {:>7} {:>5} {:>8.3} {:>8.1} {:>7} {:>9.2} {:>9} {:>10} {:>9} {:>9}",
             r.network,
             r.threads,
+            r.precision,
             r.learn_iteration_s,
             r.gflop_per_s,
-            opt(r.f32_peak_fraction.map(|f| 100.0 * f), 1),
+            opt(r.peak_fraction.map(|f| 100.0 * f), 1),
             r.inference_4096_ms,
             opt(r.torch_learn_iteration_s, 3),
-            opt(r.torch_gflop_per_s, 1),
-            opt(r.ratio_vs_pytorch, 2)
+            opt(r.torch_bf16_learn_iteration_s, 3),
+            opt(r.ratio_vs_pytorch, 2),
+            opt(r.ratio_vs_pytorch_bf16, 2)
         )?;
     }
     writeln!(
         s,
-        "GFLOP/s: the matrix products' flops (6 per weight per sample per epoch) over the time; % peak: of the f32 peak of the threads' cores"
+        "GFLOP/s: the matrix products' flops (6 per weight per sample per epoch) over the time; \
+         % peak: of the threads' cores in the row's precision (f32: FMA units; bf16: AMX tiles); \
+         × torch, × bf16: PyTorch's time in f32 and under bf16 autocast over gait's"
     )?;
     if let Some(why) = &report.torch_not_measured {
         writeln!(s, "PyTorch: not measured: {why}")?;

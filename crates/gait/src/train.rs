@@ -800,6 +800,13 @@ impl Trainer {
                 },
             })?;
         }
+        if ppo.precision() != cfg.ppo.precision {
+            tracing::warn!(
+                "ppo.precision = {:?}, but this CPU has no AMX-BF16: the learner runs {:?}",
+                cfg.ppo.precision,
+                ppo.precision()
+            );
+        }
         env.reset_all();
         let log = TrainingLog::open(&run_dir)?;
         Ok(Self {
