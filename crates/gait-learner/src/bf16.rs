@@ -178,11 +178,17 @@ pub fn matmul(
 ) {
     PACK_B.with_borrow_mut(|b| {
         b.pack(rhs, k, n);
-        matmul_packed(m, dst, dst_rs, accumulate, lhs, b, threads);
+        matmul_packed(m, dst, dst_rs, accumulate, lhs, b, None, threads);
     });
 }
 
-/// [`matmul`] by a right factor packed before (its k × n).
+/// What a product does to each piece of an output row once it is final:
+/// `(first column, the row's values from there)`, while they are in cache
+/// (a layer's bias and activation).
+pub type Epilogue<'a> = &'a (dyn Fn(usize, &mut [f32]) + Sync);
+
+/// [`matmul`] by a right factor packed before (its k × n), then `epilogue`.
+#[allow(clippy::too_many_arguments)]
 pub fn matmul_packed(
     m: usize,
     dst: &mut [f32],
@@ -190,6 +196,7 @@ pub fn matmul_packed(
     accumulate: bool,
     lhs: View<'_>,
     rhs: &PackedB,
+    epilogue: Option<Epilogue<'_>>,
     threads: usize,
 ) {
     assert!(amx_available(), "AMX-BF16 is not available");
@@ -199,9 +206,13 @@ pub fn matmul_packed(
     }
     assert!(dst.len() > (m - 1) * dst_rs + n - 1);
     if k == 0 {
-        if !accumulate {
-            for i in 0..m {
-                dst[i * dst_rs..i * dst_rs + n].fill(0.0);
+        for i in 0..m {
+            let row = &mut dst[i * dst_rs..i * dst_rs + n];
+            if !accumulate {
+                row.fill(0.0);
+            }
+            if let Some(f) = epilogue {
+                f(0, row);
             }
         }
         return;
@@ -214,6 +225,7 @@ pub fn matmul_packed(
         let kc = KC.min(k - k0);
         let kb = kc.div_ceil(32);
         let (b, add) = (rhs.chunk(k0), accumulate || k0 > 0);
+        let last = (k0 + kc == k).then_some(epilogue).flatten();
         // One 32-row panel of the product, for this chunk of the inner dimension.
         let panel = |p: usize| {
             PACK_A.with_borrow_mut(|a| {
@@ -238,6 +250,9 @@ pub fn matmul_packed(
                             }
                         } else {
                             out.copy_from_slice(src);
+                        }
+                        if let Some(f) = last {
+                            f(jb * 32, out);
                         }
                     }
                 }

@@ -197,7 +197,8 @@ pub enum Precision {
 }
 
 /// `dst (m×n, row-major with row stride dst_rs) = [dst +] lhs · rhs` in
-/// `precision`; `packed`: `rhs` packed before, for bf16.
+/// `precision`; `packed`: `rhs` packed before, for bf16, which then also
+/// runs `epilogue` on the output as it is made (true when it did).
 #[allow(clippy::too_many_arguments)]
 fn product(
     precision: Precision,
@@ -208,8 +209,9 @@ fn product(
     lhs: (&[f32], (usize, usize)),
     rhs: (&[f32], (usize, usize)),
     packed: Option<&crate::bf16::PackedB>,
+    epilogue: Option<crate::bf16::Epilogue<'_>>,
     threads: usize,
-) {
+) -> bool {
     if precision == Precision::Bf16 && fills_tiles(m, n, k) {
         use crate::bf16::View;
         let (l, r) = (
@@ -225,10 +227,14 @@ fn product(
             },
         );
         match packed {
-            Some(b) => crate::bf16::matmul_packed(m, dst, dst_rs, accumulate, l, b, threads),
+            Some(b) => {
+                crate::bf16::matmul_packed(m, dst, dst_rs, accumulate, l, b, epilogue, threads);
+                return epilogue.is_some();
+            }
             None => crate::bf16::matmul(m, n, k, dst, dst_rs, accumulate, l, r, threads),
         }
     } else {
+        let (l, r) = (lhs, rhs);
         matmul(
             m,
             n,
@@ -236,13 +242,14 @@ fn product(
             dst,
             (dst_rs, 1),
             accumulate,
-            lhs.0,
-            lhs.1,
-            rhs.0,
-            rhs.1,
+            l.0,
+            l.1,
+            r.0,
+            r.1,
             threads,
         );
     }
+    false
 }
 
 /// Whether an m × n × k product goes to AMX in bf16: it fills whole tiles.
@@ -394,9 +401,20 @@ impl Mlp {
             let (below, rest) = tape.a.split_at_mut(l);
             let out = &mut rest[0];
             out.resize(batch * n_out, 0.0);
-            // a = x Wᵀ, then, row by row on every thread, a = act(a + bias).
+            // a = x Wᵀ, then, row by row on every thread, a = act(a + bias):
+            // on each piece of the product as it is made, where bf16 can.
             let x: &[f32] = if l == 0 { input } else { &below[l - 1] };
-            product(
+            let bias = &params[b..b + n_out];
+            let act = (l + 1 < layers).then_some(self.activation);
+            let finish = |j0: usize, row: &mut [f32]| {
+                for (x, b) in row.iter_mut().zip(&bias[j0..]) {
+                    *x += b;
+                }
+                if let Some(act) = act {
+                    act.apply_in_place(row);
+                }
+            };
+            let finished = product(
                 precision,
                 (batch, n_out, n_in),
                 out,
@@ -405,21 +423,18 @@ impl Mlp {
                 (x, (n_in, 1)),
                 (&params[w..b], (1, n_in)),
                 packed.map(|p| &p.forward[l]),
+                Some(&finish),
                 threads,
             );
-            let bias = &params[b..b + n_out];
-            let act = (l + 1 < layers).then_some(self.activation);
+            if finished {
+                continue;
+            }
             let view = Shared::new(out);
             for_row_blocks(threads, batch, |first, rows, _| {
                 // SAFETY: row blocks are disjoint.
                 let block = unsafe { view.range(first * n_out, rows * n_out) };
                 for row in block.chunks_mut(n_out) {
-                    for (x, b) in row.iter_mut().zip(bias) {
-                        *x += b;
-                    }
-                    if let Some(act) = act {
-                        act.apply_in_place(row);
-                    }
+                    finish(0, row);
                 }
             });
         }
@@ -515,6 +530,7 @@ impl Mlp {
                 (dz_l, (1, n_out)),
                 (x, (n_in, 1)),
                 None,
+                None,
                 threads,
             );
             // dL/da of the layer below = dZ W
@@ -530,6 +546,7 @@ impl Mlp {
                     (dz_l, (n_out, 1)),
                     (&params[w..b], (n_in, 1)),
                     packed.map(|p| &p.backward[l]),
+                    None,
                     threads,
                 );
             }
@@ -668,6 +685,24 @@ mod tests {
         };
         let (out32, g32) = run(Precision::F32);
         let (out16, g16) = run(Precision::Bf16);
+        // With the weights packed once (the bias and activation then run on
+        // each piece of the product as it is made): the same numbers.
+        let mut packed = PackedWeights::default();
+        mlp.pack_weights(&params, &mut packed);
+        let mut tape = Tape::with_precision(Precision::Bf16);
+        mlp.forward_packed(&params, Some(&packed), &input, batch, &mut tape, 1);
+        assert_eq!(tape.output(), &out16[..], "packed forward");
+        let mut grads = vec![0.0; params.len()];
+        mlp.backward_packed(
+            &params,
+            Some(&packed),
+            &input,
+            &mut tape,
+            &upstream,
+            &mut grads,
+            1,
+        );
+        assert_eq!(grads, g16, "packed backward");
         let relative = |a: &[f32], b: &[f32]| {
             let d: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum();
             let n: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
