@@ -39,8 +39,9 @@ fn mujoco_available() -> bool {
 }
 
 /// A policy whose actions are all zero (zero weights): PD holds the default
-/// pose. Its task (the seed's) has one history frame, so the contract's
-/// `steps_ago` blocks go through the tool too.
+/// pose. Its task (the seed's) has one history frame and reads the base
+/// velocity, so the contract's `steps_ago` blocks and its `base_lin_vel`
+/// block go through the tool too.
 fn standing_policy(dir: &Path) -> PathBuf {
     let checkpoint = dir.join("model_1.safetensors");
     let cfg = PpoConfig {
@@ -50,7 +51,8 @@ fn standing_policy(dir: &Path) -> PathBuf {
     };
     let mut task = gait_env::EnvConfig::preset("seed").unwrap();
     task.observation.history_steps = 1;
-    let mut ppo = Ppo::new(48 + 42, 12, 1, cfg);
+    task.observation.base_lin_vel = true;
+    let mut ppo = Ppo::new(48 + 42 + 3, 12, 1, cfg);
     ppo.ac.params.iter_mut().for_each(|p| *p = 0.0);
     let extra = [("env_config".to_string(), task.to_toml())].into();
     ppo.save_checkpoint(&checkpoint, 1, &extra).unwrap();
