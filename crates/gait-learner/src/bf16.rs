@@ -160,7 +160,8 @@ impl PackedB {
 }
 
 /// `dst (m×n, row stride dst_rs) = [dst +] lhs (m×k) · rhs (k×n)` in bf16
-/// with f32 accumulation, on `threads` threads (over 32-row panels).
+/// with f32 accumulation, on `threads` threads (over 32-row panels), then
+/// `epilogue` ([`Epilogue`]).
 ///
 /// # Panics
 /// If AMX is not available ([`amx_available`]) or a view is too short.
@@ -174,11 +175,12 @@ pub fn matmul(
     accumulate: bool,
     lhs: View<'_>,
     rhs: View<'_>,
+    epilogue: Option<Epilogue<'_>>,
     threads: usize,
 ) {
     PACK_B.with_borrow_mut(|b| {
         b.pack(rhs, k, n);
-        matmul_packed(m, dst, dst_rs, accumulate, lhs, b, None, threads);
+        matmul_packed(m, dst, dst_rs, accumulate, lhs, b, epilogue, threads);
     });
 }
 
@@ -562,7 +564,7 @@ mod tests {
                 )
             };
             let mut dst = init.clone();
-            matmul(m, n, k, &mut dst, n, accumulate, lhs, rhs, threads);
+            matmul(m, n, k, &mut dst, n, accumulate, lhs, rhs, None, threads);
             let r = |x: f32| from_bf16(to_bf16(x)) as f64;
             let mut worst = 0.0f64;
             for i in 0..m {

@@ -197,8 +197,8 @@ pub enum Precision {
 }
 
 /// `dst (m×n, row-major with row stride dst_rs) = [dst +] lhs · rhs` in
-/// `precision`; `packed`: `rhs` packed before, for bf16, which then also
-/// runs `epilogue` on the output as it is made (true when it did).
+/// `precision`; `packed`: `rhs` packed before, for bf16, which also runs
+/// `epilogue` on the output as it is made (true when it did).
 #[allow(clippy::too_many_arguments)]
 fn product(
     precision: Precision,
@@ -228,11 +228,11 @@ fn product(
         );
         match packed {
             Some(b) => {
-                crate::bf16::matmul_packed(m, dst, dst_rs, accumulate, l, b, epilogue, threads);
-                return epilogue.is_some();
+                crate::bf16::matmul_packed(m, dst, dst_rs, accumulate, l, b, epilogue, threads)
             }
-            None => crate::bf16::matmul(m, n, k, dst, dst_rs, accumulate, l, r, threads),
+            None => crate::bf16::matmul(m, n, k, dst, dst_rs, accumulate, l, r, epilogue, threads),
         }
+        return epilogue.is_some();
     } else {
         let (l, r) = (lhs, rhs);
         matmul(

@@ -1055,6 +1055,8 @@ struct TrainRow {
     preset: String,
     /// Threads of the rollout and of the learner.
     threads: usize,
+    /// The learner's matrix products (`ppo.precision`).
+    precision: &'static str,
     envs: usize,
     steps_per_env: usize,
     network: String,
@@ -1085,20 +1087,34 @@ pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String>
     const GENESIS: f64 = 1170.0;
     let model = gait_model::builtin::go2();
     let mut rows: Vec<TrainRow> = Vec::new();
-    let runs = 2 * threads.len();
+    use gait_learner::nn::Precision;
+    // Each preset as it is (f32), and with bf16 products where AMX is.
+    let mut precisions = vec![Precision::F32];
+    if gait_learner::bf16::amx_available() {
+        precisions.push(Precision::Bf16);
+    }
+    let runs = 2 * threads.len() * precisions.len();
     let progress = progress_bar(
         (runs * (iterations + 1)) as u64,
         "bench train",
         "iterations ",
     );
-    for (preset, t) in ["cpu", "seed"]
-        .into_iter()
-        .flat_map(|p| threads.iter().map(move |&t| (p, t)))
-    {
-        progress.set_message(format!("{preset}, {t} thread(s)"));
+    let cases = ["cpu", "seed"].into_iter().flat_map(|p| {
+        let precisions = &precisions;
+        threads
+            .iter()
+            .flat_map(move |&t| precisions.iter().map(move |&q| (p, t, q)))
+    });
+    for (preset, t, precision) in cases {
+        let precision_name = match precision {
+            Precision::F32 => "f32",
+            Precision::Bf16 => "bf16",
+        };
+        progress.set_message(format!("{preset}, {t} thread(s), {precision_name}"));
         let mut cfg = crate::train::TrainConfig::preset(preset)?;
         cfg.env.threads = t;
         cfg.ppo.threads = t;
+        cfg.ppo.precision = precision;
         let network = cfg
             .ppo
             .actor_hidden
@@ -1124,11 +1140,12 @@ pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String>
         let (fps, c, l) = samples[samples.len() / 2];
         let first = rows
             .iter()
-            .find(|r| r.preset == preset)
+            .find(|r| r.preset == preset && r.precision == precision_name)
             .map_or(fps, |r| r.steps_per_s);
         rows.push(TrainRow {
             preset: preset.into(),
             threads: t,
+            precision: precision_name,
             scaling: fps / first,
             envs: cfg.env.num_envs,
             steps_per_env: cfg.ppo.steps_per_env,
@@ -1153,9 +1170,10 @@ pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String>
     writeln!(s, "gait train throughput ({})", report.what)?;
     writeln!(
         s,
-        "{:<6} {:>7} {:>6} {:>6} {:>12} {:>12} {:>10} {:>10} {:>8} {:>14}",
+        "{:<6} {:>7} {:>5} {:>6} {:>6} {:>12} {:>12} {:>10} {:>10} {:>8} {:>14}",
         "preset",
         "threads",
+        "prec",
         "envs",
         "steps",
         "network",
@@ -1168,9 +1186,10 @@ pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String>
     for r in &report.rows {
         writeln!(
             s,
-            "{:<6} {:>7} {:>6} {:>6} {:>12} {:>12.0} {:>10.3} {:>10.3} {:>7.2}× {:>14.1}",
+            "{:<6} {:>7} {:>5} {:>6} {:>6} {:>12} {:>12.0} {:>10.3} {:>10.3} {:>7.2}× {:>14.1}",
             r.preset,
             r.threads,
+            r.precision,
             r.envs,
             r.steps_per_env,
             r.network,
@@ -1183,7 +1202,8 @@ pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String>
     }
     writeln!(
         s,
-        "scaling: steps/s over the preset's at {} thread(s), the rollout and the learner both on the threads given.",
+        "scaling: steps/s over the preset's (in the same precision) at {} thread(s), the rollout and the learner \
+         both on the threads given; prec: the learner's matrix products (bf16: on AMX, f32 accumulation).",
         threads.first().copied().unwrap_or(1)
     )?;
     writeln!(
