@@ -6,8 +6,8 @@
 //!
 //! Written by hand because no Rust crate offers AMX: `gemm` has f32, f64
 //! and f16 kernels only, and the AMX intrinsics are not stable in Rust, so
-//! the four instructions used (`ldtilecfg`, `tileloadd`, `tdpbf16ps`,
-//! `tilestored`) are inline assembly.
+//! the tile instructions (`ldtilecfg`, `tilezero`, `tileloadd`,
+//! `tdpbf16ps`, `tilestored`, `tilerelease`) are inline assembly.
 //!
 //! The kernel computes a 32 × 32 block of the product in four 16 × 16 f32
 //! tiles from two 16 × 32 bf16 tiles of the left factor and two of the
