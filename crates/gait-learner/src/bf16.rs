@@ -352,6 +352,26 @@ fn pack_b(dst: &mut [u16], rhs: View<'_>, k0: usize, kc: usize, n: usize) {
     let (kb, col_blocks) = (kc.div_ceil(32), n.div_ceil(32));
     let words: &mut [u32] = as_words(&mut dst[..col_blocks * kb * 2 * TILE_U16]);
     words.fill(0);
+    if rhs.rs == 1 && rhs.cs != 1 {
+        // A transposed source (a weight matrix W for x Wᵀ): column j of the
+        // factor is row j of W, so read each such row from start to end,
+        // its pairs rounded together, and store each pair to its tile row.
+        let pairs = kc / 2;
+        for j in 0..n {
+            let (jb, half, jj) = (j / 32, (j % 32) / 16, j % 16);
+            let row = &rhs.data[j * rhs.cs + k0..j * rhs.cs + k0 + kc];
+            let base = (jb * kb * 2 + half) * (TILE_U16 / 2) + jj;
+            for (pair, xy) in row.chunks_exact(2).enumerate() {
+                let (t, p) = (pair / 16, pair % 16);
+                words[base + t * TILE_U16 + p * 16] = (round_high(xy[0]) >> 16) | round_high(xy[1]);
+            }
+            if kc % 2 == 1 {
+                let (t, p) = (pairs / 16, pairs % 16);
+                words[base + t * TILE_U16 + p * 16] = round_high(row[kc - 1]) >> 16;
+            }
+        }
+        return;
+    }
     for pair in 0..kc.div_ceil(2) {
         let (t, p) = (pair / 16, pair % 16);
         let (even, odd) = (k0 + 2 * pair, k0 + 2 * pair + 1);
@@ -529,6 +549,8 @@ mod tests {
             (17, 13, 5, false, false, 1),
             (32, 32, 32, false, true, 1),
             (70, 45, 100, true, false, 2),
+            (40, 20, 33, true, false, 1),
+            (64, 17, 1027, true, true, 1),
             (33, 300, 1100, false, true, 2),
             (256, 48, 1300, true, true, 1),
         ] {
