@@ -414,6 +414,15 @@ impl TrainConfig {
         // by 250 and reached terrain level 3.1 by 460; four without it
         // (rough3–6) stood still in eval at 250–850.
         c.env.commands.curriculum = true;
+        // The base's velocity in the policy's observation, as legged_gym's
+        // and Isaac Lab's rough policies read it (on the robot it comes
+        // from the state estimator). Without it the policy cannot tell the
+        // joint damping it meets (0–2.5 in training) and learns one gait
+        // for the middle: rough7 overshot 1.8× at the nominal 0 and
+        // undershot at 2.5. With it rough8 tracked 0.5 m/s at 0.53 (flat
+        // error 0.141 m/s against 0.557) and crossed 10 cm stairs up every
+        // time (rough7: 3 %).
+        c.env.observation.base_lin_vel = true;
         c.run.iterations = 1500;
         Ok(c)
     }

@@ -26,6 +26,24 @@ fn describe_shows_the_scan_and_the_ground() {
     assert!(text.contains("observation (235 numbers"), "{text}");
     assert!(text.contains("48..235"), "{text}");
     assert!(text.contains("17 × 11 points over 1.6 × 1 m"), "{text}");
+    // With the base velocity, it comes before the scan.
+    let with_velocity = gait(&[
+        "env",
+        "--describe",
+        "--set",
+        "ground.kind=\"terrain\"",
+        "--set",
+        "observation.height_scan=\"actor\"",
+        "--set",
+        "observation.base_lin_vel=true",
+    ]);
+    let v = String::from_utf8_lossy(&with_velocity.stdout);
+    assert!(v.contains("observation (238 numbers"), "{v}");
+    assert!(
+        v.contains("48..51") && v.contains("base linear velocity"),
+        "{v}"
+    );
+    assert!(v.contains("51..238"), "{v}");
     assert!(
         text.contains("ground: terrain, 10 levels × 20 columns of 8 m tiles"),
         "{text}"
