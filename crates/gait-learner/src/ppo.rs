@@ -1390,15 +1390,27 @@ impl MiniBatch {
     }
 
     fn gather(&mut self, p: &Ppo, indices: &[usize]) {
+        use rayon::prelude::*;
         let (no, na, ce) = (p.ac.num_obs(), p.ac.num_actions(), p.ac.critic_extra());
         self.size = indices.len();
+        // The observation rows, the bulk of the copying, on every thread
+        // (a copy: the same numbers whatever the split).
+        self.obs[..indices.len() * no]
+            .par_chunks_mut(no)
+            .zip(indices.par_iter())
+            .with_min_len(256)
+            .for_each(|(row, &i)| row.copy_from_slice(&p.obs[i * no..(i + 1) * no]));
+        if ce > 0 {
+            self.critic_obs[..indices.len() * (no + ce)]
+                .par_chunks_mut(no + ce)
+                .zip(indices.par_iter())
+                .with_min_len(256)
+                .for_each(|(row, &i)| {
+                    row[..no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
+                    row[no..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
+                });
+        }
         for (k, &i) in indices.iter().enumerate() {
-            self.obs[k * no..(k + 1) * no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
-            if ce > 0 {
-                let row = &mut self.critic_obs[k * (no + ce)..(k + 1) * (no + ce)];
-                row[..no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
-                row[no..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
-            }
             self.actions[k * na..(k + 1) * na].copy_from_slice(&p.actions[i * na..(i + 1) * na]);
             self.mus[k * na..(k + 1) * na].copy_from_slice(&p.mus[i * na..(i + 1) * na]);
             self.sigmas[k * na..(k + 1) * na].copy_from_slice(&p.sigmas[i * na..(i + 1) * na]);
