@@ -98,13 +98,16 @@ pub fn from_bf16(x: u16) -> f32 {
     f32::from_bits((x as u32) << 16)
 }
 
-// Per-thread packing buffers (grown, never shrunk: no allocation once
-// warm): the left factor's panels, and the right factor of a product that
-// brings none packed.
+// The right factor of a product that brings none packed, per thread
+// (grown, never shrunk: no allocation once warm). The left factor's panels
+// are packed on the stack ([`A_PACK`]), so that pool threads allocate nothing.
 thread_local! {
-    static PACK_A: RefCell<Vec<u16>> = const { RefCell::new(Vec::new()) };
     static PACK_B: RefCell<PackedB> = const { RefCell::new(PackedB::new()) };
 }
+
+/// bf16 numbers of one 32-row panel of the left factor over `KC` of the
+/// inner dimension (32 KB).
+const A_PACK: usize = KC / 32 * 2 * TILE_U16;
 
 /// A strided f32 matrix view: element (i, j) at `i · rs + j · cs`.
 #[derive(Clone, Copy)]
@@ -229,44 +232,51 @@ pub fn matmul_packed(
         let (b, add) = (rhs.chunk(k0), accumulate || k0 > 0);
         let last = (k0 + kc == k).then_some(epilogue).flatten();
         // One 32-row panel of the product, for this chunk of the inner dimension.
-        let panel = |p: usize| {
-            PACK_A.with_borrow_mut(|a| {
-                a.resize(kb * 2 * TILE_U16, 0);
-                pack_a(a, lhs, p * 32, m, k0, kc);
-                let mut c = CBlock([0.0; 1024]);
-                // SAFETY: AMX is available (asserted on entry).
-                unsafe { configure_tiles() };
-                for jb in 0..col_blocks {
-                    let bp = &b[jb * kb * 2 * TILE_U16..(jb + 1) * kb * 2 * TILE_U16];
-                    // SAFETY: both packs hold kb pairs of whole tiles.
-                    unsafe { kernel(a.as_ptr(), bp.as_ptr(), kb, &mut c) };
-                    let (rows, cols) = ((m - p * 32).min(32), (n - jb * 32).min(32));
-                    for r in 0..rows {
-                        let at = (p * 32 + r) * dst_rs + jb * 32;
-                        // SAFETY: panels write disjoint rows, in bounds (asserted above).
-                        let out = unsafe { dst_view.range(at, cols) };
-                        let src = &c.0[r * 32..r * 32 + cols];
-                        if add {
-                            for (o, s) in out.iter_mut().zip(src) {
-                                *o += s;
-                            }
-                        } else {
-                            out.copy_from_slice(src);
+        let panel = |p: usize, a: &mut [u16; A_PACK]| {
+            pack_a(a, lhs, p * 32, m, k0, kc);
+            let mut c = CBlock([0.0; 1024]);
+            // SAFETY: AMX is available (asserted on entry).
+            unsafe { configure_tiles() };
+            for jb in 0..col_blocks {
+                let bp = &b[jb * kb * 2 * TILE_U16..(jb + 1) * kb * 2 * TILE_U16];
+                // SAFETY: both packs hold kb pairs of whole tiles.
+                unsafe { kernel(a.as_ptr(), bp.as_ptr(), kb, &mut c) };
+                let (rows, cols) = ((m - p * 32).min(32), (n - jb * 32).min(32));
+                for r in 0..rows {
+                    let at = (p * 32 + r) * dst_rs + jb * 32;
+                    // SAFETY: panels write disjoint rows, in bounds (asserted above).
+                    let out = unsafe { dst_view.range(at, cols) };
+                    let src = &c.0[r * 32..r * 32 + cols];
+                    if add {
+                        for (o, s) in out.iter_mut().zip(src) {
+                            *o += s;
                         }
-                        if let Some(f) = last {
-                            f(jb * 32, out);
-                        }
+                    } else {
+                        out.copy_from_slice(src);
+                    }
+                    if let Some(f) = last {
+                        f(jb * 32, out);
                     }
                 }
-                // SAFETY: configured above.
-                unsafe { release_tiles() };
-            })
+            }
+            // SAFETY: configured above.
+            unsafe { release_tiles() };
         };
-        if threads > 1 && panels > 1 {
+        // Panels in one contiguous group per thread, each with its pack on
+        // the stack (the numbers do not depend on the grouping).
+        let groups = threads.clamp(1, panels);
+        let per = panels.div_ceil(groups);
+        let group = |g: usize| {
+            let mut a = [0u16; A_PACK];
+            for p in g * per..((g + 1) * per).min(panels) {
+                panel(p, &mut a);
+            }
+        };
+        if groups > 1 {
             use rayon::prelude::*;
-            (0..panels).into_par_iter().for_each(panel);
+            (0..groups).into_par_iter().for_each(group);
         } else {
-            (0..panels).for_each(panel);
+            group(0);
         }
         k0 += kc;
     }

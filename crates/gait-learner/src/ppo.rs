@@ -829,10 +829,15 @@ impl Ppo {
                 packed: bf16.then_some(&self.packed),
             };
             let size = mb.size;
-            self.shards[..shards]
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(k, sh)| shard_step(&input, k * per..((k + 1) * per).min(size), sh));
+            if shards > 1 {
+                self.shards[..shards]
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(k, sh)| shard_step(&input, k * per..((k + 1) * per).min(size), sh));
+            } else {
+                // One shard (bf16 on one thread): on this thread, no pool.
+                shard_step(&input, 0..size, &mut self.shards[0]);
+            }
         }
         // The shards' sums, in shard order.
         let used = &self.shards[..shards];
@@ -1393,22 +1398,32 @@ impl MiniBatch {
         use rayon::prelude::*;
         let (no, na, ce) = (p.ac.num_obs(), p.ac.num_actions(), p.ac.critic_extra());
         self.size = indices.len();
-        // The observation rows, the bulk of the copying, on every thread
-        // (a copy: the same numbers whatever the split).
-        self.obs[..indices.len() * no]
-            .par_chunks_mut(no)
-            .zip(indices.par_iter())
-            .with_min_len(256)
-            .for_each(|(row, &i)| row.copy_from_slice(&p.obs[i * no..(i + 1) * no]));
-        if ce > 0 {
-            self.critic_obs[..indices.len() * (no + ce)]
+        // The observation rows, the bulk of the copying, on the learner's
+        // threads (a copy: the same numbers whatever the split).
+        let obs_row = |(row, &i): (&mut [f32], &usize)| {
+            row.copy_from_slice(&p.obs[i * no..(i + 1) * no]);
+        };
+        let critic_row = |(row, &i): (&mut [f32], &usize)| {
+            row[..no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
+            row[no..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
+        };
+        let (obs, critic) = (
+            &mut self.obs[..indices.len() * no],
+            &mut self.critic_obs[..if ce > 0 { indices.len() * (no + ce) } else { 0 }],
+        );
+        if p.threads > 1 {
+            obs.par_chunks_mut(no)
+                .zip(indices.par_iter())
+                .with_min_len(256)
+                .for_each(obs_row);
+            critic
                 .par_chunks_mut(no + ce)
                 .zip(indices.par_iter())
                 .with_min_len(256)
-                .for_each(|(row, &i)| {
-                    row[..no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
-                    row[no..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
-                });
+                .for_each(critic_row);
+        } else {
+            obs.chunks_mut(no).zip(indices).for_each(obs_row);
+            critic.chunks_mut(no + ce).zip(indices).for_each(critic_row);
         }
         for (k, &i) in indices.iter().enumerate() {
             self.actions[k * na..(k + 1) * na].copy_from_slice(&p.actions[i * na..(i + 1) * na]);

@@ -39,6 +39,10 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn a_rollout_step_allocates_nothing() {
+    // Start rayon's pool and every one of its threads now: a thread still
+    // starting up (allocating its own state) during a counted window would
+    // be counted against the rollout.
+    rayon::broadcast(|_| ());
     let (obs, actions, envs, extra) = (10, 3, 64, 4);
     // bf16 where AMX is (its 32 → 16 layer multiplies on tiles, from packs
     // kept per thread).
