@@ -344,25 +344,25 @@ impl Mlp {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
             let (w, b) = self.layout(l);
             let data = &params[w..b];
-            // Forward: x Wᵀ, Wᵀ being n_in × n_out. Input gradients: dZ W.
-            packed.forward[l].pack(
-                View {
+            // Forward: x Wᵀ, Wᵀ being n_in × n_out. Input gradients: dZ W
+            // (none for the first layer). Only what goes to the tiles: a
+            // product that does not fill them never reads its pack.
+            if fills_tiles(32, n_out, n_in) {
+                let view = View {
                     data,
                     rs: 1,
                     cs: n_in,
-                },
-                n_in,
-                n_out,
-            );
-            packed.backward[l].pack(
-                View {
+                };
+                packed.forward[l].pack(view, n_in, n_out);
+            }
+            if l > 0 && fills_tiles(32, n_in, n_out) {
+                let view = View {
                     data,
                     rs: n_in,
                     cs: 1,
-                },
-                n_out,
-                n_in,
-            );
+                };
+                packed.backward[l].pack(view, n_out, n_in);
+            }
         }
     }
 
@@ -561,10 +561,6 @@ impl Tape {
             precision,
             ..Self::default()
         }
-    }
-
-    pub fn precision(&self) -> Precision {
-        self.precision
     }
 
     pub fn output(&self) -> &[f32] {

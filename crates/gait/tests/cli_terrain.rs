@@ -9,14 +9,20 @@ use common::gait;
 
 #[test]
 fn describe_shows_the_scan_and_the_ground() {
-    let out = gait(&[
-        "env",
-        "--describe",
-        "--set",
-        "ground.kind=\"terrain\"",
-        "--set",
-        "observation.height_scan=\"actor\"",
-    ]);
+    // `gait env --describe` on terrain with the scan to the actor, and `extra` settings.
+    let describe = |extra: &[&str]| {
+        let mut args = vec![
+            "env",
+            "--describe",
+            "--set",
+            "ground.kind=\"terrain\"",
+            "--set",
+            "observation.height_scan=\"actor\"",
+        ];
+        args.extend(extra);
+        gait(&args)
+    };
+    let out = describe(&[]);
     assert!(
         out.status.success(),
         "{}",
@@ -27,16 +33,7 @@ fn describe_shows_the_scan_and_the_ground() {
     assert!(text.contains("48..235"), "{text}");
     assert!(text.contains("17 × 11 points over 1.6 × 1 m"), "{text}");
     // With the base velocity, it comes before the scan.
-    let with_velocity = gait(&[
-        "env",
-        "--describe",
-        "--set",
-        "ground.kind=\"terrain\"",
-        "--set",
-        "observation.height_scan=\"actor\"",
-        "--set",
-        "observation.base_lin_vel=true",
-    ]);
+    let with_velocity = describe(&["--set", "observation.base_lin_vel=true"]);
     let v = String::from_utf8_lossy(&with_velocity.stdout);
     assert!(v.contains("observation (238 numbers"), "{v}");
     assert!(
