@@ -25,7 +25,7 @@ use gait_sim::collision::Terrain as SimTerrain;
 use gait_sim::constraint::Cone;
 use gait_sim::heightfield::HeightField;
 use gait_sim::sim::WorldParams;
-use gait_sim::{F32x8, Sim, SimConfig, SimError};
+use gait_sim::{Sim, SimConfig, SimError, TrainPack};
 use rayon::prelude::*;
 
 use crate::config::{EnvConfig, GroundKind};
@@ -230,7 +230,7 @@ pub enum EnvError {
 /// N environments of the quadruped task.
 pub struct LocomotionEnv {
     cfg: EnvConfig,
-    sim: Sim<F32x8>,
+    sim: Sim<TrainPack>,
     n: usize,
     nq: usize,
     nv: usize,
@@ -343,7 +343,7 @@ impl LocomotionEnv {
         };
         let (actor_scan, critic_scan) = scan_lengths(&cfg)?;
         let sim_cfg = sim_config(&cfg, &robot, cone, terrain.as_deref());
-        let sim = Sim::<F32x8>::new(model, sim_cfg, n, cfg.threads)?;
+        let sim = Sim::<TrainPack>::new(model, sim_cfg, n, cfg.threads)?;
         let (nq, nv, nb) = (sim.nq(), sim.nv(), sim.body_count());
         let mut init_q = vec![0.0f32; nq];
         init_q[2] = cfg.robot.init_height as f32;
@@ -556,11 +556,11 @@ impl LocomotionEnv {
 
     /// The simulator, for forces the task does not apply itself (a viewer's
     /// mouse spring). Changes here bypass the task's bookkeeping.
-    pub fn sim_mut(&mut self) -> &mut Sim<F32x8> {
+    pub fn sim_mut(&mut self) -> &mut Sim<TrainPack> {
         &mut self.sim
     }
 
-    pub fn sim(&self) -> &Sim<F32x8> {
+    pub fn sim(&self) -> &Sim<TrainPack> {
         &self.sim
     }
     /// Policy joint p is model joint `policy_to_model()[p]`.
@@ -1127,7 +1127,7 @@ impl EnvState {
         i: usize,
         column: usize,
         [nj, nf, scan]: [usize; 3],
-        sim: &Sim<F32x8>,
+        sim: &Sim<TrainPack>,
         model: &Model,
     ) -> Self {
         EnvState {

@@ -7,11 +7,12 @@
 //! `cargo run --release -p gait-sim --example profile_ground -- stairs 100`;
 //! a third argument `together` puts every world at the origin (as `gait
 //! bench sim` does); `PER_STEP=1` prints each step's time, `MEDIAN=1` times
-//! as `gait bench sim` does (the median of 7 two-step samples).
+//! as `gait bench sim` does (the median of 7 two-step samples), `LANES=8`
+//! runs packs of 8 worlds instead of the training pack's ([`TrainPack`]).
 
 use gait_sim::collision::Terrain;
 use gait_sim::heightfield::HeightField;
-use gait_sim::{F32x8, Sim, SimConfig};
+use gait_sim::{F32x8, Real, Sim, SimConfig, TrainPack};
 use std::sync::Arc;
 
 fn main() {
@@ -58,8 +59,23 @@ fn main() {
         }
         other => panic!("ground: plane, field, slope or stairs, not {other}"),
     }
+    if std::env::var("LANES").as_deref() == Ok("8") {
+        run::<F32x8>(ground, steps, spread, &model, &config);
+    } else {
+        run::<TrainPack>(ground, steps, spread, &model, &config);
+    }
+}
+
+fn run<T: Real<Scalar = f32>>(
+    ground: &str,
+    steps: usize,
+    spread: bool,
+    model: &gait_model::Model,
+    config: &SimConfig,
+) {
+    let model = model.clone();
     let worlds = 4096;
-    let mut sim = Sim::<F32x8>::new(&model, config.clone(), worlds, 1).expect("sim");
+    let mut sim = Sim::<T>::new(&model, config.clone(), worlds, 1).expect("sim");
     let stand = gait_model::builtin::go2_default_pose(&model);
     let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
     q.extend(&stand);
@@ -125,5 +141,8 @@ fn main() {
     for w in 0..worlds {
         sum += sim.q(w).iter().map(|&x| x as f64).sum::<f64>();
     }
-    println!("{ground}: {us:.3} µs per world-substep, checksum {sum:.9e}");
+    println!(
+        "{ground} ({} lanes): {us:.3} µs per world-substep, checksum {sum:.9e}",
+        T::LANES
+    );
 }

@@ -25,7 +25,7 @@ use std::sync::Arc;
 use gait_model::{Model, Shape};
 
 use crate::heightfield::HeightField;
-use crate::real::{Real, Scalar};
+use crate::real::{Real, Scalar, MAX_LANES};
 use crate::spatial::{Xform, M3, V3};
 
 /// The ground.
@@ -86,7 +86,7 @@ pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain)
                 .any_positive()
         }
         Terrain::HeightField(field) => {
-            lanes_near_field(geom, body, field, &[f64::INFINITY; 8]).near == 0
+            lanes_near_field(geom, body, field, &[f64::INFINITY; MAX_LANES]).near == 0
         }
     }
 }
@@ -102,7 +102,7 @@ pub struct FieldLanes {
     pub level: u32,
     /// Per lane, the level ground's height, or elsewhere an upper bound of
     /// the field under the geom (m).
-    pub height: [f64; 8],
+    pub height: [f64; MAX_LANES],
 }
 
 impl FieldLanes {
@@ -111,7 +111,7 @@ impl FieldLanes {
         Self {
             near: u32::MAX,
             level: 0,
-            height: [0.0; 8],
+            height: [0.0; MAX_LANES],
         }
     }
 }
@@ -124,7 +124,7 @@ pub fn lanes_near_field<T: Real>(
     geom: &Geom,
     body: &Xform<T>,
     field: &HeightField,
-    robot_tops: &[f64; 8],
+    robot_tops: &[f64; MAX_LANES],
 ) -> FieldLanes {
     let centre = body.rot.mul_vec(V3::splat_from(geom.pos)) + body.pos;
     let mut lanes = FieldLanes {
@@ -153,9 +153,8 @@ pub fn lanes_near_field<T: Real>(
 /// Per lane, an upper bound of the field under a disc of `reach` around
 /// the root body at `root`: under every geom of a robot whose geoms all lie
 /// within `reach` of its root ([`reach_from_root`]).
-pub fn robot_tops<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> [f64; 8] {
-    assert!(T::LANES <= 8);
-    let mut tops = [f64::INFINITY; 8];
+pub fn robot_tops<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> [f64; MAX_LANES] {
+    let mut tops = [f64::INFINITY; MAX_LANES];
     for (i, top) in tops.iter_mut().enumerate().take(T::LANES) {
         let (x, y) = (
             root.pos.0[0].lane(i).to_f64(),

@@ -43,6 +43,13 @@ pub mod spatial;
 pub mod tree;
 
 pub use batch::{Batch, BatchError, Single};
-pub use real::{F32x8, F64x4, Real, Scalar};
+pub use real::{F32x16, F32x8, F64x4, Real, Scalar};
+
+/// The pack training runs on: sixteen `f32` worlds where the build targets
+/// AVX-512 (one 512-bit instruction per operation), else eight.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+pub type TrainPack = F32x16;
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+pub type TrainPack = F32x8;
 pub use sim::{Sim, SimConfig, SimError, STAGES};
 pub use tree::Tree;

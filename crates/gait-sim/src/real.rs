@@ -9,6 +9,9 @@
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
+/// The most worlds a pack holds.
+pub const MAX_LANES: usize = 16;
+
 /// A number, or a pack of numbers from several worlds.
 pub trait Real:
     Copy
@@ -41,7 +44,7 @@ pub trait Real:
     /// Sine and cosine, lane by lane.
     fn sin_cos(self) -> (Self, Self);
     /// True in every lane where the value is finite.
-    fn is_finite_lanes(self) -> [bool; 16];
+    fn is_finite_lanes(self) -> [bool; MAX_LANES];
     /// 1 in every lane where the value is below zero, else 0.
     fn negative_mask(self) -> Self;
     fn max(self, other: Self) -> Self;
@@ -105,8 +108,8 @@ macro_rules! impl_scalar {
             fn sin_cos(self) -> (Self, Self) {
                 <$t>::sin_cos(self)
             }
-            fn is_finite_lanes(self) -> [bool; 16] {
-                let mut out = [true; 16];
+            fn is_finite_lanes(self) -> [bool; MAX_LANES] {
+                let mut out = [true; MAX_LANES];
                 out[0] = self.is_finite();
                 out
             }
@@ -164,8 +167,84 @@ macro_rules! impl_scalar {
 impl_scalar!(f32, F32x8, "f32");
 impl_scalar!(f64, F64x4, "f64");
 
+/// The element-wise arithmetic of a pack as loops over its lanes, which the
+/// compiler vectorises (at most 256 bits wide on this project's targets:
+/// LLVM prefers 256-bit vectors on AVX-512 parts), with the fused
+/// multiply-add `$fma`.
+macro_rules! lanewise_ops {
+    ($ops:ident, $name:ident, $s:ty, $lanes:literal, $fma:path) => {
+        mod $ops {
+            use super::*;
+            #[inline(always)]
+            fn map2(a: $name, b: $name, f: impl Fn($s, $s) -> $s) -> $name {
+                let mut out = [0.0; $lanes];
+                for i in 0..$lanes {
+                    out[i] = f(a.0[i], b.0[i]);
+                }
+                $name(out)
+            }
+            #[inline(always)]
+            fn map(a: $name, f: impl Fn($s) -> $s) -> $name {
+                let mut out = a.0;
+                for v in &mut out {
+                    *v = f(*v);
+                }
+                $name(out)
+            }
+            #[inline(always)]
+            pub fn add(a: $name, b: $name) -> $name {
+                map2(a, b, |a, b| a + b)
+            }
+            #[inline(always)]
+            pub fn sub(a: $name, b: $name) -> $name {
+                map2(a, b, |a, b| a - b)
+            }
+            #[inline(always)]
+            pub fn mul(a: $name, b: $name) -> $name {
+                map2(a, b, |a, b| a * b)
+            }
+            #[inline(always)]
+            pub fn div(a: $name, b: $name) -> $name {
+                map2(a, b, |a, b| a / b)
+            }
+            #[inline(always)]
+            pub fn max(a: $name, b: $name) -> $name {
+                map2(a, b, |a, b| if a > b { a } else { b })
+            }
+            #[inline(always)]
+            pub fn min(a: $name, b: $name) -> $name {
+                map2(a, b, |a, b| if a < b { a } else { b })
+            }
+            #[inline(always)]
+            pub fn neg(a: $name) -> $name {
+                map(a, |v| -v)
+            }
+            #[inline(always)]
+            pub fn abs(a: $name) -> $name {
+                map(a, |v| v.abs())
+            }
+            #[inline(always)]
+            pub fn sqrt(a: $name) -> $name {
+                map(a, |v| v.sqrt())
+            }
+            #[inline(always)]
+            pub fn negative_mask(a: $name) -> $name {
+                map(a, |v| if v < 0.0 { 1.0 } else { 0.0 })
+            }
+            #[inline(always)]
+            pub fn any_positive(a: $name) -> bool {
+                a.0.iter().any(|&v| v > 0.0)
+            }
+            #[inline(always)]
+            pub fn fma(x: $name, a: $name, b: $name) -> $name {
+                $fma(x, a, b)
+            }
+        }
+    };
+}
+
 macro_rules! pack {
-    ($(#[$doc:meta])* $name:ident, $s:ty, $lanes:literal, $align:literal, $sin_cos:path, $fma:path) => {
+    ($(#[$doc:meta])* $name:ident, $s:ty, $lanes:literal, $align:literal, $sin_cos:path, $ops:ident) => {
         $(#[$doc])*
         #[derive(Clone, Copy, Debug, PartialEq)]
         #[repr(C, align($align))]
@@ -178,54 +257,39 @@ macro_rules! pack {
             }
         }
 
-        impl $name {
-            #[inline(always)]
-            fn map2(self, o: Self, f: impl Fn($s, $s) -> $s) -> Self {
-                let mut out = [0.0; $lanes];
-                for i in 0..$lanes {
-                    out[i] = f(self.0[i], o.0[i]);
-                }
-                Self(out)
-            }
-        }
-
         impl Add for $name {
             type Output = Self;
             #[inline(always)]
             fn add(self, o: Self) -> Self {
-                self.map2(o, |a, b| a + b)
+                $ops::add(self, o)
             }
         }
         impl Sub for $name {
             type Output = Self;
             #[inline(always)]
             fn sub(self, o: Self) -> Self {
-                self.map2(o, |a, b| a - b)
+                $ops::sub(self, o)
             }
         }
         impl Mul for $name {
             type Output = Self;
             #[inline(always)]
             fn mul(self, o: Self) -> Self {
-                self.map2(o, |a, b| a * b)
+                $ops::mul(self, o)
             }
         }
         impl Div for $name {
             type Output = Self;
             #[inline(always)]
             fn div(self, o: Self) -> Self {
-                self.map2(o, |a, b| a / b)
+                $ops::div(self, o)
             }
         }
         impl Neg for $name {
             type Output = Self;
             #[inline(always)]
             fn neg(self) -> Self {
-                let mut out = self.0;
-                for v in &mut out {
-                    *v = -*v;
-                }
-                Self(out)
+                $ops::neg(self)
             }
         }
         impl AddAssign for $name {
@@ -264,15 +328,11 @@ macro_rules! pack {
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
-                let mut out = self.0;
-                for v in &mut out {
-                    *v = v.sqrt();
-                }
-                Self(out)
+                $ops::sqrt(self)
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
-                $fma(self, a, b)
+                $ops::fma(self, a, b)
             }
             #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
@@ -283,8 +343,8 @@ macro_rules! pack {
                 }
                 (Self(s), Self(c))
             }
-            fn is_finite_lanes(self) -> [bool; 16] {
-                let mut out = [true; 16];
+            fn is_finite_lanes(self) -> [bool; MAX_LANES] {
+                let mut out = [true; MAX_LANES];
                 for i in 0..$lanes {
                     out[i] = self.0[i].is_finite();
                 }
@@ -292,31 +352,23 @@ macro_rules! pack {
             }
             #[inline(always)]
             fn negative_mask(self) -> Self {
-                let mut out = [0.0; $lanes];
-                for i in 0..$lanes {
-                    out[i] = if self.0[i] < 0.0 { 1.0 } else { 0.0 };
-                }
-                Self(out)
+                $ops::negative_mask(self)
             }
             #[inline(always)]
             fn max(self, o: Self) -> Self {
-                self.map2(o, |a, b| if a > b { a } else { b })
+                $ops::max(self, o)
             }
             #[inline(always)]
             fn min(self, o: Self) -> Self {
-                self.map2(o, |a, b| if a < b { a } else { b })
+                $ops::min(self, o)
             }
             #[inline(always)]
             fn abs(self) -> Self {
-                let mut out = self.0;
-                for v in &mut out {
-                    *v = v.abs();
-                }
-                Self(out)
+                $ops::abs(self)
             }
             #[inline(always)]
             fn any_positive(self) -> bool {
-                self.0.iter().any(|&v| v > 0.0)
+                $ops::any_positive(self)
             }
         }
     };
@@ -324,12 +376,103 @@ macro_rules! pack {
 
 pack!(
     /// Eight `f32` worlds, one per lane of a 256-bit vector.
-    F32x8, f32, 8, 32, sin_cos_f32, fma_f32x8
+    F32x8, f32, 8, 32, sin_cos_f32, f32x8_ops
 );
+lanewise_ops!(f32x8_ops, F32x8, f32, 8, fma_f32x8);
+pack!(
+    /// Sixteen `f32` worlds, one per lane of a 512-bit vector (AVX-512:
+    /// one instruction per operation where the build targets it).
+    F32x16, f32, 16, 64, sin_cos_f32, f32x16_ops
+);
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+lanewise_ops!(f32x16_ops, F32x16, f32, 16, fma_f32x16);
 pack!(
     /// Four `f64` worlds, one per lane of a 256-bit vector.
-    F64x4, f64, 4, 32, f64::sin_cos, fma_f64x4
+    F64x4, f64, 4, 32, f64::sin_cos, f64x4_ops
 );
+lanewise_ops!(f64x4_ops, F64x4, f64, 4, fma_f64x4);
+
+/// F32x16's arithmetic in AVX-512 instructions: LLVM splits a 16-lane loop
+/// into two 256-bit halves on these parts (it prefers 256-bit vectors), so
+/// the pack would be no wider than [`F32x8`]. Each operation gives the same
+/// bits as the lane loop: IEEE add, sub, mul, div and sqrt; `vmaxps` and
+/// `vminps` return the second operand unless the first compares greater
+/// (less), as `if a > b { a } else { b }` does.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+mod f32x16_ops {
+    use super::F32x16;
+    use std::arch::x86_64::*;
+
+    // SAFETY (every function here): the build targets AVX-512F (the cfg
+    // above), and the loads and stores are unaligned ones on 16-float arrays.
+    #[inline(always)]
+    fn load(a: F32x16) -> __m512 {
+        unsafe { _mm512_loadu_ps(a.0.as_ptr()) }
+    }
+    #[inline(always)]
+    fn store(v: __m512) -> F32x16 {
+        let mut out = [0.0f32; 16];
+        unsafe { _mm512_storeu_ps(out.as_mut_ptr(), v) };
+        F32x16(out)
+    }
+    #[inline(always)]
+    pub fn add(a: F32x16, b: F32x16) -> F32x16 {
+        store(unsafe { _mm512_add_ps(load(a), load(b)) })
+    }
+    #[inline(always)]
+    pub fn sub(a: F32x16, b: F32x16) -> F32x16 {
+        store(unsafe { _mm512_sub_ps(load(a), load(b)) })
+    }
+    #[inline(always)]
+    pub fn mul(a: F32x16, b: F32x16) -> F32x16 {
+        store(unsafe { _mm512_mul_ps(load(a), load(b)) })
+    }
+    #[inline(always)]
+    pub fn div(a: F32x16, b: F32x16) -> F32x16 {
+        store(unsafe { _mm512_div_ps(load(a), load(b)) })
+    }
+    #[inline(always)]
+    pub fn max(a: F32x16, b: F32x16) -> F32x16 {
+        store(unsafe { _mm512_max_ps(load(a), load(b)) })
+    }
+    #[inline(always)]
+    pub fn min(a: F32x16, b: F32x16) -> F32x16 {
+        store(unsafe { _mm512_min_ps(load(a), load(b)) })
+    }
+    #[inline(always)]
+    pub fn neg(a: F32x16) -> F32x16 {
+        // Flips the sign bit, as `-x` does (also of zeros and NaNs).
+        store(unsafe {
+            _mm512_castsi512_ps(_mm512_xor_si512(
+                _mm512_castps_si512(load(a)),
+                _mm512_set1_epi32(i32::MIN),
+            ))
+        })
+    }
+    #[inline(always)]
+    pub fn abs(a: F32x16) -> F32x16 {
+        store(unsafe { _mm512_abs_ps(load(a)) })
+    }
+    #[inline(always)]
+    pub fn sqrt(a: F32x16) -> F32x16 {
+        store(unsafe { _mm512_sqrt_ps(load(a)) })
+    }
+    #[inline(always)]
+    pub fn negative_mask(a: F32x16) -> F32x16 {
+        store(unsafe {
+            let below = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(load(a), _mm512_setzero_ps());
+            _mm512_maskz_mov_ps(below, _mm512_set1_ps(1.0))
+        })
+    }
+    #[inline(always)]
+    pub fn any_positive(a: F32x16) -> bool {
+        unsafe { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(load(a), _mm512_setzero_ps()) != 0 }
+    }
+    #[inline(always)]
+    pub fn fma(x: F32x16, a: F32x16, b: F32x16) -> F32x16 {
+        store(unsafe { _mm512_fmadd_ps(load(x), load(a), load(b)) })
+    }
+}
 
 /// The packs' fused multiply-add: one `vfmadd` where the build targets FMA
 /// (a plain loop over the lanes lets the auto-vectoriser regroup lanes of
@@ -352,6 +495,12 @@ fn fma_f32x8(x: F32x8, a: F32x8, b: F32x8) -> F32x8 {
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "fma")))]
     F32x8(std::array::from_fn(|i| x.0[i].mul_add(a.0[i], b.0[i])))
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+#[inline(always)]
+fn fma_f32x16(x: F32x16, a: F32x16, b: F32x16) -> F32x16 {
+    F32x16(std::array::from_fn(|i| x.0[i].mul_add(a.0[i], b.0[i])))
 }
 
 #[inline(always)]
@@ -440,5 +589,68 @@ mod tests {
         let (s, c) = F64x4([0.0, 1.0, 2.0, 3.0]).sin_cos();
         assert_eq!(s.lane(2), 2.0_f64.sin());
         assert_eq!(c.lane(3), 3.0_f64.cos());
+    }
+
+    /// F32x16's operations (AVX-512 instructions where the build targets
+    /// them) give, lane by lane, the bits of the scalar code F32x8's loops
+    /// run, including at zeros and infinities (and NaN where the scalar
+    /// code gives NaN).
+    #[test]
+    fn sixteen_lanes_give_the_scalar_bits() {
+        let specials = [
+            0.0f32,
+            -0.0,
+            1.0,
+            -2.5,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1e-39,
+            -3.7e8,
+            0.1,
+            7.0,
+            -1e-30,
+            2.0,
+            -0.0,
+            5.5,
+            f32::MIN_POSITIVE,
+        ];
+        let a = F32x16(specials);
+        let b = F32x16(std::array::from_fn(|i| specials[(i * 7 + 3) % 16]));
+        let c = F32x16(std::array::from_fn(|i| specials[(i * 5 + 1) % 16]));
+        let same = |got: F32x16, want: &dyn Fn(usize) -> f32, what: &str| {
+            for i in 0..16 {
+                // A NaN's payload is not compared: the compiler's constant
+                // folding of the scalar side makes other NaNs than the CPU.
+                if got.0[i].is_nan() && want(i).is_nan() {
+                    continue;
+                }
+                assert_eq!(
+                    got.0[i].to_bits(),
+                    want(i).to_bits(),
+                    "{what} lane {i}: {} vs {}",
+                    got.0[i],
+                    want(i)
+                );
+            }
+        };
+        let (x, y, z) = (a.0, b.0, c.0);
+        same(a + b, &|i| x[i] + y[i], "add");
+        same(a - b, &|i| x[i] - y[i], "sub");
+        same(a * b, &|i| x[i] * y[i], "mul");
+        same(a / b, &|i| x[i] / y[i], "div");
+        same(-a, &|i| -x[i], "neg");
+        same(a.abs(), &|i| x[i].abs(), "abs");
+        same(a.sqrt(), &|i| x[i].sqrt(), "sqrt");
+        same(a.mul_add(b, c), &|i| x[i].mul_add(y[i], z[i]), "fma");
+        same(a.max(b), &|i| if x[i] > y[i] { x[i] } else { y[i] }, "max");
+        same(a.min(b), &|i| if x[i] < y[i] { x[i] } else { y[i] }, "min");
+        let mask = |v: f32| if v < 0.0 { 1.0 } else { 0.0 };
+        same(a.negative_mask(), &|i| mask(x[i]), "negative_mask");
+        assert!(a.any_positive());
+        assert!(!F32x16([-1.0; 16]).any_positive());
+        let mut one = F32x16([f32::NAN; 16]);
+        one.0[15] = 1e-20;
+        assert!(one.any_positive(), "the last lane counts");
     }
 }

@@ -1197,7 +1197,7 @@ fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
         Terrain::HeightField(field) => {
             collision::robot_tops(field, &s.dynamics.world[0], c.geom_reach)
         }
-        Terrain::Plane { .. } => [f64::INFINITY; 8],
+        Terrain::Plane { .. } => [f64::INFINITY; crate::real::MAX_LANES],
     };
     for g in &c.geoms {
         let body = &s.dynamics.world[g.body];

@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use gait_model::Model;
-use gait_sim::{F32x8, F64x4, Real, Scalar, Sim, SimConfig};
+use gait_sim::{F32x16, F32x8, F64x4, Real, Scalar, Sim, SimConfig};
 
 fn stand(model: &Model) -> Vec<f64> {
     gait_model::builtin::go2_default_pose(model)
@@ -56,6 +56,63 @@ fn thread_count_does_not_change_the_numbers() {
         assert_eq!(a.v(w), b.v(w), "world {w}");
     }
     assert_ne!(a.q(0), a.q(99));
+}
+
+/// Worlds on 4 cm stairs, each with its own PD targets (so that the lanes
+/// of a pack touch down on different feet at different times), stepped in
+/// packs of 16 and of 8: a pack solves the contacts any of its lanes has,
+/// and a contact a lane lacks is masked out of its rows exactly, so each
+/// world moves bit for bit alike. 37 worlds: the last pack is partial.
+#[test]
+fn packs_of_16_move_every_world_as_packs_of_8() {
+    use gait_sim::collision::Terrain;
+    use gait_sim::heightfield::HeightField;
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    let n = 61;
+    let heights = (0..n * n)
+        .map(|k| (0.04 * ((-3.0 + 0.1 * (k % n) as f64) / 0.3).floor()) as f32)
+        .collect();
+    let field = HeightField::new(n, n, 0.1, [-3.0, -3.0], heights).unwrap();
+    let cfg = SimConfig {
+        armature: Some(0.1),
+        terrain: Terrain::HeightField(std::sync::Arc::new(field)),
+        ..SimConfig::default()
+    };
+    fn run<T: Real>(cfg: &SimConfig, pose: &[f64]) -> Sim<T> {
+        let go2 = gait_model::builtin::go2();
+        let worlds = 37;
+        let mut sim = Sim::<T>::new(&go2, cfg.clone(), worlds, 1).unwrap();
+        for w in 0..worlds {
+            let mut q = vec![0.1 * (w % 7) as f64 - 0.3, 0.0, 0.36, 0.0, 0.0, 0.0, 1.0];
+            q.extend(pose);
+            sim.set_state(w, &of::<T>(&q), &of::<T>(&[0.0; 18]));
+        }
+        for step in 0..40 {
+            for w in 0..worlds {
+                let t: Vec<f64> = pose
+                    .iter()
+                    .enumerate()
+                    .map(|(j, p)| p + 0.4 * (0.7 * (step * (w + 1) + 3 * j) as f64).sin())
+                    .collect();
+                sim.set_targets(w, &of::<T>(&t));
+            }
+            sim.step();
+        }
+        sim
+    }
+    let (a, b) = (run::<F32x16>(&cfg, &pose), run::<F32x8>(&cfg, &pose));
+    let mut contacts = std::collections::BTreeSet::new();
+    for w in 0..37 {
+        assert!(a.q(w).iter().all(|x| x.is_finite()), "world {w}");
+        assert_eq!(a.q(w), b.q(w), "world {w}");
+        assert_eq!(a.v(w), b.v(w), "world {w}");
+        assert_eq!(a.torques(w), b.torques(w), "world {w}");
+        assert_eq!(a.contact_count(w), b.contact_count(w), "world {w}");
+        contacts.insert(a.contact_count(w));
+    }
+    // The lanes differ in their contacts (else the masking is not tested).
+    assert!(contacts.len() > 1, "every world has {contacts:?} contacts");
 }
 
 /// The timed step (`gait bench sim`'s stage breakdown) is the same

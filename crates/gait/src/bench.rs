@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use gait_model::{Model, RootJoint};
-use gait_sim::{Batch, F32x8, F64x4, Real, Scalar, Sim, SimConfig};
+use gait_sim::{Batch, F32x8, F64x4, Real, Scalar, Sim, SimConfig, TrainPack};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -301,6 +301,8 @@ struct FieldRound {
 #[derive(Serialize)]
 struct MujocoRound {
     gait_us: f64,
+    /// The same worlds in packs of 8 (256-bit vectors), for comparison.
+    gait_8_lanes_us: f64,
     mujoco_us: f64,
     ratio: f64,
 }
@@ -311,6 +313,8 @@ struct SimReport {
     dt: f64,
     substeps: usize,
     scalar: &'static str,
+    /// Worlds per pack (one SIMD lane each).
+    lanes: usize,
     what: &'static str,
     memory_bytes_per_world: usize,
     rows: Vec<SimRow>,
@@ -332,13 +336,13 @@ struct SimReport {
 /// `worlds` standing Go2s and eight sets of random PD targets around the
 /// standing pose, one per policy step (drawn beforehand, so that the timing
 /// is the simulator's).
-fn bench_worlds(
+fn bench_worlds<T: Real<Scalar = f32>>(
     model: &Model,
     config: &SimConfig,
     worlds: usize,
     threads: usize,
-) -> Result<(Sim<F32x8>, Vec<Vec<f32>>)> {
-    let mut sim = Sim::<F32x8>::new(model, config.clone(), worlds, threads)?;
+) -> Result<(Sim<T>, Vec<Vec<f32>>)> {
+    let mut sim = Sim::<T>::new(model, config.clone(), worlds, threads)?;
     let stand: Vec<f64> = gait_model::builtin::go2_default_pose(model);
     let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
     q.extend(&stand);
@@ -364,13 +368,13 @@ fn bench_worlds(
     Ok((sim, target_sets))
 }
 
-fn bench_sim_one(
+fn bench_sim_one<T: Real<Scalar = f32>>(
     model: &Model,
     config: &SimConfig,
     worlds: usize,
     threads: usize,
 ) -> Result<(SimRow, usize)> {
-    let (mut sim, target_sets) = bench_worlds(model, config, worlds, threads)?;
+    let (mut sim, target_sets) = bench_worlds::<T>(model, config, worlds, threads)?;
     let mut n = 0usize;
     let per_step = median_call_time(|| {
         sim.set_all_targets(&target_sets[n % target_sets.len()]);
@@ -395,7 +399,7 @@ fn bench_sim_one(
 /// Where a substep's time goes: each stage's core time per world-substep
 /// (µs; medians over 15 timed steps on one thread, after 5 untimed).
 fn stage_times(model: &Model, config: &SimConfig, worlds: usize) -> Result<Vec<StageRow>> {
-    let (mut sim, target_sets) = bench_worlds(model, config, worlds, 1)?;
+    let (mut sim, target_sets) = bench_worlds::<TrainPack>(model, config, worlds, 1)?;
     let mut samples: Vec<[f64; gait_sim::STAGES.len()]> = Vec::new();
     for n in 0..20 {
         sim.set_all_targets(&target_sets[n % target_sets.len()]);
@@ -452,7 +456,7 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
     };
     let (on_flat, on_slope) = (on(flat), on(slope));
     let time = |c: &SimConfig| -> Result<f64> {
-        Ok(bench_sim_one(model, c, 4096, 1)?
+        Ok(bench_sim_one::<TrainPack>(model, c, 4096, 1)?
             .0
             .us_per_world_substep_per_core)
     };
@@ -502,7 +506,8 @@ fn mujoco_rounds(
     let mut mujoco = Err(String::new());
     for round in 0..MUJOCO_ROUNDS {
         progress.set_message(format!("MuJoCo, round {} of {MUJOCO_ROUNDS}", round + 1));
-        let (gait, _) = bench_sim_one(model, config, 4096, 1)?;
+        let (gait, _) = bench_sim_one::<TrainPack>(model, config, 4096, 1)?;
+        let (gait_8, _) = bench_sim_one::<F32x8>(model, config, 4096, 1)?;
         mujoco = run_python(
             model,
             &[
@@ -519,6 +524,7 @@ fn mujoco_rounds(
         {
             Some(mj) => rounds.push(MujocoRound {
                 gait_us: gait.us_per_world_substep_per_core,
+                gait_8_lanes_us: gait_8.us_per_world_substep_per_core,
                 mujoco_us: mj,
                 ratio: mj / gait.us_per_world_substep_per_core,
             }),
@@ -533,8 +539,8 @@ fn sim_table(report: &SimReport) -> Result<String> {
     let mut s = Vec::new();
     writeln!(
         s,
-        "simulation of {} at dt {} s, {} substeps ({}): {}",
-        report.robot, report.dt, report.substeps, report.scalar, report.what
+        "simulation of {} at dt {} s, {} substeps ({} in packs of {}): {}",
+        report.robot, report.dt, report.substeps, report.scalar, report.lanes, report.what
     )?;
     writeln!(
         s,
@@ -632,6 +638,11 @@ fn sim_table(report: &SimReport) -> Result<String> {
                 list(|r| r.gait_us, 3)
             )?;
             writeln!(s, "  ratio:                      {}", list(|r| r.ratio, 2))?;
+            writeln!(
+                s,
+                "  gait in packs of 8 µs:      {}",
+                list(|r| r.gait_8_lanes_us, 3)
+            )?;
             if let Some(x) = report.ratio_per_core_vs_mujoco {
                 writeln!(
                     s,
@@ -659,7 +670,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
     let mut memory = 0;
     for (worlds, threads) in configs {
         progress.set_message(format!("{worlds} worlds {threads} threads"));
-        let (row, mem) = bench_sim_one(model, &config, worlds, threads)?;
+        let (row, mem) = bench_sim_one::<TrainPack>(model, &config, worlds, threads)?;
         if worlds == 4096 {
             memory = mem;
         }
@@ -682,6 +693,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
         dt: config.dt,
         substeps: config.substeps,
         scalar: "f32",
+        lanes: TrainPack::LANES,
         what: "policy steps of PD control, contacts (pyramidal cone, PGS) and implicit-damping Euler, random PD targets",
         memory_bytes_per_world: memory,
         ratio_per_core_vs_mujoco: median_of(|r| r.ratio),

@@ -355,8 +355,12 @@ pub fn bench(mut cfg: EnvConfig, json: bool) -> Result<String> {
     let (n, na) = (env.num_envs(), env.num_actions());
     let actions = vec![0.0f32; n * na];
     // A bare simulator with the same settings: the physics reference.
-    let mut sim =
-        gait_sim::Sim::<gait_sim::F32x8>::new(&go2, env.sim().config().clone(), n, cfg.threads)?;
+    let mut sim = gait_sim::Sim::<gait_sim::TrainPack>::new(
+        &go2,
+        env.sim().config().clone(),
+        n,
+        cfg.threads,
+    )?;
     let stand = gait_model::builtin::go2_default_pose(&go2);
     let mut q: Vec<f32> = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
     q.extend(stand.iter().map(|&x| x as f32));

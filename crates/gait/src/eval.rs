@@ -670,7 +670,7 @@ fn record_step(run: &Run, env: &LocomotionEnv, t: &mut Tally, e: usize, step: us
         }
     }
     let z = q[2] as f64;
-    if debug && sc.kind == Kind::Jump && e % k == 0 && t.jump_window[e].is_some() {
+    if debug && sc.kind == Kind::Jump && e.is_multiple_of(k) && t.jump_window[e].is_some() {
         eprintln!(
             "jump env {e} step {step} z {z:.3} vz {:.2} tilt {:.1} {:?}",
             v[2],

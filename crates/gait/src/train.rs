@@ -1020,7 +1020,7 @@ pub fn run(trainer: &mut Trainer, stop: &AtomicBool) -> Result<PathBuf> {
                 .map_or("–".into(), |l| format!("{l:.0}")),
         ));
         let print = trainer.cfg.run.print_interval.max(1);
-        if trainer.iteration % print == 0 || trainer.iteration == total {
+        if trainer.iteration.is_multiple_of(print) || trainer.iteration == total {
             progress.suspend(|| {
                 println!(
                     "{}",
@@ -1030,7 +1030,10 @@ pub fn run(trainer: &mut Trainer, stop: &AtomicBool) -> Result<PathBuf> {
         }
         let interrupted = stop.load(Ordering::Relaxed);
         let save_interval = trainer.cfg.run.save_interval.max(1);
-        if trainer.iteration % save_interval == 0 || trainer.iteration == total || interrupted {
+        if trainer.iteration.is_multiple_of(save_interval)
+            || trainer.iteration == total
+            || interrupted
+        {
             let path = trainer.save()?;
             last_saved = Some(path.clone());
             if interrupted {
