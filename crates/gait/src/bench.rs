@@ -1095,7 +1095,12 @@ struct TrainReport {
 
 /// End-to-end training throughput (collection and learning) of the `seed`
 /// and `cpu` presets: one warm-up iteration, then `iterations` timed.
-pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String> {
+pub fn train(
+    iterations: usize,
+    threads: &[usize],
+    presets: &[String],
+    json: bool,
+) -> Result<String> {
     const GENESIS: f64 = 1170.0;
     let model = gait_model::builtin::go2();
     let mut rows: Vec<TrainRow> = Vec::new();
@@ -1105,13 +1110,17 @@ pub fn train(iterations: usize, threads: &[usize], json: bool) -> Result<String>
     if gait_learner::bf16::amx_available() {
         precisions.push(Precision::Bf16);
     }
-    let runs = 2 * threads.len() * precisions.len();
+    // Every name checked before any is timed.
+    for p in presets {
+        crate::train::TrainConfig::preset(p)?;
+    }
+    let runs = presets.len() * threads.len() * precisions.len();
     let progress = progress_bar(
         (runs * (iterations + 1)) as u64,
         "bench train",
         "iterations ",
     );
-    let cases = ["cpu", "seed"].into_iter().flat_map(|p| {
+    let cases = presets.iter().map(String::as_str).flat_map(|p| {
         let precisions = &precisions;
         threads
             .iter()

@@ -374,8 +374,8 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Training throughput end to end (rollout + update) of the `cpu` and
-    /// `seed` presets over a few iterations.
+    /// Training throughput end to end (rollout + update) of presets (by default
+    /// `cpu` and `seed`) over a few iterations.
     Train {
         /// Iterations timed per preset (after one warm-up).
         #[arg(long, default_value_t = 3)]
@@ -384,6 +384,9 @@ enum BenchCommand {
         /// 1 and this machine's cores).
         #[arg(long, value_delimiter = ',')]
         threads: Vec<usize>,
+        /// The presets to time, e.g. `rough` or `cpu,seed,rough`.
+        #[arg(long, value_delimiter = ',', default_value = "cpu,seed")]
+        presets: Vec<String>,
         #[arg(long)]
         json: bool,
     },
@@ -507,6 +510,7 @@ fn main() -> Result<()> {
         Command::Bench(BenchCommand::Train {
             iterations,
             threads,
+            presets,
             json,
         }) => {
             let threads = if threads.is_empty() {
@@ -522,7 +526,10 @@ fn main() -> Result<()> {
             if threads.contains(&0) {
                 anyhow::bail!("--threads: thread counts start at 1 (got {threads:?})");
             }
-            print!("{}", bench::train(iterations.max(1), &threads, json)?);
+            print!(
+                "{}",
+                bench::train(iterations.max(1), &threads, &presets, json)?
+            );
             if json {
                 println!();
             }
