@@ -263,6 +263,12 @@ struct Pack<T: Real> {
     any_external: bool,
     /// Warm start of the constraint forces, by row identity.
     warm: Vec<T>,
+    /// The entries of `warm` the last substep wrote, the first
+    /// `warm_written` of them (every other entry is zero): clearing only
+    /// those costs a row each, where clearing all of `warm` (four per
+    /// contact slot, three per joint) was a seventh of a substep.
+    warm_rows: Vec<usize>,
+    warm_written: usize,
     /// Active contacts per lane in the last substep.
     contacts: T,
     /// Per body: 1 where it touched the ground during the last step.
@@ -941,6 +947,8 @@ impl<T: Real> Pack<T> {
             external: vec![T::zero(); nb * 6],
             any_external: false,
             warm: vec![T::zero(); consts.warm_len],
+            warm_rows: vec![0; consts.max_contacts * 4 + 3 * nj],
+            warm_written: 0,
             contacts: T::zero(),
             body_contact: vec![T::zero(); nb],
             params: [T::zero(); PARAMS],
@@ -1023,6 +1031,8 @@ fn substep<T: Real>(
         external,
         any_external,
         warm,
+        warm_rows,
+        warm_written,
         contacts,
         body_contact,
         params,
@@ -1065,7 +1075,7 @@ fn substep<T: Real>(
     *contacts = contact_rows(c, s, v, mu, body_contact);
     joint_rows(c, s, q, v, frictionloss);
     clock.lap(5);
-    solve_constraints(c, s, v, warm);
+    solve_constraints(c, s, v, (warm, warm_rows, warm_written));
     clock.lap(6);
     integrate(c, s, q, v, damping);
     *dropped += s.dropped;
@@ -1439,7 +1449,12 @@ fn joint_rows<T: Real>(
 /// The constraint forces: the Delassus matrix J M⁻¹ Jᵀ + R and
 /// b = J a₀ − a_ref, solved by projected Gauss–Seidel from last substep's
 /// forces, which are kept for the next.
-fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, v: &[T], warm: &mut [T]) {
+fn solve_constraints<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    v: &[T],
+    (warm, warm_rows, warm_written): (&mut [T], &mut [usize], &mut usize),
+) {
     let rows = &mut s.rows;
     let n = rows.n;
     delassus_half_solve(&c.tree, &s.factor, &s.inv_d, rows);
@@ -1478,10 +1493,15 @@ fn solve_constraints<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>, v: &[T]
         &mut rows.pgs_work,
         c.sweeps,
     );
-    warm.iter_mut().for_each(|x| *x = T::zero());
+    // The forces kept for the next substep: this one's rows', zero elsewhere.
+    for &k in &warm_rows[..*warm_written] {
+        warm[k] = T::zero();
+    }
     for i in 0..n {
         warm[rows.warm[i]] = rows.f[i];
+        warm_rows[i] = rows.warm[i];
     }
+    *warm_written = n;
 }
 
 /// The first half of the Delassus matrix J M⁻¹ Jᵀ: with M = Lᵀ D L it is
