@@ -169,25 +169,30 @@ fn pinocchio(model: &Model) -> std::result::Result<serde_json::Value, String> {
 }
 
 pub fn dynamics(model: &Model, json: bool) -> Result<String> {
-    let configs: Vec<(bool, usize, usize)> = [false, true]
+    // (scalar, lanes): f32 in the training pack and in packs of 8, f64 in 4.
+    let mut packs = vec![("f32", TrainPack::LANES)];
+    if TrainPack::LANES != 8 {
+        packs.push(("f32", 8));
+    }
+    packs.push(("f64", 4));
+    let configs: Vec<((&str, usize), usize, usize)> = packs
         .into_iter()
-        .flat_map(|f64_| {
+        .flat_map(|pack| {
             [1, 64, 4096]
                 .into_iter()
-                .flat_map(move |w| [1, 2].map(|t| (f64_, w, t)))
+                .flat_map(move |w| [1, 2].map(|t| (pack, w, t)))
         })
         .collect();
     let progress = progress_bar(configs.len() as u64 + 1, "bench dynamics", "");
     let mut rows = Vec::new();
-    for (use_f64, worlds, threads) in configs {
+    for ((scalar, lanes), worlds, threads) in configs {
         progress.set_message(format!(
-            "{} {worlds} worlds {threads} threads",
-            if use_f64 { "f64" } else { "f32" }
+            "{scalar}×{lanes} {worlds} worlds {threads} threads"
         ));
-        rows.push(if use_f64 {
-            bench_dynamics_one::<F64x4>(model, worlds, threads)?
-        } else {
-            bench_dynamics_one::<F32x8>(model, worlds, threads)?
+        rows.push(match (scalar, lanes) {
+            ("f64", _) => bench_dynamics_one::<F64x4>(model, worlds, threads)?,
+            (_, 8) => bench_dynamics_one::<F32x8>(model, worlds, threads)?,
+            _ => bench_dynamics_one::<TrainPack>(model, worlds, threads)?,
         });
         progress.inc(1);
     }
@@ -195,9 +200,9 @@ pub fn dynamics(model: &Model, json: bool) -> Result<String> {
     let pin = pinocchio(model);
     progress.finish_and_clear();
 
-    let reference = rows
-        .iter()
-        .find(|r| r.scalar == "f32" && r.worlds == 4096 && r.threads == 1);
+    let reference = rows.iter().find(|r| {
+        r.scalar == "f32" && r.lanes == TrainPack::LANES && r.worlds == 4096 && r.threads == 1
+    });
     let pin_us = pin
         .as_ref()
         .ok()
@@ -247,7 +252,8 @@ pub fn dynamics(model: &Model, json: bool) -> Result<String> {
             if let Some(x) = report.speedup_per_core_vs_pinocchio {
                 writeln!(
                     s,
-                    "speedup per core vs Pinocchio (f32, 4096 worlds, 1 thread): {x:.2}×"
+                    "speedup per core vs Pinocchio (f32 in packs of {}, 4096 worlds, 1 thread): {x:.2}×",
+                    TrainPack::LANES
                 )?;
             }
         }

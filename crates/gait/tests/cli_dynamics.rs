@@ -152,16 +152,25 @@ fn bench_dynamics_reports_every_configuration() {
     );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = report["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 12);
-    for scalar in ["f32", "f64"] {
+    // f32 in the training pack (16 lanes with AVX-512) and in packs of 8, f64 in 4.
+    let train_lanes = <gait_sim::TrainPack as gait_sim::Real>::LANES;
+    let mut packs = vec![("f32", train_lanes), ("f64", 4)];
+    if train_lanes != 8 {
+        packs.push(("f32", 8));
+    }
+    assert_eq!(rows.len(), 6 * packs.len());
+    for (scalar, lanes) in packs {
         for worlds in [1, 64, 4096] {
             for threads in [1, 2] {
                 let row = rows
                     .iter()
                     .find(|r| {
-                        r["scalar"] == scalar && r["worlds"] == worlds && r["threads"] == threads
+                        r["scalar"] == scalar
+                            && r["lanes"] == lanes
+                            && r["worlds"] == worlds
+                            && r["threads"] == threads
                     })
-                    .unwrap_or_else(|| panic!("{scalar} {worlds} {threads}"));
+                    .unwrap_or_else(|| panic!("{scalar}×{lanes} {worlds} {threads}"));
                 assert!(row["us_per_world"].as_f64().unwrap() > 0.0);
             }
         }
