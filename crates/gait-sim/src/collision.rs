@@ -86,7 +86,7 @@ pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain)
                 .any_positive()
         }
         Terrain::HeightField(field) => {
-            lanes_near_field(geom, body, field, &[f64::INFINITY; MAX_LANES]).near == 0
+            lanes_near_field(geom, body, field, &RobotBounds::none()).near == 0
         }
     }
 }
@@ -116,25 +116,32 @@ impl FieldLanes {
     }
 }
 
-/// The lanes where a geom may touch a height field, given an upper bound
-/// of the field under each lane's whole robot ([`robot_tops`]): a geom
-/// above it is clear without a look at the field under the geom itself.
+/// The lanes where a geom may touch a height field, given the bounds of
+/// the field under each lane's whole robot ([`robot_bounds`]): a geom above
+/// the robot's top is clear without a look at the field under the geom
+/// itself, and where the field under the whole robot is level, so is it
+/// under each geom (its samples are among the robot's), at that height.
 #[inline(always)]
 pub fn lanes_near_field<T: Real>(
     geom: &Geom,
     body: &Xform<T>,
     field: &HeightField,
-    robot_tops: &[f64; MAX_LANES],
+    robot: &RobotBounds,
 ) -> FieldLanes {
     let centre = body.rot.mul_vec(V3::splat_from(geom.pos)) + body.pos;
     let mut lanes = FieldLanes {
         near: 0,
         level: 0,
-        height: *robot_tops,
+        height: robot.top,
     };
     for i in 0..T::LANES {
         let bottom = centre.0[2].lane(i).to_f64() - geom.bound;
-        if bottom > robot_tops[i] {
+        if bottom > robot.top[i] {
+            continue;
+        }
+        if robot.level & (1 << i) != 0 {
+            lanes.near |= 1 << i;
+            lanes.level |= 1 << i;
             continue;
         }
         let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
@@ -150,19 +157,43 @@ pub fn lanes_near_field<T: Real>(
     lanes
 }
 
-/// Per lane, an upper bound of the field under a disc of `reach` around
-/// the root body at `root`: under every geom of a robot whose geoms all lie
-/// within `reach` of its root ([`reach_from_root`]).
-pub fn robot_tops<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> [f64; MAX_LANES] {
-    let mut tops = [f64::INFINITY; MAX_LANES];
-    for (i, top) in tops.iter_mut().enumerate().take(T::LANES) {
+/// Per lane, bounds of the field under a disc of `reach` around a robot's
+/// root body: under every geom of a robot whose geoms all lie within
+/// `reach` of its root ([`reach_from_root`]).
+#[derive(Clone, Copy, Debug)]
+pub struct RobotBounds {
+    /// An upper bound of the field there (m).
+    pub top: [f64; MAX_LANES],
+    /// Bit i: the field under lane i's robot is level, at `top[i]` (on a
+    /// platform, a flat tile, flat ground).
+    pub level: u32,
+}
+
+impl RobotBounds {
+    /// No bound: every geom is looked at on its own.
+    pub fn none() -> Self {
+        Self {
+            top: [f64::INFINITY; MAX_LANES],
+            level: 0,
+        }
+    }
+}
+
+/// [`RobotBounds`] of each lane's robot, its root body at `root`.
+pub fn robot_bounds<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> RobotBounds {
+    let mut bounds = RobotBounds::none();
+    for i in 0..T::LANES {
         let (x, y) = (
             root.pos.0[0].lane(i).to_f64(),
             root.pos.0[1].lane(i).to_f64(),
         );
-        *top = field.top_near(x, y, reach);
+        let (top, low) = field.bounds_near(x, y, reach);
+        bounds.top[i] = top;
+        if top == low {
+            bounds.level |= 1 << i;
+        }
     }
-    tops
+    bounds
 }
 
 /// How far from the root body's origin any point of any geom can be, in

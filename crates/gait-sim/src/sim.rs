@@ -1201,13 +1201,14 @@ fn smooth_acceleration<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
 /// Every geom's contact candidates against the ground, and the slots active
 /// in some lane (up to `max_contacts`; the rest are counted as dropped).
 fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
-    // On a height field, one bound of the ground under each whole robot
-    // first: most geoms are above it, and then clear with one comparison.
-    let robot_tops = match &c.terrain {
+    // On a height field, bounds of the ground under each whole robot
+    // first: most geoms are above them, and then clear with one comparison;
+    // and where it is level, so is it under every geom.
+    let robot = match &c.terrain {
         Terrain::HeightField(field) => {
-            collision::robot_tops(field, &s.dynamics.world[0], c.geom_reach)
+            collision::robot_bounds(field, &s.dynamics.world[0], c.geom_reach)
         }
-        Terrain::Plane { .. } => [f64::INFINITY; crate::real::MAX_LANES],
+        Terrain::Plane { .. } => collision::RobotBounds::none(),
     };
     for g in &c.geoms {
         let body = &s.dynamics.world[g.body];
@@ -1215,7 +1216,7 @@ fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
         let out = &mut s.candidates[g.first_slot..g.first_slot + n];
         match &c.terrain {
             Terrain::HeightField(field) => {
-                let lanes = collision::lanes_near_field(g, body, field, &robot_tops);
+                let lanes = collision::lanes_near_field(g, body, field, &robot);
                 if lanes.near == 0 {
                     out.iter_mut().for_each(|slot| slot.active = T::zero());
                     continue;
