@@ -171,6 +171,14 @@ struct Consts<S: Scalar> {
     warm_len: usize,
 }
 
+impl<S: Scalar> Consts<S> {
+    /// Constraint rows a substep holds at most: 4 per solved contact, and
+    /// per joint 2 limits and 1 friction loss.
+    fn row_cap(&self) -> usize {
+        self.max_contacts * 4 + 3 * self.effort.len()
+    }
+}
+
 /// Scratch space of one thread.
 struct Scratch<T: Real> {
     dynamics: Workspace<T>,
@@ -902,8 +910,8 @@ fn compile_consts<T: Real>(
 impl<T: Real> Scratch<T> {
     /// One thread's scratch for packs of this model.
     fn new(consts: &Consts<T::Scalar>) -> Self {
-        let (nv, nj, slots) = (consts.tree.nv, consts.effort.len(), consts.slots);
-        let row_cap = consts.max_contacts * 4 + 3 * nj;
+        let (nv, slots) = (consts.tree.nv, consts.slots);
+        let row_cap = consts.row_cap();
         Scratch {
             dynamics: Workspace::for_tree(&consts.tree),
             m: vec![T::zero(); nv * nv],
@@ -947,7 +955,7 @@ impl<T: Real> Pack<T> {
             external: vec![T::zero(); nb * 6],
             any_external: false,
             warm: vec![T::zero(); consts.warm_len],
-            warm_rows: vec![0; consts.max_contacts * 4 + 3 * nj],
+            warm_rows: vec![0; consts.row_cap()],
             warm_written: 0,
             contacts: T::zero(),
             body_contact: vec![T::zero(); nb],
