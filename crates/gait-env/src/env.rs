@@ -33,7 +33,7 @@ use crate::jump::{self, JumpInputs, JumpPhase, JumpState};
 use crate::rewards;
 use crate::rng::Rng;
 use crate::robot::{Robot, RobotError};
-use crate::terrain::{self, Terrain};
+use crate::terrain::{self, LevelMove, Terrain};
 
 /// Observation length (SPEC §4's layout) of a robot with `joints` joints,
 /// before any history frames (`observation.history_steps`;
@@ -198,6 +198,8 @@ struct EnvState {
     /// tracks commands which change direction ends nearer its start than
     /// the path is long, and the curriculum must not demote it for that.
     commanded_displacement: [f64; 2],
+    /// The curriculum's move at the last reset (none before the first).
+    last_move: Option<LevelMove>,
     /// Scratch for the height scan (m).
     scan: Vec<f64>,
 }
@@ -464,11 +466,37 @@ impl LocomotionEnv {
         e.column = column;
     }
 
+    /// The curriculum's move at an environment's last reset (on terrain,
+    /// with the curriculum; none before its first episode ends).
+    pub fn last_level_move(&self, env: usize) -> Option<LevelMove> {
+        self.envs[env].last_move
+    }
+
     /// The mean curriculum level over the environments (on terrain).
     pub fn mean_terrain_level(&self) -> Option<f64> {
         self.terrain
             .as_ref()
             .map(|_| self.envs.iter().map(|e| e.level as f64).sum::<f64>() / self.n as f64)
+    }
+
+    /// The mean curriculum level of each terrain kind's environments (on
+    /// terrain), in [`terrain::TileKind::ALL`] order, kinds without robots
+    /// left out.
+    pub fn mean_terrain_level_by_kind(&self) -> Vec<(terrain::TileKind, f64)> {
+        let Some(t) = &self.terrain else {
+            return Vec::new();
+        };
+        terrain::TileKind::ALL
+            .into_iter()
+            .filter_map(|kind| {
+                let (sum, count) = self
+                    .envs
+                    .iter()
+                    .filter(|e| t.config.kind_of_column(e.column) == kind)
+                    .fold((0usize, 0usize), |(s, c), e| (s + e.level, c + 1));
+                (count > 0).then(|| (kind, sum as f64 / count as f64))
+            })
+            .collect()
     }
 
     /// The ground's height under an environment's base (0 on a plane).
@@ -1059,13 +1087,9 @@ fn place_on_tile(
 ) {
     if g.curriculum && e.steps > 0 {
         let walked = (end[0] - e.origin[0]).hypot(end[1] - e.origin[1]);
-        e.level = terrain::next_level(
-            &t.config,
-            e.level,
-            walked,
-            e.commanded_displacement[0].hypot(e.commanded_displacement[1]),
-            e.rng.unit(),
-        );
+        let commanded = e.commanded_displacement[0].hypot(e.commanded_displacement[1]);
+        e.last_move = Some(terrain::level_move(&t.config, walked, commanded));
+        e.level = terrain::next_level(&t.config, e.level, walked, commanded, e.rng.unit());
     }
     let tile = t.tile(e.level, e.column);
     let j = g.spawn_jitter;
@@ -1135,6 +1159,7 @@ impl EnvState {
             level: 0,
             origin: [0.0; 3],
             commanded_displacement: [0.0; 2],
+            last_move: None,
             scan: vec![0.0; scan],
             rng: Rng::new(cfg.seed, i as u64),
             command: [0.0, 0.0, 0.0, cfg.robot.nominal_height],

@@ -593,12 +593,36 @@ impl Terrain {
     }
 }
 
-/// The curriculum's next level for a robot whose episode ended after
-/// walking `distance` (m) from its tile's origin, where tracking its
-/// commands would have taken it `commanded` (m) away: up one level past
-/// half a tile, down one below half the commanded distance. Past the top level a robot goes to a level
-/// drawn from `unit` (uniform in [0, 1)), as legged_gym and Isaac Lab do,
-/// so the hardest tiles do not collect every robot.
+/// What the curriculum does with a robot at the end of an episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LevelMove {
+    Up,
+    Stay,
+    Down,
+}
+
+/// The curriculum's rule for a robot whose episode ended after walking
+/// `distance` (m) from its tile's origin, where tracking its commands
+/// would have taken it `commanded` (m) away: up past half a tile, down
+/// below half the commanded distance.
+pub fn level_move(cfg: &TerrainConfig, distance: f64, commanded: f64) -> LevelMove {
+    if distance > 0.5 * cfg.tile_m {
+        LevelMove::Up
+    } else if distance < 0.5 * commanded {
+        LevelMove::Down
+    } else {
+        LevelMove::Stay
+    }
+}
+
+/// The curriculum's next level (see [`level_move`]). Past the top level a
+/// robot goes to a level drawn from `unit` (uniform in [0, 1)), as
+/// legged_gym and Isaac Lab do, so the hardest tiles do not collect every
+/// robot. (So even a robot promoted from every episode spends its time
+/// over the levels in proportion to l + 1: the mean level of such a
+/// policy is Σ l(l + 1) / Σ (l + 1) = 6 of 10 levels, the most any
+/// policy can hold.)
 pub fn next_level(
     cfg: &TerrainConfig,
     level: usize,
@@ -606,18 +630,13 @@ pub fn next_level(
     commanded: f64,
     unit: f64,
 ) -> usize {
-    let up = distance > 0.5 * cfg.tile_m;
-    let down = !up && distance < 0.5 * commanded;
-    if up {
-        if level + 1 >= cfg.levels {
+    match level_move(cfg, distance, commanded) {
+        LevelMove::Up if level + 1 >= cfg.levels => {
             ((unit * cfg.levels as f64) as usize).min(cfg.levels - 1)
-        } else {
-            level + 1
         }
-    } else if down {
-        level.saturating_sub(1)
-    } else {
-        level
+        LevelMove::Up => level + 1,
+        LevelMove::Down => level.saturating_sub(1),
+        LevelMove::Stay => level,
     }
 }
 

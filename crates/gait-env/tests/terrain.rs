@@ -185,6 +185,15 @@ fn the_curriculum_moves_a_robot_up_after_it_walks_out_of_its_tile() {
     let q = env.state(0).0;
     assert!((q[0] as f64 - tile.origin[0]).abs() < 1e-4);
     assert!((env.mean_terrain_level().unwrap() - (level + 1) as f64).abs() < 1e-12);
+    assert_eq!(
+        env.last_level_move(0),
+        Some(gait_env::terrain::LevelMove::Up)
+    );
+    let kind = t.config.kind_of_column(column);
+    assert_eq!(
+        env.mean_terrain_level_by_kind(),
+        vec![(kind, (level + 1) as f64)]
+    );
 }
 
 #[test]

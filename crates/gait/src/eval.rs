@@ -1015,6 +1015,250 @@ pub fn velocity_plot(report: &EvalReport) -> anyhow::Result<Vec<u8>> {
     )
 }
 
+/// How a policy fares under the training curriculum at one (kind, level).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct LevelStats {
+    pub episodes: usize,
+    pub up: usize,
+    pub down: usize,
+    /// Episodes that ended in a fall (any move).
+    pub falls: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct KindLevels {
+    pub kind: String,
+    pub envs: usize,
+    /// The mean level of this kind's robots after the last episode.
+    pub final_mean_level: f64,
+    /// The mean level of the curriculum's stationary distribution under
+    /// the measured moves: where this policy's robots would settle.
+    pub stationary_mean_level: f64,
+    /// Per level, easiest first.
+    pub levels: Vec<LevelStats>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct LevelsReport {
+    pub checkpoint: String,
+    pub seed: u64,
+    pub envs: usize,
+    pub episodes: usize,
+    pub final_mean_level: f64,
+    pub stationary_mean_level: f64,
+    /// A policy promoted from every episode on every tile: the most the
+    /// rule lets any policy hold (6 of 10 levels; see `next_level`).
+    pub perfect_mean_level: f64,
+    pub kinds: Vec<KindLevels>,
+}
+
+impl LevelsReport {
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "curriculum levels ({} envs, {} episodes each, from levels spread evenly; a perfect policy holds {:.2})\n\
+             mean level after the last episode {:.2}, stationary {:.2}\n\
+             {:<16} {:>5} {:>6} {:>6}   moves per level, up/down % (falls %)\n",
+            self.envs,
+            self.episodes,
+            self.perfect_mean_level,
+            self.final_mean_level,
+            self.stationary_mean_level,
+            "kind",
+            "envs",
+            "final",
+            "stat."
+        );
+        for k in &self.kinds {
+            s.push_str(&format!(
+                "{:<16} {:>5} {:>6.2} {:>6.2}  ",
+                k.kind, k.envs, k.final_mean_level, k.stationary_mean_level
+            ));
+            for l in &k.levels {
+                if l.episodes == 0 {
+                    s.push_str("        -     ");
+                } else {
+                    let pct = |x: usize| 100.0 * x as f64 / l.episodes as f64;
+                    s.push_str(&format!(
+                        " {:>3.0}/{:<3.0}({:>3.0})",
+                        pct(l.up),
+                        pct(l.down),
+                        pct(l.falls)
+                    ));
+                }
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// The mean of the curriculum's stationary distribution over `levels`
+/// levels, where a robot at level l moves up with probability `up[l]` and
+/// down with `down[l]`, and one moved up from the top goes to a level drawn
+/// uniformly (as `next_level`).
+pub fn stationary_mean_level(up: &[f64], down: &[f64]) -> f64 {
+    let n = up.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let mut p = vec![1.0 / n as f64; n];
+    let mut next = vec![0.0; n];
+    // Power iteration: the chain is small and mixes in well under this.
+    for _ in 0..20_000 {
+        next.iter_mut().for_each(|x| *x = 0.0);
+        for l in 0..n {
+            let (u, d) = (up[l], down[l]);
+            let stay = 1.0 - u - d;
+            next[l] += p[l] * stay;
+            next[l.saturating_sub(1)] += p[l] * d;
+            if l + 1 < n {
+                next[l + 1] += p[l] * u;
+            } else {
+                for x in next.iter_mut() {
+                    *x += p[l] * u / n as f64;
+                }
+            }
+        }
+        std::mem::swap(&mut p, &mut next);
+    }
+    p.iter().enumerate().map(|(l, x)| l as f64 * x).sum()
+}
+
+/// The policy on its training grid under the training curriculum, at the
+/// task's nominal physics with its random commands, for `episodes`
+/// episode lengths: robots start spread evenly over the levels of their
+/// column, and every move the curriculum makes is counted per terrain kind
+/// and level. It tells which tiles hold a policy back.
+pub fn evaluate_levels(
+    model: &gait_model::Model,
+    checkpoint: &Path,
+    envs: usize,
+    episodes: usize,
+    seed: u64,
+    changes: &TaskChanges,
+) -> Result<LevelsReport> {
+    let (policy, info) = ActorCritic::load(checkpoint)?;
+    let task = recorded_task(info.extra.get("env_config"), checkpoint)?
+        .with_context(|| format!("{}: no task recorded", checkpoint.display()))?;
+    let mut cfg = changes.apply(task.nominal())?;
+    if cfg.ground.kind != gait_env::config::GroundKind::Terrain {
+        anyhow::bail!(
+            "{}: trained on a plane; --levels needs a terrain task (ground.kind = \"terrain\")",
+            checkpoint.display()
+        );
+    }
+    cfg.num_envs = envs.max(1);
+    cfg.seed = seed;
+    cfg.ground.curriculum = true;
+    cfg.commands.curriculum = false;
+    let n = cfg.num_envs;
+    let mut env = LocomotionEnv::new(model, cfg)?;
+    if policy.num_obs() != env.obs_dim() {
+        anyhow::bail!(
+            "{}: the policy reads {} observations, its task gives {}",
+            checkpoint.display(),
+            policy.num_obs(),
+            env.obs_dim()
+        );
+    }
+    env.set_command_scale(1.0);
+    let tcfg = env
+        .terrain()
+        .map(|t| t.config.clone())
+        .context("the task has no terrain")?;
+    let (levels, columns) = (tcfg.levels, tcfg.columns);
+    let mut in_column = vec![0usize; columns];
+    for e in 0..n {
+        let column = env.tile_of(e).1;
+        env.set_tile(e, in_column[column] % levels, column);
+        in_column[column] += 1;
+    }
+    env.reset_all();
+    let kinds: Vec<gait_env::terrain::TileKind> = gait_env::terrain::TileKind::ALL
+        .into_iter()
+        .filter(|k| (0..columns).any(|c| tcfg.kind_of_column(c) == *k))
+        .collect();
+    let kind_index = |column: usize| {
+        kinds
+            .iter()
+            .position(|k| *k == tcfg.kind_of_column(column))
+            .expect("every column's kind is listed")
+    };
+    let mut stats = vec![vec![LevelStats::default(); levels]; kinds.len()];
+    let steps = (episodes as f64 * env.config().episode.length_s / env.config().sim.dt).round();
+    let mut tape = Default::default();
+    let mut before: Vec<(usize, usize)> = (0..n).map(|e| env.tile_of(e)).collect();
+    for _ in 0..steps as usize {
+        let actions = act(&policy, &env, &mut tape);
+        env.step(&actions)?;
+        for (e, was) in before.iter_mut().enumerate() {
+            let (term, trunc) = (env.terminated()[e], env.truncated()[e]);
+            if term || trunc {
+                let s = &mut stats[kind_index(was.1)][was.0];
+                s.episodes += 1;
+                s.falls += term as usize;
+                match env.last_level_move(e) {
+                    Some(gait_env::terrain::LevelMove::Up) => s.up += 1,
+                    Some(gait_env::terrain::LevelMove::Down) => s.down += 1,
+                    _ => {}
+                }
+            }
+            *was = env.tile_of(e);
+        }
+    }
+    let rates = |s: &[LevelStats]| {
+        let r = |f: &dyn Fn(&LevelStats) -> usize| -> Vec<f64> {
+            s.iter()
+                .map(|l| {
+                    if l.episodes == 0 {
+                        0.0
+                    } else {
+                        f(l) as f64 / l.episodes as f64
+                    }
+                })
+                .collect()
+        };
+        (r(&|l| l.up), r(&|l| l.down))
+    };
+    let mean_of = |es: &mut dyn Iterator<Item = usize>| {
+        let (sum, count) = es.fold((0usize, 0usize), |(s, c), l| (s + l, c + 1));
+        sum as f64 / count.max(1) as f64
+    };
+    let kinds_out: Vec<KindLevels> = kinds
+        .iter()
+        .enumerate()
+        .map(|(k, kind)| {
+            let (up, down) = rates(&stats[k]);
+            let members: Vec<usize> = (0..n)
+                .filter(|&e| kind_index(env.tile_of(e).1) == k)
+                .collect();
+            KindLevels {
+                kind: kind.name().to_string(),
+                envs: members.len(),
+                final_mean_level: mean_of(&mut members.iter().map(|&e| env.tile_of(e).0)),
+                stationary_mean_level: stationary_mean_level(&up, &down),
+                levels: stats[k].clone(),
+            }
+        })
+        .collect();
+    // The whole grid's stationary level: each kind's, weighted by its robots.
+    let stationary = kinds_out
+        .iter()
+        .map(|k| k.stationary_mean_level * k.envs as f64)
+        .sum::<f64>()
+        / n as f64;
+    Ok(LevelsReport {
+        checkpoint: checkpoint.display().to_string(),
+        seed,
+        envs: n,
+        episodes,
+        final_mean_level: mean_of(&mut (0..n).map(|e| env.tile_of(e).0)),
+        stationary_mean_level: stationary,
+        perfect_mean_level: stationary_mean_level(&vec![1.0; levels], &vec![0.0; levels]),
+        kinds: kinds_out,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1047,6 +1291,84 @@ mod tests {
             err.contains("bad.safetensors") && err.contains("env_config"),
             "{err}"
         );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn the_stationary_level_of_the_curriculum_matches_hand_derived_chains() {
+        // Promoted from every episode: from a uniform draw r a robot climbs
+        // r..=9, so level l is visited with weight l + 1:
+        // Σ l(l + 1) / Σ (l + 1) = 330 / 55 = 6.
+        let perfect = stationary_mean_level(&[1.0; 10], &[0.0; 10]);
+        assert!((perfect - 6.0).abs() < 1e-9, "{perfect}");
+        // Staying some episodes stretches every level's time alike.
+        let slow = stationary_mean_level(&[0.3; 10], &[0.0; 10]);
+        assert!((slow - 6.0).abs() < 1e-6, "{slow}");
+        // Two levels, up from 0 at 1/2, down from 1 at 1/4 (and never up
+        // past the top): π0 / 2 = π1 / 4, so π1 = 2/3.
+        let two = stationary_mean_level(&[0.5, 0.0], &[0.0, 0.25]);
+        assert!((two - 2.0 / 3.0).abs() < 1e-9, "{two}");
+        // Never promoted past level 2 of 10 but never demoted: stuck at 2.
+        let mut up = [1.0; 10];
+        up[2] = 0.0;
+        let stuck = stationary_mean_level(&up, &[0.0; 10]);
+        assert!((stuck - 2.0).abs() < 1e-9, "{stuck}");
+    }
+
+    /// The counts agree with where the robots end up: a policy that has
+    /// learned nothing walks nowhere, so it is never promoted, and every
+    /// demotion above level 0 lowers a level by one.
+    #[test]
+    fn the_curriculum_report_adds_up_to_the_levels_the_robots_end_on() {
+        let dir = std::env::temp_dir().join(format!("gait-levels-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut task = EnvConfig::preset("seed").unwrap();
+        task.ground.kind = gait_env::config::GroundKind::Terrain;
+        task.ground.terrain.columns = 2;
+        task.ground.terrain.levels = 5;
+        task.episode.length_s = 1.0;
+        // Commanded at least 1 m/s ahead: 1 m in an episode, so a robot
+        // that covers less than half of it is demoted.
+        task.commands.vx = [1.0, 2.0];
+        let model = gait_model::builtin::go2();
+        let envs = 20;
+        let obs = LocomotionEnv::new(
+            &model,
+            EnvConfig {
+                num_envs: 2,
+                ..task.clone()
+            },
+        )
+        .unwrap()
+        .obs_dim();
+        let ppo = Ppo::new(obs, 12, 4, PpoConfig::preset("seed").unwrap());
+        let path = dir.join("levels.safetensors");
+        let extra = BTreeMap::from([("env_config".to_string(), task.to_toml())]);
+        ppo.save_checkpoint(&path, 0, &extra).unwrap();
+        let r = evaluate_levels(&model, &path, envs, 3, 5, &TaskChanges::default()).unwrap();
+        // Spread evenly: each column's ten robots on levels 0..4 twice.
+        let start_mean = 2.0;
+        let (mut episodes, mut up, mut lowered) = (0, 0, 0);
+        for k in &r.kinds {
+            for (l, s) in k.levels.iter().enumerate() {
+                episodes += s.episodes;
+                up += s.up;
+                if l > 0 {
+                    lowered += s.down;
+                }
+            }
+        }
+        assert!(episodes >= 2 * envs, "{episodes} episodes");
+        assert_eq!(up, 0, "an untrained policy was promoted");
+        assert!(lowered > 0, "nothing was demoted");
+        let want = start_mean - lowered as f64 / envs as f64;
+        assert!(
+            (r.final_mean_level - want).abs() < 1e-12,
+            "{} against {want}",
+            r.final_mean_level
+        );
+        assert!(r.stationary_mean_level < 0.5, "{}", r.stationary_mean_level);
+        assert!((r.perfect_mean_level - 40.0 / 15.0).abs() < 1e-9);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -200,8 +200,14 @@ struct EvalArgs {
     /// The terrain courses instead of the flat scenarios: stairs 10 and
     /// 15 cm up and down, a 20° slope, 5 cm rough ground, 10 cm obstacles
     /// (eval_terrain_*.json).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "levels")]
     terrain: bool,
+    /// A terrain policy on its training grid under the curriculum for this
+    /// many episodes, at nominal physics with random commands: the moves up
+    /// and down per terrain kind and level, and the mean level the policy
+    /// would hold (eval_levels_*.json). `--envs` is the total here.
+    #[arg(long, value_name = "EPISODES")]
+    levels: Option<usize>,
     /// A TOML file of task changes over the checkpoint's task (which runs
     /// at its nominal physics: no randomisation, pushes or noise).
     #[arg(long, value_name = "FILE")]
@@ -985,6 +991,27 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "policy".into());
+    if let Some(episodes) = args.levels {
+        let report = eval::evaluate_levels(
+            &model,
+            &args.checkpoint,
+            args.envs,
+            episodes,
+            args.seed,
+            &changes,
+        )?;
+        let json = serde_json::to_string_pretty(&report)?;
+        let json_path = out.join(format!("eval_levels_{stem}.json"));
+        gait_learner::checkpoint::write_atomic(&json_path, json.as_bytes())
+            .with_context(|| format!("cannot write {}", json_path.display()))?;
+        if args.json {
+            println!("{json}");
+        } else {
+            print!("{}", report.table());
+            println!("wrote {}", json_path.display());
+        }
+        return Ok(());
+    }
     if args.terrain {
         let report =
             eval::evaluate_terrain(&model, &args.checkpoint, args.envs, args.seed, &changes)?;

@@ -909,6 +909,9 @@ impl Trainer {
         if let Some(level) = self.env.mean_terrain_level() {
             // On terrain only (flat runs keep their columns).
             episode_terms.push(("terrain_level".into(), level));
+            for (kind, level) in self.env.mean_terrain_level_by_kind() {
+                episode_terms.push((format!("terrain_level_{}", kind.name()), level));
+            }
         }
         let record = IterationRecord {
             iteration: self.iteration,
