@@ -480,8 +480,11 @@ impl HeightField {
         let (mut top, mut low) = (f32::MIN, f32::MAX);
         for r in r0..=r1 {
             for &h in &self.heights[r * self.cols + c0..=r * self.cols + c1] {
-                top = top.max(h);
-                low = low.min(h);
+                // Comparisons, not `f32::max`: the heights are finite (checked
+                // in `new`), so the NaN handling `max` compiles to is dead
+                // weight here, and it was most of this loop's time on a slope.
+                top = if h > top { h } else { top };
+                low = if h < low { h } else { low };
             }
         }
         (f64::from(top), f64::from(low))
