@@ -1044,6 +1044,8 @@ pub struct LevelsReport {
     pub seed: u64,
     pub envs: usize,
     pub episodes: usize,
+    /// The physics, noise and pushes of training, not the nominal task's.
+    pub as_trained: bool,
     pub final_mean_level: f64,
     pub stationary_mean_level: f64,
     /// A policy promoted from every episode on every tile: the most the
@@ -1055,11 +1057,16 @@ pub struct LevelsReport {
 impl LevelsReport {
     pub fn table(&self) -> String {
         let mut s = format!(
-            "curriculum levels ({} envs, {} episodes each, from levels spread evenly; a perfect policy holds {:.2})\n\
+            "curriculum levels ({} envs, {} episodes each, {}, from levels spread evenly; a perfect policy holds {:.2})\n\
              mean level after the last episode {:.2}, stationary {:.2}\n\
              {:<16} {:>5} {:>6} {:>6}   moves per level, up/down % (falls %)\n",
             self.envs,
             self.episodes,
+            if self.as_trained {
+                "as trained"
+            } else {
+                "nominal physics"
+            },
             self.perfect_mean_level,
             self.final_mean_level,
             self.stationary_mean_level,
@@ -1125,7 +1132,8 @@ pub fn stationary_mean_level(up: &[f64], down: &[f64]) -> f64 {
 }
 
 /// The policy on its training grid under the training curriculum, at the
-/// task's nominal physics with its random commands, for `episodes`
+/// task's nominal physics (or, `as_trained`, with the randomisation, pushes
+/// and noise it was trained with) and its random commands, for `episodes`
 /// episode lengths: robots start spread evenly over the levels of their
 /// column, and every move the curriculum makes is counted per terrain kind
 /// and level. It tells which tiles hold a policy back.
@@ -1135,12 +1143,13 @@ pub fn evaluate_levels(
     envs: usize,
     episodes: usize,
     seed: u64,
+    as_trained: bool,
     changes: &TaskChanges,
 ) -> Result<LevelsReport> {
     let (policy, info) = ActorCritic::load(checkpoint)?;
     let task = recorded_task(info.extra.get("env_config"), checkpoint)?
         .with_context(|| format!("{}: no task recorded", checkpoint.display()))?;
-    let mut cfg = changes.apply(task.nominal())?;
+    let mut cfg = changes.apply(if as_trained { task } else { task.nominal() })?;
     if cfg.ground.kind != gait_env::config::GroundKind::Terrain {
         anyhow::bail!(
             "{}: trained on a plane; --levels needs a terrain task (ground.kind = \"terrain\")",
@@ -1252,6 +1261,7 @@ pub fn evaluate_levels(
         seed,
         envs: n,
         episodes,
+        as_trained,
         final_mean_level: mean_of(&mut (0..n).map(|e| env.tile_of(e).0)),
         stationary_mean_level: stationary,
         perfect_mean_level: stationary_mean_level(&vec![1.0; levels], &vec![0.0; levels]),
@@ -1345,7 +1355,7 @@ mod tests {
         let path = dir.join("levels.safetensors");
         let extra = BTreeMap::from([("env_config".to_string(), task.to_toml())]);
         ppo.save_checkpoint(&path, 0, &extra).unwrap();
-        let r = evaluate_levels(&model, &path, envs, 3, 5, &TaskChanges::default()).unwrap();
+        let r = evaluate_levels(&model, &path, envs, 3, 5, false, &TaskChanges::default()).unwrap();
         // Spread evenly: each column's ten robots on levels 0..4 twice.
         let start_mean = 2.0;
         let (mut episodes, mut up, mut lowered) = (0, 0, 0);

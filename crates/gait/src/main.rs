@@ -208,6 +208,10 @@ struct EvalArgs {
     /// would hold (eval_levels_*.json). `--envs` is the total here.
     #[arg(long, value_name = "EPISODES")]
     levels: Option<usize>,
+    /// With `--levels`: the randomisation, pushes and noise the checkpoint
+    /// was trained with, not its nominal physics.
+    #[arg(long, requires = "levels")]
+    as_trained: bool,
     /// A TOML file of task changes over the checkpoint's task (which runs
     /// at its nominal physics: no randomisation, pushes or noise).
     #[arg(long, value_name = "FILE")]
@@ -998,6 +1002,7 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
             args.envs,
             episodes,
             args.seed,
+            args.as_trained,
             &changes,
         )?;
         let json = serde_json::to_string_pretty(&report)?;
