@@ -13,7 +13,7 @@ mod plot_cmd;
 mod robot_cmd;
 mod train;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -963,6 +963,26 @@ fn train_cmd(args: &TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// An eval report written as JSON to `path` (atomically), and printed:
+/// the JSON itself with `--json`, else its table.
+fn write_report(
+    report: &impl serde::Serialize,
+    table: &str,
+    path: &Path,
+    json: bool,
+) -> Result<()> {
+    let text = serde_json::to_string_pretty(report)?;
+    gait_learner::checkpoint::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    if json {
+        println!("{text}");
+    } else {
+        print!("{table}");
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
 fn eval_cmd(args: &EvalArgs) -> Result<()> {
     let file = match &args.config {
         Some(path) => Some((
@@ -1005,32 +1025,14 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
             args.as_trained,
             &changes,
         )?;
-        let json = serde_json::to_string_pretty(&report)?;
-        let json_path = out.join(format!("eval_levels_{stem}.json"));
-        gait_learner::checkpoint::write_atomic(&json_path, json.as_bytes())
-            .with_context(|| format!("cannot write {}", json_path.display()))?;
-        if args.json {
-            println!("{json}");
-        } else {
-            print!("{}", report.table());
-            println!("wrote {}", json_path.display());
-        }
-        return Ok(());
+        let path = out.join(format!("eval_levels_{stem}.json"));
+        return write_report(&report, &report.table(), &path, args.json);
     }
     if args.terrain {
         let report =
             eval::evaluate_terrain(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
-        let json = serde_json::to_string_pretty(&report)?;
-        let json_path = out.join(format!("eval_terrain_{stem}.json"));
-        gait_learner::checkpoint::write_atomic(&json_path, json.as_bytes())
-            .with_context(|| format!("cannot write {}", json_path.display()))?;
-        if args.json {
-            println!("{json}");
-        } else {
-            print!("{}", report.table());
-            println!("wrote {}", json_path.display());
-        }
-        return Ok(());
+        let path = out.join(format!("eval_terrain_{stem}.json"));
+        return write_report(&report, &report.table(), &path, args.json);
     }
     let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
     let json = serde_json::to_string_pretty(&report)?;

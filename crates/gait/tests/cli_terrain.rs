@@ -179,3 +179,20 @@ fn play_names_the_grounds_it_knows() {
         );
     }
 }
+
+#[test]
+fn eval_levels_refuses_a_policy_trained_on_a_plane() {
+    // The pretrained Go2 learned on the plane: it has no curriculum to run.
+    let out = gait(&["eval", "--levels", "1", "--envs", "4"]);
+    assert!(!out.status.success(), "a flat policy was taken");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("policies/go2/model.safetensors")
+            && err.contains("trained on a plane")
+            && err.contains("ground.kind"),
+        "{err}"
+    );
+    let out = gait(&["eval", "--as-trained"]);
+    assert!(!out.status.success(), "--as-trained was taken alone");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--levels"));
+}
