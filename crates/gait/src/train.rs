@@ -35,12 +35,13 @@ pub struct RunConfig {
     pub print_interval: u64,
     /// Training stages, in order: each changes the task from an iteration on.
     pub stages: Vec<Stage>,
-    /// An upper bound on the policy's action noise, `[from, to]`: falling
-    /// linearly from `from` at iteration 0 to `to` at `max_std_iterations`,
-    /// then held (absent: none, as in rsl_rl). The std is one learned
-    /// vector for every state, and jump rewards pull it up while walking
-    /// needs it to fall.
+    /// An upper bound on the policy's action noise, `[from, to]`: `from`
+    /// until `max_std_start`, falling linearly to `to` at
+    /// `max_std_iterations`, then held (absent: none, as in rsl_rl). The
+    /// std is one learned vector for every state, and jump rewards pull it
+    /// up while walking needs it to fall.
     pub max_std: Option<[f64; 2]>,
+    pub max_std_start: u64,
     pub max_std_iterations: u64,
 }
 
@@ -125,6 +126,7 @@ impl Default for RunConfig {
             print_interval: 1,
             stages: Vec::new(),
             max_std: None,
+            max_std_start: 0,
             max_std_iterations: 0,
         }
     }
@@ -148,10 +150,13 @@ impl RunConfig {
     /// The bound on the action noise at `iteration` (0-based), if any.
     pub fn std_cap_at(&self, iteration: u64) -> Option<f64> {
         let [from, to] = self.max_std?;
-        let t = if self.max_std_iterations == 0 {
+        let (start, end) = (self.max_std_start, self.max_std_iterations);
+        let t = if iteration >= end {
             1.0
+        } else if iteration <= start {
+            0.0
         } else {
-            (iteration as f64 / self.max_std_iterations as f64).min(1.0)
+            (iteration - start) as f64 / (end - start) as f64
         };
         Some(from + (to - from) * t)
     }
@@ -423,6 +428,18 @@ impl TrainConfig {
         // error 0.141 m/s against 0.557) and crossed 10 cm stairs up every
         // time (rough7: 3 %).
         c.env.observation.base_lin_vel = true;
+        // The action noise's bound held at 0.3 until 1,200, then falling
+        // to 0.15 by the end (the walk preset's falls to 0.15 by 400,
+        // before any terrain is learned). Held at 0.3 throughout (rough12)
+        // the curriculum reached level 5.1 by 610 and 4.96 at 1,500
+        // (rough8, the falling bound: 3.69), but the mean action's
+        // courses swung from checkpoint to checkpoint (10 cm stairs up
+        // 3–100 %, the 20° slope 0–100 %). Resumed from 1,200 with the
+        // bound falling (rough12b), every course but 15 cm stairs up was
+        // crossed every time at 1,500.
+        c.run.max_std = Some([0.3, 0.15]);
+        c.run.max_std_start = 1200;
+        c.run.max_std_iterations = 1500;
         c.run.iterations = 1500;
         Ok(c)
     }
@@ -1109,6 +1126,18 @@ mod tests {
         assert_eq!(run.std_cap_at(400), Some(0.5));
         assert_eq!(run.std_cap_at(700), Some(0.5));
         assert_eq!(RunConfig::default().std_cap_at(10), None);
+        // Held until a start, then falling: 0.3 to 1,200, 0.15 at 1,500.
+        let late = RunConfig {
+            max_std: Some([0.3, 0.15]),
+            max_std_start: 1200,
+            max_std_iterations: 1500,
+            ..RunConfig::default()
+        };
+        assert_eq!(late.std_cap_at(0), Some(0.3));
+        assert_eq!(late.std_cap_at(1200), Some(0.3));
+        assert!((late.std_cap_at(1350).unwrap() - 0.225).abs() < 1e-12);
+        assert_eq!(late.std_cap_at(1500), Some(0.15));
+        assert_eq!(late.std_cap_at(2000), Some(0.15));
         // The default preset is the walking preset with a smaller network,
         // jumps from iteration 100 and the bound.
         let cpu = TrainConfig::preset("cpu").unwrap();
