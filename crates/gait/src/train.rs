@@ -747,7 +747,8 @@ impl Trainer {
     }
 
     /// Goes on with the run in `run_dir` from its newest checkpoint (the
-    /// environments start afresh, as rsl_rl's do). `iterations`, when given,
+    /// environments start afresh, as rsl_rl's do, but on terrain each robot
+    /// on the curriculum level it had reached). `iterations`, when given,
     /// moves the end.
     /// `package_paths`: where the robot's `package://` names are looked up.
     pub fn resume(
@@ -798,7 +799,39 @@ impl Trainer {
         if let Some(scale) = info.extra.get("command_scale").and_then(|v| v.parse().ok()) {
             t.env.set_command_scale(scale);
         }
+        if let Some(text) = info.extra.get("terrain_levels") {
+            t.restore_levels(text)
+                .with_context(|| format!("{}: terrain_levels", checkpoint.display()))?;
+        }
         Ok(t)
+    }
+
+    /// Puts each robot back on the curriculum level a checkpoint recorded
+    /// (`terrain_levels`: one level per environment, comma-separated), in
+    /// its own column, and starts the episodes there.
+    fn restore_levels(&mut self, text: &str) -> Result<()> {
+        let Some(top) = self.env.terrain().map(|t| t.config.levels) else {
+            return Ok(());
+        };
+        let levels = text
+            .split(',')
+            .map(|x| x.trim().parse::<usize>())
+            .collect::<Result<Vec<_>, _>>()
+            .context("expected comma-separated levels")?;
+        let n = self.env.num_envs();
+        if levels.len() != n {
+            anyhow::bail!("{} levels for {n} environments", levels.len());
+        }
+        for (e, &level) in levels.iter().enumerate() {
+            if level >= top {
+                anyhow::bail!("level {level} of environment {e}: the grid has {top}");
+            }
+            let column = self.env.tile_of(e).1;
+            self.env.set_tile(e, level, column);
+        }
+        // No episode has run yet, so the reset moves nobody's level.
+        self.env.reset_all();
+        Ok(())
     }
 
     fn assemble(
@@ -1008,6 +1041,15 @@ impl Trainer {
             ),
             ("robot".to_string(), "go2".to_string()),
         ]);
+        let mut extra = extra;
+        if self.env.terrain().is_some() {
+            // Each robot's curriculum level, so that a resumed run goes on
+            // from where its robots stood rather than the initial levels.
+            let levels: Vec<String> = (0..self.env.num_envs())
+                .map(|e| self.env.tile_of(e).0.to_string())
+                .collect();
+            extra.insert("terrain_levels".to_string(), levels.join(","));
+        }
         self.ppo.save_checkpoint(&path, self.iteration, &extra)?;
         Ok(path)
     }
@@ -1113,6 +1155,46 @@ pub fn latest_run() -> Result<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A resumed terrain run puts every robot back on the level it had
+    /// reached; a record that does not fit the run is refused by name.
+    #[test]
+    fn a_resumed_terrain_run_keeps_its_curriculum_levels() {
+        let dir = std::env::temp_dir().join(format!("gait-resume-levels-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut cfg = TrainConfig::preset("tiny").unwrap();
+        cfg.env.ground.kind = gait_env::config::GroundKind::Terrain;
+        let model = gait_model::builtin::go2();
+        let mut t = Trainer::new(&model, cfg, dir.clone()).unwrap();
+        let n = t.env.num_envs();
+        let want: Vec<usize> = (0..n).map(|e| (3 * e + 1) % 10).collect();
+        for (e, &level) in want.iter().enumerate() {
+            let column = t.env.tile_of(e).1;
+            t.env.set_tile(e, level, column);
+        }
+        t.save().unwrap();
+        let r = Trainer::resume(&[], dir.clone(), None).unwrap();
+        let got: Vec<usize> = (0..n).map(|e| r.env.tile_of(e).0).collect();
+        assert_eq!(got, want);
+        // The robots stand on those tiles now, not only in the record.
+        let terrain = r.env.terrain().unwrap();
+        for e in 0..n {
+            let (level, column) = r.env.tile_of(e);
+            let origin = terrain.tile(level, column).origin;
+            let q = r.env.state(e).0;
+            let d = (q[0] as f64 - origin[0]).hypot(q[1] as f64 - origin[1]);
+            assert!(d <= 1.5, "env {e}: {d} m from its tile's centre");
+        }
+        let mut bad = r;
+        let err = format!("{:#}", bad.restore_levels("1,2").unwrap_err());
+        assert!(
+            err.contains(&format!("2 levels for {n} environments")),
+            "{err}"
+        );
+        let err = format!("{:#}", bad.restore_levels("x").unwrap_err());
+        assert!(err.contains("comma-separated"), "{err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn the_std_bound_falls_linearly_then_holds() {
