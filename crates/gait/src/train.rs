@@ -1024,7 +1024,7 @@ impl Trainer {
             Err(e) => tracing::warn!("learning_curve.png not drawn: {e:#}"),
         }
         let path = checkpoint_path(&self.run_dir, self.iteration);
-        let extra = BTreeMap::from([
+        let mut extra = BTreeMap::from([
             // The task as it runs now (the current stage's).
             ("env_config".to_string(), self.env.config().to_toml()),
             ("total_steps".to_string(), self.total_steps.to_string()),
@@ -1039,9 +1039,8 @@ impl Trainer {
                 "command_scale".to_string(),
                 format!("{:?}", self.env.command_scale()),
             ),
-            ("robot".to_string(), "go2".to_string()),
+            ("robot".to_string(), self.cfg.env.robot.name.clone()),
         ]);
-        let mut extra = extra;
         if self.env.terrain().is_some() {
             // Each robot's curriculum level, so that a resumed run goes on
             // from where its robots stood rather than the initial levels.
