@@ -41,6 +41,9 @@ pub struct RunConfig {
     /// std is one learned vector for every state, and jump rewards pull it
     /// up while walking needs it to fall.
     pub max_std: Option<[f64; 2]>,
+    /// Left out of a written config when 0, so that configs from before it
+    /// (the committed policies') read and compare the same.
+    #[serde(skip_serializing_if = "is_zero")]
     pub max_std_start: u64,
     pub max_std_iterations: u64,
 }
@@ -144,6 +147,10 @@ pub fn preset_robot(preset: &str) -> Option<&'static str> {
         "b1" => Some("b1"),
         _ => None,
     }
+}
+
+fn is_zero(x: &u64) -> bool {
+    *x == 0
 }
 
 impl RunConfig {
