@@ -328,6 +328,18 @@ impl Default for CommandConfig {
     }
 }
 
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// The foot clearance's default target (m): the foot's centre 10 cm over
+/// the ground, as mjlab's velocity task and Isaac Lab's Spot ask of a swing.
+const DEFAULT_CLEARANCE_HEIGHT: f64 = 0.1;
+
+fn is_default_clearance(x: &f64) -> bool {
+    *x == DEFAULT_CLEARANCE_HEIGHT
+}
+
 /// Per-second weights (multiplied by dt) and kernel widths of SPEC §5.
 /// Penalty weights are negative.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -354,8 +366,29 @@ pub struct RewardConfig {
     ///   range (rad);
     pub joint_limit: f64,
     pub soft_limit_fraction: f64,
-    /// - Σ joint acceleration² ((rad/s²)²).
+    /// - Σ joint acceleration² ((rad/s²)²);
     pub joint_acceleration: f64,
+    /// - Σ over feet of (`clearance_height` − the foot's height over the
+    ///   highest ground at it and 5 and 10 cm ahead of it)², where positive,
+    ///   × its horizontal speed (m²·m/s): a foot moving low, or low towards
+    ///   a step's riser, pays; a foot standing still does not. Both are
+    ///   left out of a written config while the weight is 0, so that
+    ///   configs from before them (the committed policies') read and
+    ///   compare the same.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub foot_clearance: f64,
+    #[serde(skip_serializing_if = "is_default_clearance")]
+    pub clearance_height: f64,
+    /// - 1 while one diagonal pair of feet (front left and rear right, or
+    ///   front right and rear left) is on the ground and the other in the
+    ///   air, while a velocity is commanded (four-footed robots only; a
+    ///   reward: positive). A trot earns it through its swings; standing,
+    ///   a bound, a pace or a pronk never do, so unlike a penalty on the
+    ///   diagonal feet's contacts differing it does not make standing
+    ///   still pay. As Isaac Lab's Spot gait reward, simpler. Left out of
+    ///   a written config when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub trot: f64,
     pub lin_vel_sigma: f64,
     pub yaw_rate_sigma: f64,
     pub height_sigma: f64,
@@ -381,6 +414,9 @@ impl Default for RewardConfig {
             joint_limit: 0.0,
             soft_limit_fraction: 0.9,
             joint_acceleration: 0.0,
+            foot_clearance: 0.0,
+            clearance_height: DEFAULT_CLEARANCE_HEIGHT,
+            trot: 0.0,
             lin_vel_sigma: 0.25,
             yaw_rate_sigma: 0.25,
             height_sigma: 0.1,

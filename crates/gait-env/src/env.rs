@@ -99,7 +99,7 @@ pub const fn privileged_len(feet: usize) -> usize {
     4 + feet + PRIVILEGED_PHYSICS.len()
 }
 /// The reward terms, in the order of [`EpisodeInfo::terms`].
-pub const TERMS: [&str; 15] = [
+pub const TERMS: [&str; 17] = [
     "lin_vel",
     "yaw_rate",
     "height",
@@ -115,6 +115,8 @@ pub const TERMS: [&str; 15] = [
     "penalised_contact",
     "joint_limit",
     "joint_acceleration",
+    "foot_clearance",
+    "trot",
 ];
 const N_TERMS: usize = TERMS.len();
 /// Where `jump_takeoff` sits in `TERMS` (the apex bonus adds to it).
@@ -245,6 +247,9 @@ pub struct LocomotionEnv {
     robot: Robot,
     /// The model, for the feet's forward kinematics.
     model: Model,
+    /// Each foot's diagonal partner (indices into the feet), for the
+    /// `trot` term; empty unless the robot has four feet.
+    diagonal: Vec<usize>,
     /// Per policy joint: the soft limits of the joint-limit term.
     soft_lower: Vec<f64>,
     soft_upper: Vec<f64>,
@@ -355,6 +360,7 @@ impl LocomotionEnv {
         }
         let nf = robot.feet.len();
         let (soft_lower, soft_upper) = soft_limits(model, &policy_to_model, &cfg);
+        let diagonal = diagonal_feet(model, &robot, &init_q);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.threads)
             .build()
@@ -395,6 +401,7 @@ impl LocomotionEnv {
             privileged_dim,
             robot,
             model: model.clone(),
+            diagonal,
             soft_lower,
             soft_upper,
             n,
@@ -519,6 +526,11 @@ impl LocomotionEnv {
     /// contact bodies.
     pub fn robot(&self) -> &Robot {
         &self.robot
+    }
+    /// Each foot's diagonal partner (indices into the robot file's feet)
+    /// for the `trot` term; empty unless the robot has four feet.
+    pub fn diagonal_feet(&self) -> &[usize] {
+        &self.diagonal
     }
     pub fn num_actions(&self) -> usize {
         self.nj
@@ -824,6 +836,7 @@ impl LocomotionEnv {
             default_pose: &self.default_pose,
             robot: &self.robot,
             model: &self.model,
+            diagonal: &self.diagonal,
             soft_lower: &self.soft_lower,
             soft_upper: &self.soft_upper,
         };
@@ -857,7 +870,8 @@ impl LocomotionEnv {
                         &touching,
                         ground,
                     );
-                    let feet = foot_terms(e, qw, &robot, &touching, cfg);
+                    let field = terrain.map(|t| &t.field);
+                    let feet = foot_terms(e, qw, &robot, &touching, field, cfg);
                     // The jump machine advances first: its phase decides the terms.
                     let before = e.jump;
                     e.jump = jump::step(
@@ -1194,8 +1208,44 @@ struct RobotParts<'a> {
     default_pose: &'a [f64],
     robot: &'a Robot,
     model: &'a Model,
+    diagonal: &'a [usize],
     soft_lower: &'a [f64],
     soft_upper: &'a [f64],
+}
+
+/// Each foot's diagonal partner for a four-footed robot: the foot nearest
+/// its point reflected through the base's origin in the default pose
+/// (front left ↔ rear right), if that pairing is mutual; otherwise none,
+/// and the `trot` term is 0.
+fn diagonal_feet(model: &Model, robot: &Robot, init_q: &[f32]) -> Vec<usize> {
+    if robot.foot_frames.len() != 4 {
+        return Vec::new();
+    }
+    let q: Vec<f64> = init_q[7..].iter().map(|&x| x as f64).collect();
+    let poses = model.body_poses(&Pose::IDENTITY, &q);
+    let at: Vec<[f64; 2]> = robot
+        .foot_frames
+        .iter()
+        .map(|&f| {
+            let t = model.frame_pose(&poses, f).translation;
+            [t.x, t.y]
+        })
+        .collect();
+    let partner = |i: usize| {
+        (0..4)
+            .filter(|&j| j != i)
+            .min_by(|&a, &b| {
+                let d = |j: usize| (at[j][0] + at[i][0]).hypot(at[j][1] + at[i][1]);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap_or(i)
+    };
+    let pairs: Vec<usize> = (0..4).map(partner).collect();
+    if (0..4).all(|i| pairs[pairs[i]] == i) {
+        pairs
+    } else {
+        Vec::new()
+    }
 }
 
 /// The soft joint limits of the joint-limit term (policy order): the
@@ -1229,6 +1279,11 @@ struct FootTerms {
     slip: f64,
     /// Penalised bodies on the ground.
     penalised: f64,
+    /// Σ over feet of the clearance deficit² × horizontal speed.
+    clearance: f64,
+    /// 1 when one diagonal pair of feet is on the ground and the other in
+    /// the air, while a velocity is commanded.
+    trot: f64,
 }
 
 /// Advances each foot's air time and position and returns this step's
@@ -1238,6 +1293,7 @@ fn foot_terms(
     qw: &[f32],
     robot: &RobotParts<'_>,
     touching: &impl Fn(usize) -> bool,
+    field: Option<&HeightField>,
     cfg: &EnvConfig,
 ) -> FootTerms {
     let rc = &cfg.rewards;
@@ -1251,8 +1307,17 @@ fn foot_terms(
             .count() as f64,
         ..FootTerms::default()
     };
+    let moving = (e.command[0].powi(2) + e.command[1].powi(2)).sqrt() > 0.1;
+    if rc.trot != 0.0 && moving && !robot.diagonal.is_empty() {
+        let down = |k: usize| touching(robot.robot.feet[k]);
+        // Foot 0 and its partner, and the two others.
+        let a = (0, robot.diagonal[0]);
+        let b = (1..4)
+            .find(|&k| k != a.1)
+            .map_or(a, |k| (k, robot.diagonal[k]));
+        out.trot = rewards::trot([down(a.0), down(a.1)], [down(b.0), down(b.1)]);
+    }
     if rc.feet_air_time != 0.0 {
-        let moving = (e.command[0].powi(2) + e.command[1].powi(2)).sqrt() > 0.1;
         for (k, &b) in robot.robot.feet.iter().enumerate() {
             let contact = touching(b);
             // A contact in this step or the last (contacts flicker on landing).
@@ -1268,7 +1333,7 @@ fn foot_terms(
             }
         }
     }
-    if rc.foot_slip != 0.0 {
+    if rc.foot_slip != 0.0 || rc.foot_clearance != 0.0 {
         let m = robot.model;
         let mut q = [0.0f64; MAX_JOINTS];
         for (j, x) in q.iter_mut().take(m.joint_count()).enumerate() {
@@ -1288,9 +1353,13 @@ fn foot_terms(
         {
             let p = m.frame_pose(&e.poses, f).translation.to_array();
             let last = e.foot_pos[k];
-            if touching(b) && last[0].is_finite() {
+            if last[0].is_finite() {
                 let (dx, dy) = ((p[0] - last[0]) / dt, (p[1] - last[1]) / dt);
-                out.slip += dx * dx + dy * dy;
+                if touching(b) {
+                    out.slip += dx * dx + dy * dy;
+                }
+                let ground = |x: f64, y: f64| field.map_or(0.0, |f| f.height(x, y));
+                out.clearance += rewards::foot_clearance(p, [dx, dy], rc.clearance_height, ground);
             }
             e.foot_pos[k] = p;
         }
@@ -1455,6 +1524,8 @@ fn reward_terms(
         rc.penalised_contact * feet.penalised,
         rc.joint_limit * joint_limit,
         rc.joint_acceleration * joint_acceleration,
+        rc.foot_clearance * feet.clearance,
+        rc.trot * feet.trot,
     ]
 }
 

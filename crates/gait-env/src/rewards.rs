@@ -35,6 +35,43 @@ pub fn yaw_rate_tracking(cmd: f64, wz: f64, sigma: f64, form: KernelForm) -> f64
     tracking((cmd - wz).powi(2), sigma, form)
 }
 
+/// One foot's clearance penalty: (`target` − its height over the highest
+/// `ground` at it and 5 and 10 cm ahead along its horizontal velocity
+/// `v`)², where positive, × its horizontal speed. A foot standing still
+/// pays nothing; looking ahead makes a foot swinging low towards a riser
+/// pay before it hits it, so that on stairs a swing must clear the next
+/// tread, not the one it leaves.
+pub fn foot_clearance(
+    p: [f64; 3],
+    v: [f64; 2],
+    target: f64,
+    ground: impl Fn(f64, f64) -> f64,
+) -> f64 {
+    let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
+    if speed < 1e-9 {
+        return 0.0;
+    }
+    let (ux, uy) = (v[0] / speed, v[1] / speed);
+    let highest = [0.0, 0.05, 0.1]
+        .iter()
+        .map(|d| ground(p[0] + d * ux, p[1] + d * uy))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let deficit = (target - (p[2] - highest)).max(0.0);
+    deficit * deficit * speed
+}
+
+/// The trot indicator: 1 when one diagonal pair of feet (`a`, `b`: each
+/// pair's contacts) is on the ground and the other in the air.
+pub fn trot(a: [bool; 2], b: [bool; 2]) -> f64 {
+    let (a_down, b_down) = (a[0] && a[1], b[0] && b[1]);
+    let (a_up, b_up) = (!a[0] && !a[1], !b[0] && !b[1]);
+    if (a_down && b_up) || (a_up && b_down) {
+        1.0
+    } else {
+        0.0
+    }
+}
+
 /// Base-height tracking.
 pub fn height_tracking(cmd: f64, height: f64, sigma: f64, form: KernelForm) -> f64 {
     tracking((cmd - height).powi(2), sigma, form)
@@ -151,6 +188,51 @@ mod tests {
         assert_eq!(
             lin_vel_tracking([0.3, -0.2], [0.3, -0.2], 0.25, KernelForm::SigmaSquared),
             1.0
+        );
+    }
+
+    #[test]
+    fn only_a_trots_swing_earns_the_trot_term() {
+        let (down, up) = ([true, true], [false, false]);
+        // A trot's two swing phases.
+        assert_eq!(trot(down, up), 1.0);
+        assert_eq!(trot(up, down), 1.0);
+        // Standing, or a pronk's flight.
+        assert_eq!(trot(down, down), 0.0);
+        assert_eq!(trot(up, up), 0.0);
+        // A bound or a pace: each diagonal pair split.
+        assert_eq!(trot([true, false], [true, false]), 0.0);
+        assert_eq!(trot([false, true], [true, false]), 0.0);
+        // Three feet down.
+        assert_eq!(trot(down, [true, false]), 0.0);
+    }
+
+    #[test]
+    fn foot_clearance_matches_hand_computed_values() {
+        let flat = |_: f64, _: f64| 0.0;
+        // 4 cm up at 2 m/s: (0.1 − 0.04)² × 2.
+        assert!((foot_clearance([0.0, 0.0, 0.04], [2.0, 0.0], 0.1, flat) - 0.0072).abs() < 1e-12);
+        // Above the target, or standing: nothing.
+        assert_eq!(foot_clearance([0.0, 0.0, 0.12], [2.0, 0.0], 0.1, flat), 0.0);
+        assert_eq!(foot_clearance([0.0, 0.0, 0.0], [0.0, 0.0], 0.1, flat), 0.0);
+        // A 15 cm riser at x = 1: a foot 12 cm up, 4 cm before it, moving
+        // towards it at 1 m/s pays for the tread ahead: (0.1 − (0.12 − 0.15))²;
+        // moving away (or sideways along it) it pays nothing.
+        let step = |x: f64, _: f64| if x >= 1.0 { 0.15 } else { 0.0 };
+        let toward = foot_clearance([0.96, 0.0, 0.12], [1.0, 0.0], 0.1, step);
+        assert!((toward - 0.13f64.powi(2)).abs() < 1e-12, "{toward}");
+        assert_eq!(
+            foot_clearance([0.96, 0.0, 0.12], [-1.0, 0.0], 0.1, step),
+            0.0
+        );
+        assert_eq!(
+            foot_clearance([0.96, 0.0, 0.12], [0.0, 1.0], 0.1, step),
+            0.0
+        );
+        // 12 cm before it, the look-ahead (10 cm) does not reach it.
+        assert_eq!(
+            foot_clearance([0.88, 0.0, 0.12], [1.0, 0.0], 0.1, step),
+            0.0
         );
     }
 

@@ -211,7 +211,30 @@ fn every_robot_stays_finite_for_1000_random_steps() {
         r.penalised_contact = -1.0;
         r.joint_limit = -1.0;
         r.joint_acceleration = -1e-7;
+        r.foot_clearance = -10.0;
+        r.trot = 0.5;
         let mut env = LocomotionEnv::new(&model, cfg).unwrap();
+        // The diagonal pairs: mutual, and each foot's partner on the
+        // other side and the other end (by the feet's names: their first
+        // letters, F/R for the Go2 family's FL, L/R and F/H for ANYmal's LF).
+        let feet = &env.robot().foot_names;
+        let d = env.diagonal_feet();
+        assert_eq!(d.len(), 4, "{name}");
+        for (i, &j) in d.iter().enumerate() {
+            assert_eq!(d[j], i, "{name}");
+            let (a, b) = (feet[i].to_uppercase(), feet[j].to_uppercase());
+            let (a, b) = (a.as_bytes(), b.as_bytes());
+            assert!(
+                a[0] != b[0] && a[1] != b[1],
+                "{name}: {} ↔ {}",
+                feet[i],
+                feet[j]
+            );
+        }
+        if name == "go2" {
+            // FL, FR, RL, RR in the robot file: FL ↔ RR, FR ↔ RL.
+            assert_eq!(d, [3, 2, 1, 0]);
+        }
         let n = env.num_envs() * env.num_actions();
         let mut state = 12345u64;
         let mut actions = vec![0.0f32; n];
