@@ -446,6 +446,14 @@ impl TrainConfig {
         // crossed every time at 1,500.
         c.run.max_std = Some([0.3, 0.15]);
         c.run.max_std_start = 1200;
+        // The trot reward (one diagonal pair of feet down, the other in the
+        // air). Without it every rough run bounded, front feet together
+        // and hind feet together, and its hind pair stalled at the first
+        // 15 cm riser (0 % of 15 cm stairs up in every run); rough13, this
+        // preset, trotted and climbed them (README). A penalty on the
+        // diagonal feet's contacts differing instead stood still (level
+        // 0.003 at iteration 250): standing never pays it.
+        c.env.rewards.trot = 0.5;
         c.run.max_std_iterations = 1500;
         c.run.iterations = 1500;
         Ok(c)
