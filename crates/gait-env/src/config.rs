@@ -396,6 +396,20 @@ pub struct RewardConfig {
     pub kernel: KernelForm,
 }
 
+impl RewardConfig {
+    /// Whether a run with these rewards logs term `name`: every term but
+    /// the ones added after the committed runs (`foot_clearance`, `trot`),
+    /// which are logged only when weighted, so that other runs' metrics
+    /// keep the committed runs' columns.
+    pub fn logs_term(&self, name: &str) -> bool {
+        match name {
+            "foot_clearance" => self.foot_clearance != 0.0,
+            "trot" => self.trot != 0.0,
+            _ => true,
+        }
+    }
+}
+
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {

@@ -957,9 +957,16 @@ impl Trainer {
         // as the reward (so every row has every column; NaN before the first
         // episode ends).
         let window = &self.episodes.terms;
+        // A term is logged if `[env]` or any stage weights it (the same
+        // columns in every row).
+        let tasks: Vec<EnvConfig> = std::iter::once(0)
+            .chain(self.cfg.run.stages.iter().map(|s| s.from_iteration))
+            .map(|i| self.cfg.env_at(i))
+            .collect::<Result<_>>()?;
         let mut episode_terms: Vec<(String, f64)> = TERMS
             .iter()
             .enumerate()
+            .filter(|(_, name)| tasks.iter().any(|t| t.rewards.logs_term(name)))
             .map(|(k, name)| {
                 let mean = if window.is_empty() {
                     f64::NAN

@@ -295,7 +295,8 @@ fn training_stages_change_the_task_from_their_iteration() {
          from_iteration = 2\n\
          [run.stages.env]\n\
          commands.jump_rate = 0.5\n\
-         episode.jump_max_tilt_deg = 30.0\n",
+         episode.jump_max_tilt_deg = 30.0\n\
+         rewards.trot = 0.2\n",
     )
     .unwrap();
     let run_dir = dir.join("run");
@@ -339,6 +340,13 @@ fn training_stages_change_the_task_from_their_iteration() {
     assert_eq!(after.commands.jump_rate, 0.5);
     assert_eq!(after.episode.jump_max_tilt_deg, 30.0);
     assert_eq!(after.sim, before.sim);
+    // A term weighted only by a stage has its column from the first row
+    // (every row the same columns); an unweighted new term has none.
+    let rows = csv_rows(&run_dir);
+    let trot = rows[0].iter().position(|c| c == "episode_trot");
+    assert!(trot.is_some(), "{:?}", rows[0]);
+    assert!(!rows[0].iter().any(|c| c == "episode_foot_clearance"));
+    assert!(rows.iter().all(|r| r.len() == rows[0].len()));
 
     // A config refused when it is read: its error message.
     let refused = |text: &str| {
