@@ -250,6 +250,9 @@ pub struct LocomotionEnv {
     /// Each foot's diagonal partner (indices into the feet), for the
     /// `trot` term; empty unless the robot has four feet.
     diagonal: Vec<usize>,
+    /// The two diagonal pairs (foot 0 and its partner first), worked out
+    /// once from `diagonal`.
+    trot_pairs: Option<[[usize; 2]; 2]>,
     /// Per policy joint: the soft limits of the joint-limit term.
     soft_lower: Vec<f64>,
     soft_upper: Vec<f64>,
@@ -361,6 +364,7 @@ impl LocomotionEnv {
         let nf = robot.feet.len();
         let (soft_lower, soft_upper) = soft_limits(model, &policy_to_model, &cfg);
         let diagonal = diagonal_feet(model, &robot, &init_q);
+        let trot_pairs = diagonal_pairs(&diagonal);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.threads)
             .build()
@@ -402,6 +406,7 @@ impl LocomotionEnv {
             robot,
             model: model.clone(),
             diagonal,
+            trot_pairs,
             soft_lower,
             soft_upper,
             n,
@@ -836,7 +841,7 @@ impl LocomotionEnv {
             default_pose: &self.default_pose,
             robot: &self.robot,
             model: &self.model,
-            diagonal: &self.diagonal,
+            trot_pairs: self.trot_pairs,
             soft_lower: &self.soft_lower,
             soft_upper: &self.soft_upper,
         };
@@ -1208,7 +1213,7 @@ struct RobotParts<'a> {
     default_pose: &'a [f64],
     robot: &'a Robot,
     model: &'a Model,
-    diagonal: &'a [usize],
+    trot_pairs: Option<[[usize; 2]; 2]>,
     soft_lower: &'a [f64],
     soft_upper: &'a [f64],
 }
@@ -1246,6 +1251,14 @@ fn diagonal_feet(model: &Model, robot: &Robot, init_q: &[f32]) -> Vec<usize> {
     } else {
         Vec::new()
     }
+}
+
+/// The two diagonal pairs of feet from each foot's partner: foot 0 with
+/// its own, and the other two (none without partners).
+fn diagonal_pairs(diagonal: &[usize]) -> Option<[[usize; 2]; 2]> {
+    let first = *diagonal.first()?;
+    let other = (1..diagonal.len()).find(|&k| k != first)?;
+    Some([[0, first], [other, diagonal[other]]])
 }
 
 /// The soft joint limits of the joint-limit term (policy order): the
@@ -1308,14 +1321,12 @@ fn foot_terms(
         ..FootTerms::default()
     };
     let moving = (e.command[0].powi(2) + e.command[1].powi(2)).sqrt() > 0.1;
-    if rc.trot != 0.0 && moving && !robot.diagonal.is_empty() {
-        let down = |k: usize| touching(robot.robot.feet[k]);
-        // Foot 0 and its partner, and the two others.
-        let a = (0, robot.diagonal[0]);
-        let b = (1..4)
-            .find(|&k| k != a.1)
-            .map_or(a, |k| (k, robot.diagonal[k]));
-        out.trot = rewards::trot([down(a.0), down(a.1)], [down(b.0), down(b.1)]);
+    match robot.trot_pairs {
+        Some([a, b]) if rc.trot != 0.0 && moving => {
+            let down = |k: usize| touching(robot.robot.feet[k]);
+            out.trot = rewards::trot([down(a[0]), down(a[1])], [down(b[0]), down(b[1])]);
+        }
+        _ => {}
     }
     if rc.feet_air_time != 0.0 {
         for (k, &b) in robot.robot.feet.iter().enumerate() {
@@ -1674,4 +1685,20 @@ fn sample_command(e: &mut EnvState, cfg: &EnvConfig, scale: f64) {
             e.rng.uniform(cfg.robot.height_range),
         ]
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::diagonal_pairs;
+
+    #[test]
+    fn diagonal_pairs_take_foot_zero_and_its_partner_first() {
+        // The Go2's feet FL, FR, RL, RR: FL ↔ RR, FR ↔ RL.
+        assert_eq!(diagonal_pairs(&[3, 2, 1, 0]), Some([[0, 3], [1, 2]]));
+        // FL, RR, FR, RL: foot 0's partner is foot 1.
+        assert_eq!(diagonal_pairs(&[1, 0, 3, 2]), Some([[0, 1], [2, 3]]));
+        assert_eq!(diagonal_pairs(&[2, 3, 0, 1]), Some([[0, 2], [1, 3]]));
+        // No partners (not four feet, or not mutual).
+        assert_eq!(diagonal_pairs(&[]), None);
+    }
 }

@@ -24,7 +24,8 @@ fn main() -> anyhow::Result<()> {
     cfg.ground.curriculum = false;
     cfg.ground.spawn_jitter = 0.0;
     cfg.num_envs = 1;
-    let model = gait_model::builtin::go2();
+    // The checkpoint's own robot (its URDF checked against the recorded hash).
+    let (model, _) = cfg.robot.load_model(&[])?;
     let terrain = Terrain::courses(&[Course::StairsUp(step)], 0.1, 1);
     let mut env = LocomotionEnv::with_terrain(&model, cfg, Some(terrain))?;
     env.set_command_scale(1.0);
@@ -37,7 +38,8 @@ fn main() -> anyhow::Result<()> {
     let mut contacts = vec![false; nb];
     let mut tape = gait_learner::nn::Tape::default();
     let dt = env.config().sim.dt;
-    println!("  t    x     h  pitch  feet z over ground (FL FR RL RR)   touching");
+    let feet = env.config().robot.feet.join(" ");
+    println!("  t    x     h  pitch  feet z over ground ({feet})   touching");
     for k in 0..(seconds / dt).round() as usize {
         let a = policy.act_inference(env.observations(), 1, &mut tape, 1);
         env.step(&a)?;

@@ -19,7 +19,8 @@ fn main() -> anyhow::Result<()> {
     }
     cfg.num_envs = 512;
     cfg.seed = 3;
-    let model = gait_model::builtin::go2();
+    // The checkpoint's own robot (its URDF checked against the recorded hash).
+    let (model, _) = cfg.robot.load_model(&[])?;
     let mut env = LocomotionEnv::new(&model, cfg)?;
     env.set_command_scale(1.0);
     env.reset_all();

@@ -662,6 +662,9 @@ pub struct Trainer {
     started_at: u64,
     elapsed_before: f64,
     nonfinite_reported: usize,
+    /// Which of `TERMS` get a `metrics.csv` column: those `[env]` or some
+    /// stage weights (the same columns in every row of a run).
+    logged_terms: Vec<usize>,
 }
 
 /// The privileged numbers the learner's critic reads (none when it reads
@@ -881,6 +884,14 @@ impl Trainer {
                 ppo.precision()
             );
         }
+        // A term is logged if `[env]` or any stage weights it.
+        let tasks: Vec<EnvConfig> = std::iter::once(0)
+            .chain(cfg.run.stages.iter().map(|s| s.from_iteration))
+            .map(|i| cfg.env_at(i))
+            .collect::<Result<_>>()?;
+        let logged_terms = (0..TERMS.len())
+            .filter(|&k| tasks.iter().any(|t| t.rewards.logs_term(TERMS[k])))
+            .collect();
         env.reset_all();
         let log = TrainingLog::open(&run_dir)?;
         Ok(Self {
@@ -896,6 +907,7 @@ impl Trainer {
             started_at: iteration,
             elapsed_before,
             nonfinite_reported: 0,
+            logged_terms,
         })
     }
 
@@ -957,23 +969,16 @@ impl Trainer {
         // as the reward (so every row has every column; NaN before the first
         // episode ends).
         let window = &self.episodes.terms;
-        // A term is logged if `[env]` or any stage weights it (the same
-        // columns in every row).
-        let tasks: Vec<EnvConfig> = std::iter::once(0)
-            .chain(self.cfg.run.stages.iter().map(|s| s.from_iteration))
-            .map(|i| self.cfg.env_at(i))
-            .collect::<Result<_>>()?;
-        let mut episode_terms: Vec<(String, f64)> = TERMS
+        let mut episode_terms: Vec<(String, f64)> = self
+            .logged_terms
             .iter()
-            .enumerate()
-            .filter(|(_, name)| tasks.iter().any(|t| t.rewards.logs_term(name)))
-            .map(|(k, name)| {
+            .map(|&k| {
                 let mean = if window.is_empty() {
                     f64::NAN
                 } else {
                     window.iter().map(|t| t[k]).sum::<f64>() / window.len() as f64
                 };
-                (name.to_string(), mean)
+                (TERMS[k].to_string(), mean)
             })
             .collect();
         episode_terms.push(("command_scale".into(), self.env.command_scale()));
