@@ -4,8 +4,8 @@
 //! packed into tiles, every product is accumulated in f32, and the result is
 //! f32; weights, biases, activations, gradients and Adam stay f32.
 //!
-//! Written by hand because no Rust crate offers AMX: `gemm` has f32, f64
-//! and f16 kernels only, and the AMX intrinsics are not stable in Rust, so
+//! Written by hand because no Rust crate offers AMX (the `gemm` crate has
+//! f32, f64 and f16 kernels only), and the AMX intrinsics are not stable in Rust, so
 //! the tile instructions (`ldtilecfg`, `tilezero`, `tileloadd`,
 //! `tdpbf16ps`, `tilestored`, `tilerelease`) are inline assembly.
 //!

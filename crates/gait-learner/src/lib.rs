@@ -10,6 +10,7 @@ pub mod checkpoint;
 pub mod gae;
 pub mod gaussian;
 pub mod logging;
+pub mod matmul;
 pub mod nn;
 pub mod normalizer;
 pub mod onnx;

@@ -1,5 +1,5 @@
-//! Multi-layer perceptrons on batches, forward and backward, on the `gemm`
-//! crate. Parameters and gradients are flat `f32` buffers (per layer: the
+//! Multi-layer perceptrons on batches, forward and backward, on
+//! [`crate::matmul`]'s products. Parameters and gradients are flat `f32` buffers (per layer: the
 //! weight matrix `out × in`, row-major, then the bias), so that the optimiser,
 //! checkpoints and gradient clipping see one vector. This is the one
 //! interface the learner uses for network math (a GPU implementation would
@@ -130,64 +130,11 @@ impl Shared {
     }
 }
 
-/// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)`, each with its own row and
-/// column strides.
-#[allow(clippy::too_many_arguments)]
-fn matmul(
-    m: usize,
-    n: usize,
-    k: usize,
-    dst: &mut [f32],
-    (dst_rs, dst_cs): (usize, usize),
-    accumulate: bool,
-    lhs: &[f32],
-    (lhs_rs, lhs_cs): (usize, usize),
-    rhs: &[f32],
-    (rhs_rs, rhs_cs): (usize, usize),
-    threads: usize,
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    debug_assert!(dst.len() > (m - 1) * dst_rs + (n - 1) * dst_cs);
-    debug_assert!(k == 0 || lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs);
-    debug_assert!(k == 0 || rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs);
-    let parallelism = if threads > 1 {
-        gemm::Parallelism::Rayon(threads)
-    } else {
-        gemm::Parallelism::None
-    };
-    // SAFETY: the asserts above bound every index gemm reads and writes.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            dst_cs as isize,
-            dst_rs as isize,
-            accumulate,
-            lhs.as_ptr(),
-            lhs_cs as isize,
-            lhs_rs as isize,
-            rhs.as_ptr(),
-            rhs_cs as isize,
-            rhs_rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            parallelism,
-        );
-    }
-}
-
 /// The arithmetic of a pass's matrix products.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Precision {
-    /// f32 throughout (`gemm`).
+    /// f32 throughout ([`crate::matmul`]).
     #[default]
     F32,
     /// bf16 inputs with f32 accumulation on AMX ([`crate::bf16`]), where a
@@ -234,18 +181,24 @@ fn product(
         }
         return epilogue.is_some();
     } else {
-        let (l, r) = (lhs, rhs);
-        matmul(
+        let ((ld, (lrs, lcs)), (rd, (rrs, rcs))) = (lhs, rhs);
+        crate::matmul::matmul(
             m,
             n,
             k,
             dst,
-            (dst_rs, 1),
+            dst_rs,
             accumulate,
-            l.0,
-            l.1,
-            r.0,
-            r.1,
+            crate::matmul::View {
+                data: ld,
+                rs: lrs,
+                cs: lcs,
+            },
+            crate::matmul::View {
+                data: rd,
+                rs: rrs,
+                cs: rcs,
+            },
             threads,
         );
     }

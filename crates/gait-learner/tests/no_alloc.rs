@@ -1,25 +1,14 @@
 //! Acting allocates nothing of gait's own: the rollout's per-step calls
 //! (`act_asymmetric`, `process_step`) reuse their buffers once the first
-//! rollout has sized them. The one exception is the `gemm` crate, which
-//! allocates a packing buffer and a flag vector of a few KB in some
-//! matrix products (gemm 0.19, `gemm_basic_generic`): a rollout step may
-//! allocate exactly what the actor's and the critic's forward passes on
-//! their own allocate, nothing more. In a test binary of its own, so that
-//! no other test allocates while the counter is read.
+//! rollout has sized them (the matrix products' packing buffers among
+//! them). In a test binary of its own, so that no other test allocates
+//! while the counter is read.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use gait_learner::nn::{Activation, Mlp, Precision, Tape};
+use gait_learner::nn::Precision;
 use gait_learner::{Ppo, PpoConfig};
-
-/// Allocations of `f` after one warm-up call.
-fn allocations(mut f: impl FnMut()) -> usize {
-    f();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
-    f();
-    ALLOCATIONS.load(Ordering::Relaxed) - before
-}
 
 struct CountingAllocator;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -78,22 +67,9 @@ fn a_rollout_step_allocates_nothing() {
             ppo.process_step(&r, &d, &t);
         }
         let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
-        // The same two networks' forward passes alone: gemm's share.
-        let mut gemm_share = 0;
-        for (sizes, input) in [
-            (vec![obs, 32, 16, actions], obs),
-            (vec![obs + extra, 32, 16, 1], obs + extra),
-        ] {
-            let mlp = Mlp::new(sizes, Activation::Elu);
-            let params = vec![0.01f32; mlp.parameter_count()];
-            let x = vec![0.3f32; envs * input];
-            let mut tape = Tape::with_precision(precision);
-            gemm_share += allocations(|| mlp.forward(&params, &x, envs, &mut tape, threads));
-        }
         assert_eq!(
-            during,
-            8 * gemm_share,
-            "8 rollout steps, {threads} threads, {precision:?}: {during} allocations, gemm's share {gemm_share} per step"
+            during, 0,
+            "8 rollout steps, {threads} threads, {precision:?}: {during} allocations"
         );
     }
 }
