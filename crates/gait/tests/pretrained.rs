@@ -53,28 +53,14 @@ fn the_default_preset_reproduces_the_pretrained_runs_first_iterations() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // The default preset is the committed run's configuration: every
-    // setting the run recorded is the same, and the settings added since
-    // have the defaults that reproduce what it ran.
+    // The default preset is the committed run's configuration, setting for
+    // setting.
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     let committed_config = std::fs::read_to_string(policies().join("config.toml")).unwrap();
     let mut fresh: toml::Table = toml::from_str(&config).unwrap();
     let mut recorded: toml::Table = toml::from_str(&committed_config).unwrap();
     for t in [&mut fresh, &mut recorded] {
         t["run"].as_table_mut().unwrap().remove("iterations");
-    }
-    let added: [(&str, &str, toml::Value); 4] = [
-        ("env.observation", "base_lin_vel", false.into()),
-        ("env.observation", "lin_vel_scale", 2.0.into()),
-        ("env.observation", "noise_lin_vel", 0.1.into()),
-        ("ppo", "precision", "f32".into()),
-    ];
-    for (table, key, default) in added {
-        let mut t = &mut fresh;
-        for part in table.split('.') {
-            t = t.get_mut(part).and_then(toml::Value::as_table_mut).unwrap();
-        }
-        assert_eq!(t.remove(key), Some(default), "{table}.{key}");
     }
     assert_eq!(fresh, recorded);
     let fresh = rows(&std::fs::read_to_string(dir.join("metrics.csv")).unwrap());

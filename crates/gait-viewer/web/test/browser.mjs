@@ -191,6 +191,20 @@ try {
 
   await page.goto(`${ground.url}?light=1&scan=1`);
   await ready();
+  // Back to the start (the session has run since the server started, and a
+  // policy standing still may drift), then read the scan.
+  await page.keyboard.press("Backspace");
+  const low = t.mesh.range[0];
+  await page
+    .waitForFunction(
+      (low) => {
+        const s = window.gait.frame.envs[0].scan;
+        return s && s.filter((_, i) => i % 3 === 2).every((z) => Math.abs(z - low) < 1e-3);
+      },
+      low,
+      { timeout: 5000 },
+    )
+    .catch(() => {});
   const on = await state();
   const points = on.envs[0].scan;
   check(points.length === 3 * 187, `the frame carries the 17 × 11 scan points (${points.length / 3})`);
@@ -198,7 +212,7 @@ try {
   // ground), the scan (1.6 × 1.0 m) reads the platform everywhere.
   const zs = points.filter((_, i) => i % 3 === 2);
   check(
-    zs.every((z) => Math.abs(z - t.mesh.range[0]) < 1e-3),
+    zs.every((z) => Math.abs(z - low) < 1e-3),
     `every scan point is on the platform (z ${Math.min(...zs)} to ${Math.max(...zs)})`,
   );
   check(await page.evaluate(() => window.gait.scanVisible), "the scan is shown (?scan=1)");
