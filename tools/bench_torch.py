@@ -5,9 +5,13 @@ state-independent std, rsl_rl's loss (clipped surrogate, clipped value loss, ent
 Adam with gradient-norm clipping; one learning iteration (epochs × mini-batches) and one
 rollout inference over the environments' observations, in f32 and again under bf16
 autocast (PyTorch's mixed precision: bf16 matrix products, on AMX through oneDNN where the
-CPU has it). Prints one JSON object.
+CPU has it) when BF16 is 1. Prints one JSON object.
 
-    python3 tools/bench_torch.py OBS ACTIONS HIDDEN(,-separated) SAMPLES EPOCHS MINIBATCHES ENVS THREADS
+    python3 tools/bench_torch.py OBS ACTIONS HIDDEN(,-separated) SAMPLES EPOCHS MINIBATCHES ENVS THREADS [BF16]
+
+BF16 is 0 where the CPU has neither AVX512-BF16 nor AMX: there oneDNN emulates bf16 products
+(1.4 GFLOP/s for 51,200 x 256 x 512 on one core of an AMD EPYC Zen 2, against 58 in f32), and
+one autocast iteration would take many minutes to time a path nobody would train on.
 """
 import contextlib
 import json
@@ -28,6 +32,7 @@ def mlp(sizes):
 
 def main():
     obs, act, hidden, samples, epochs, minibatches, envs, threads = sys.argv[1:9]
+    bf16 = len(sys.argv) < 10 or sys.argv[9] == "1"
     obs, act, samples, epochs, minibatches, envs, threads = map(int, (obs, act, samples, epochs, minibatches, envs, threads))
     hidden = [int(h) for h in hidden.split(",")]
     torch.set_num_threads(threads)
@@ -83,7 +88,7 @@ def main():
         return time.perf_counter() - start
 
     learn = timed(False)
-    learn_bf16 = timed(True)
+    learn_bf16 = timed(True) if bf16 else None
     inference()
     samples_inf = []
     for _ in range(10):

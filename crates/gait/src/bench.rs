@@ -752,6 +752,8 @@ struct LearnReport {
     cpu: CpuPeak,
     rows: Vec<LearnRow>,
     torch_not_measured: Option<String>,
+    /// Why PyTorch's bf16 autocast was not timed, when it was not.
+    torch_bf16_not_measured: Option<String>,
 }
 
 /// This CPU's arithmetic peak per core, from its clock and vector units.
@@ -762,6 +764,9 @@ pub struct CpuPeak {
     pub f32_flop_per_cycle: f64,
     /// bf16 flops per cycle with AMX tiles (1024), when present.
     pub amx_bf16_flop_per_cycle: Option<f64>,
+    /// Whether the CPU multiplies bf16 itself (AVX512-BF16 or AMX-BF16);
+    /// elsewhere libraries emulate it, far slower than f32.
+    pub native_bf16: bool,
 }
 
 impl CpuPeak {
@@ -790,6 +795,7 @@ impl CpuPeak {
             ghz,
             f32_flop_per_cycle,
             amx_bf16_flop_per_cycle: has("amx_bf16").then_some(1024.0),
+            native_bf16: has("amx_bf16") || has("avx512_bf16"),
         }
     }
     /// f32 GFLOP/s of one core.
@@ -892,6 +898,7 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
                 minibatches.to_string(),
                 envs.to_string(),
                 threads.to_string(),
+                if cpu.native_bf16 { "1" } else { "0" }.to_string(),
             ]);
             let field = |key: &str| torch.as_ref().ok().and_then(|t| t[key].as_f64());
             let (torch_learn, torch_bf16, torch_infer) = (
@@ -963,6 +970,11 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
         } else {
             "one learning iteration: 5 epochs × 1 mini-batch of 204,800 samples"
         },
+        torch_bf16_not_measured: (!cpu.native_bf16).then(|| {
+            "this CPU has neither AVX512-BF16 nor AMX-BF16, so PyTorch would emulate bf16 \
+             products (oneDNN: 1.4 GFLOP/s where f32 ran at 58 on an AMD EPYC Zen 2)"
+                .to_string()
+        }),
         cpu,
         rows,
         torch_not_measured: torch_error,
@@ -1064,6 +1076,9 @@ fn learn_table(report: &LearnReport) -> Result<String> {
     )?;
     if let Some(why) = &report.torch_not_measured {
         writeln!(s, "PyTorch: not measured: {why}")?;
+    }
+    if let Some(why) = &report.torch_bf16_not_measured {
+        writeln!(s, "PyTorch bf16 autocast: not timed: {why}")?;
     }
     Ok(String::from_utf8(s)?)
 }
@@ -1271,6 +1286,7 @@ mod tests {
             ghz: Some(2.6),
             f32_flop_per_cycle: 64.0,
             amx_bf16_flop_per_cycle: Some(1024.0),
+            native_bf16: true,
         };
         assert!((cpu.f32_gflops().unwrap() - 166.4).abs() < 1e-9);
         let text = cpu.describe();
