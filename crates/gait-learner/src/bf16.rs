@@ -15,6 +15,8 @@
 //! rows at a time, the right one `KC` of the inner dimension at a time (in
 //! AMX's pair-interleaved layout), both zero-padded to whole tiles.
 
+use crate::matmul::Shared;
+pub use crate::matmul::{Epilogue, View};
 use std::cell::RefCell;
 use std::sync::OnceLock;
 
@@ -109,14 +111,6 @@ thread_local! {
 /// inner dimension (32 KB).
 const A_PACK: usize = KC / 32 * 2 * TILE_U16;
 
-/// A strided f32 matrix view: element (i, j) at `i · rs + j · cs`.
-#[derive(Clone, Copy)]
-pub struct View<'a> {
-    pub data: &'a [f32],
-    pub rs: usize,
-    pub cs: usize,
-}
-
 /// A right factor (k × n) packed for [`matmul_packed`]: every `KC` chunk
 /// of the inner dimension in AMX's layout ([`pack_b`]). A network packs
 /// its weights once per update and multiplies many row blocks by them.
@@ -187,11 +181,6 @@ pub fn matmul(
     });
 }
 
-/// What a product does to each piece of an output row once it is final:
-/// `(first column, the row's values from there)`, while they are in cache
-/// (a layer's bias and activation).
-pub type Epilogue<'a> = &'a (dyn Fn(usize, &mut [f32]) + Sync);
-
 /// [`matmul`] by a right factor packed before (its k × n), then `epilogue`.
 #[allow(clippy::too_many_arguments)]
 pub fn matmul_packed(
@@ -224,7 +213,7 @@ pub fn matmul_packed(
     }
     assert!(lhs.data.len() > (m - 1) * lhs.rs + (k - 1) * lhs.cs);
     let (panels, col_blocks) = (m.div_ceil(32), n.div_ceil(32));
-    let dst_view = SharedRows(dst.as_mut_ptr(), dst.len());
+    let dst_view = Shared::new(dst);
     let mut k0 = 0;
     while k0 < k {
         let kc = KC.min(k - k0);
@@ -279,19 +268,6 @@ pub fn matmul_packed(
             group(0);
         }
         k0 += kc;
-    }
-}
-
-#[derive(Clone, Copy)]
-struct SharedRows(*mut f32, usize);
-unsafe impl Send for SharedRows {}
-unsafe impl Sync for SharedRows {}
-impl SharedRows {
-    /// SAFETY: callers take disjoint ranges at any one time.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn range(&self, start: usize, len: usize) -> &mut [f32] {
-        assert!(start + len <= self.1);
-        std::slice::from_raw_parts_mut(self.0.add(start), len)
     }
 }
 

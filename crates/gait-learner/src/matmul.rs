@@ -22,6 +22,7 @@
 //! packed once per product into a buffer each thread keeps).
 
 use std::cell::RefCell;
+use std::ops::Range;
 
 /// Rows of a tile (6 × 16 accumulators: 12 AVX2 registers).
 const MR: usize = 6;
@@ -35,6 +36,9 @@ const MC: usize = 16 * MR;
 /// (as the learner's row blocks: below it, one thread does it all and
 /// rayon is not asked, which would allocate from outside its pool).
 const MIN_TASK_ROWS: usize = 256;
+/// The fewest multiply-adds (m · n · k) of a product shared by columns: a
+/// task costs a few microseconds to hand out, this ~20 µs of work.
+const MIN_TASK_WORK: usize = 1 << 20;
 
 /// A matrix view: element (r, c) at `data[r * rs + c * cs]`.
 #[derive(Clone, Copy)]
@@ -42,6 +46,31 @@ pub struct View<'a> {
     pub data: &'a [f32],
     pub rs: usize,
     pub cs: usize,
+}
+
+/// What a product does to each piece of an output row once it is final:
+/// `(first column, the row's values from there)`, while they are in
+/// registers or cache (a layer's bias and activation), instead of a second
+/// pass over the whole output.
+pub type Epilogue<'a> = &'a (dyn Fn(usize, &mut [f32]) + Sync);
+
+/// A buffer that tasks write disjoint parts of at the same time (rows of a
+/// product, columns of its rows, a layer's row blocks).
+#[derive(Clone, Copy)]
+pub(crate) struct Shared(*mut f32, usize);
+unsafe impl Send for Shared {}
+unsafe impl Sync for Shared {}
+impl Shared {
+    pub(crate) fn new(x: &mut [f32]) -> Self {
+        Self(x.as_mut_ptr(), x.len())
+    }
+    /// SAFETY: callers take disjoint ranges at any one time.
+    #[allow(clippy::mut_from_ref)]
+    #[inline(always)]
+    pub(crate) unsafe fn range(&self, start: usize, len: usize) -> &mut [f32] {
+        assert!(start + len <= self.1);
+        std::slice::from_raw_parts_mut(self.0.add(start), len)
+    }
 }
 
 thread_local! {
@@ -52,7 +81,9 @@ thread_local! {
 
 /// `dst (m×n, row stride dst_rs) = [dst +] lhs (m×k) · rhs (k×n)`, each
 /// element one fused multiply-add chain in ascending `k` (the module's
-/// note); rows shared between up to `threads` threads.
+/// note), then `epilogue` on each final piece of a row; shared between up
+/// to `threads` threads by rows, or by columns where there are too few rows
+/// (a weight gradient: rows are a layer's outputs, k the mini-batch).
 #[allow(clippy::too_many_arguments)]
 pub fn matmul(
     m: usize,
@@ -63,6 +94,7 @@ pub fn matmul(
     accumulate: bool,
     lhs: View<'_>,
     rhs: View<'_>,
+    epilogue: Option<Epilogue<'_>>,
     threads: usize,
 ) {
     if m == 0 || n == 0 {
@@ -77,17 +109,21 @@ pub fn matmul(
         k == 0 || rhs.data.len() > (k - 1) * rhs.rs + (n - 1) * rhs.cs,
         "rhs too short"
     );
-    if !accumulate {
-        for row in dst.chunks_mut(dst_rs).take(m) {
-            row[..n].fill(0.0);
-        }
-    }
     if k == 0 {
+        for row in dst.chunks_mut(dst_rs).take(m) {
+            if !accumulate {
+                row[..n].fill(0.0);
+            }
+            if let Some(f) = epilogue {
+                f(0, &mut row[..n]);
+            }
+        }
         return;
     }
     // The right factor in panels of NR columns, k rows each: in place when
     // a panel's rows are contiguous, else packed (zero-padded to NR).
     let direct = rhs.cs == 1;
+    let panels = n.div_ceil(NR);
     let packed_len = if direct {
         // Only a last, partial panel is packed.
         if n.is_multiple_of(NR) {
@@ -96,36 +132,50 @@ pub fn matmul(
             k * NR
         }
     } else {
-        n.div_ceil(NR) * k * NR
+        panels * k * NR
     };
     PANELS.with(|cell| {
-        let mut panels = cell.borrow_mut();
-        if panels.len() < packed_len {
-            panels.resize(packed_len, 0.0);
+        let mut packed = cell.borrow_mut();
+        if packed.len() < packed_len {
+            packed.resize(packed_len, 0.0);
         }
-        pack_rhs(&mut panels[..packed_len], rhs, k, n, direct);
-        let panels = &panels[..packed_len];
+        pack_rhs(&mut packed[..packed_len], rhs, k, n, direct);
         let b = Panels {
             rhs,
-            packed: panels,
+            packed: &packed[..packed_len],
             k,
             n,
             direct,
         };
-        let tasks = threads.min(m / MIN_TASK_ROWS).max(1);
-        if tasks > 1 {
-            use rayon::prelude::*;
-            let per = m.div_ceil(tasks);
-            let out = SharedRows(dst.as_mut_ptr(), dst.len());
-            (0..tasks).into_par_iter().for_each(|t| {
-                let i0 = t * per;
-                let rows = per.min(m - i0);
-                // SAFETY: tasks write disjoint rows.
-                let dst = unsafe { out.rows(i0 * dst_rs, (rows - 1) * dst_rs + n) };
-                multiply_rows(i0, rows, dst, dst_rs, lhs, &b);
-            });
+        let part = Part {
+            out: Shared::new(dst),
+            dst_rs,
+            accumulate,
+            lhs,
+            b: &b,
+            epilogue,
+        };
+        // Rows to each thread where there are enough, else panels of
+        // columns: either way each element's chain is whole on one thread.
+        let row_tasks = threads.min(m / MIN_TASK_ROWS).max(1);
+        let panel_tasks = if m * n * k >= MIN_TASK_WORK {
+            threads.min(panels).max(1)
         } else {
-            multiply_rows(0, m, dst, dst_rs, lhs, &b);
+            1
+        };
+        use rayon::prelude::*;
+        if row_tasks > 1 {
+            let per = m.div_ceil(row_tasks);
+            (0..row_tasks)
+                .into_par_iter()
+                .for_each(|t| part.multiply(t * per..m.min((t + 1) * per), 0..panels));
+        } else if panel_tasks > 1 {
+            let per = panels.div_ceil(panel_tasks);
+            (0..panel_tasks)
+                .into_par_iter()
+                .for_each(|t| part.multiply(0..m, t * per..panels.min((t + 1) * per)));
+        } else {
+            part.multiply(0..m, 0..panels);
         }
     });
 }
@@ -171,47 +221,64 @@ fn pack_rhs(out: &mut [f32], rhs: View<'_>, k: usize, n: usize, direct: bool) {
     }
 }
 
-/// Rows `i0..i0 + rows` of the product into `dst` (their rows only).
-fn multiply_rows(
-    i0: usize,
-    rows: usize,
-    dst: &mut [f32],
+/// One product, as every task sees it.
+struct Part<'a, 'b> {
+    out: Shared,
     dst_rs: usize,
-    lhs: View<'_>,
-    b: &Panels<'_>,
-) {
-    let panels = b.n.div_ceil(NR);
-    for k0 in (0..b.k).step_by(KC) {
-        let k1 = (k0 + KC).min(b.k);
-        // MC rows at a time, so that their block of the left factor stays
-        // in L2 while every panel passes over it.
-        for c0 in (0..rows).step_by(MC) {
-            let c1 = (c0 + MC).min(rows);
-            for p in 0..panels {
-                let j0 = p * NR;
-                let width = NR.min(b.n - j0);
-                let mut r = c0;
-                while r < c1 {
-                    let t = &mut Tile {
-                        dst: &mut *dst,
-                        dst_rs,
-                        r,
+    /// Whether the chains start from `dst`'s values (else from 0).
+    accumulate: bool,
+    lhs: View<'a>,
+    b: &'a Panels<'b>,
+    epilogue: Option<Epilogue<'a>>,
+}
+
+impl Part<'_, '_> {
+    /// The product's `rows` over the column panels `panels`: tasks given
+    /// disjoint rows or disjoint panels write disjoint elements.
+    fn multiply(&self, rows: Range<usize>, panels: Range<usize>) {
+        let b = self.b;
+        // The task's columns.
+        let cols = panels.start * NR..b.n.min(panels.end * NR);
+        for k0 in (0..b.k).step_by(KC) {
+            let ks = k0..(k0 + KC).min(b.k);
+            // MC rows at a time, so that their block of the left factor stays
+            // in L2 while every panel passes over it.
+            for c0 in rows.clone().step_by(MC) {
+                let c1 = (c0 + MC).min(rows.end);
+                for p in panels.clone() {
+                    let j0 = p * NR;
+                    let mut t = Tile {
+                        part: self,
+                        r: c0,
                         j0,
-                        width,
-                        lhs,
-                        li: i0 + r,
-                        b,
+                        width: NR.min(b.n - j0),
                         p,
-                        ks: k0..k1,
+                        ks: ks.clone(),
                     };
-                    r += match c1 - r {
-                        1 => t.run::<1>(),
-                        2 => t.run::<2>(),
-                        3 => t.run::<3>(),
-                        4 => t.run::<4>(),
-                        5 => t.run::<5>(),
-                        _ => t.run::<MR>(),
-                    };
+                    while t.r < c1 {
+                        t.r += match c1 - t.r {
+                            1 => t.run::<1>(),
+                            2 => t.run::<2>(),
+                            3 => t.run::<3>(),
+                            4 => t.run::<4>(),
+                            5 => t.run::<5>(),
+                            _ => t.run::<MR>(),
+                        };
+                    }
+                }
+                // Once the chains are whole (the last block of k), the
+                // epilogue on the block's rows while they are in L2, over
+                // every column of the task at once: on a tile's 16 columns
+                // an activation's polynomial ran at its latency, not its
+                // throughput (3 cycles an element for ELU, 40 % of a
+                // forward pass).
+                if let (Some(f), true) = (self.epilogue, ks.end == b.k) {
+                    for r in c0..c1 {
+                        // SAFETY: the task's rows and columns are its own.
+                        let row =
+                            unsafe { self.out.range(r * self.dst_rs + cols.start, cols.len()) };
+                        f(cols.start, row);
+                    }
                 }
             }
         }
@@ -219,68 +286,79 @@ fn multiply_rows(
 }
 
 /// One tile's rows and columns over one block of `k`.
-struct Tile<'a, 'b> {
-    dst: &'a mut [f32],
-    dst_rs: usize,
-    /// The tile's first row in `dst`, and in `lhs`.
+struct Tile<'a, 'b, 'c> {
+    part: &'c Part<'a, 'b>,
+    /// The tile's first row (of `dst` and of `lhs`) and column.
     r: usize,
-    li: usize,
     j0: usize,
     width: usize,
-    lhs: View<'a>,
-    b: &'a Panels<'b>,
     p: usize,
-    ks: std::ops::Range<usize>,
+    ks: Range<usize>,
 }
 
-impl Tile<'_, '_> {
-    /// Resumes `R` rows' chains from `dst`, runs them through the block and
+impl Tile<'_, '_, '_> {
+    /// Row `i` of the tile's columns in `dst`.
+    ///
+    /// SAFETY: a tile's rows and columns are its task's alone
+    /// ([`Part::multiply`]), and the caller holds one row at a time.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn dst_row(&self, i: usize) -> &mut [f32] {
+        let at = (self.r + i) * self.part.dst_rs + self.j0;
+        self.part.out.range(at, self.width)
+    }
+
+    /// Resumes `R` rows' chains from `dst` (or starts them), runs them through the block and
     /// stores them back; returns `R`.
     #[inline(always)]
-    fn run<const R: usize>(&mut self) -> usize {
+    fn run<const R: usize>(&self) -> usize {
         let mut acc = [[0.0f32; NR]; R];
-        for (i, a) in acc.iter_mut().enumerate() {
-            let at = (self.r + i) * self.dst_rs + self.j0;
-            a[..self.width].copy_from_slice(&self.dst[at..at + self.width]);
+        let full = self.width == NR;
+        // Chains start from 0 in the first block of a product that does
+        // not accumulate; else from `dst`.
+        let resume = self.part.accumulate || self.ks.start > 0;
+        for (i, a) in acc.iter_mut().enumerate().filter(|_| resume) {
+            // SAFETY: one row at a time (`dst_row`).
+            let row = unsafe { self.dst_row(i) };
+            // A whole tile row in one fixed-size move (a copy of `width`
+            // values would be a library call per row).
+            if full {
+                let row: &[f32; NR] = (&*row).try_into().unwrap();
+                *a = *row;
+            } else {
+                a[..self.width].copy_from_slice(row);
+            }
         }
-        let (l, rs, cs) = (self.lhs.data, self.lhs.rs, self.lhs.cs);
-        let (panel, stride) = self.b.panel(self.p);
+        let (l, rs, cs) = (self.part.lhs.data, self.part.lhs.rs, self.part.lhs.cs);
+        let (panel, stride) = self.part.b.panel(self.p);
         let (k0, k1) = (self.ks.start, self.ks.end);
         // Every index below is in bounds: the panel holds rows k0..k1 of NR
-        // values at `stride`, and lhs rows li..li + R at columns k0..k1
+        // values at `stride`, and lhs rows r..r + R at columns k0..k1
         // (checked once here, not per multiply-add).
         assert!(k1 > k0 && panel.len() >= (k1 - 1) * stride + NR);
-        assert!(l.len() > (self.li + R - 1) * rs + (k1 - 1) * cs);
+        assert!(l.len() > (self.r + R - 1) * rs + (k1 - 1) * cs);
         let (bp, lp) = (panel.as_ptr(), l.as_ptr());
         for kk in k0..k1 {
             // SAFETY: the asserts above.
             let b: [f32; NR] = unsafe { std::ptr::read_unaligned(bp.add(kk * stride).cast()) };
             for (i, a) in acc.iter_mut().enumerate() {
-                let x = unsafe { *lp.add((self.li + i) * rs + kk * cs) };
+                let x = unsafe { *lp.add((self.r + i) * rs + kk * cs) };
                 for c in 0..NR {
                     a[c] = x.mul_add(b[c], a[c]);
                 }
             }
         }
         for (i, a) in acc.iter().enumerate() {
-            let at = (self.r + i) * self.dst_rs + self.j0;
-            self.dst[at..at + self.width].copy_from_slice(&a[..self.width]);
+            // SAFETY: one row at a time (`dst_row`).
+            let row = unsafe { self.dst_row(i) };
+            if full {
+                let row: &mut [f32; NR] = row.try_into().unwrap();
+                *row = *a;
+            } else {
+                row.copy_from_slice(&a[..self.width]);
+            }
         }
         R
-    }
-}
-
-/// A raw view of `dst` that tasks write disjoint rows of.
-#[derive(Clone, Copy)]
-struct SharedRows(*mut f32, usize);
-unsafe impl Send for SharedRows {}
-unsafe impl Sync for SharedRows {}
-impl SharedRows {
-    /// SAFETY: callers take disjoint ranges at any one time.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn rows(&self, start: usize, len: usize) -> &mut [f32] {
-        assert!(start + len <= self.1);
-        std::slice::from_raw_parts_mut(self.0.add(start), len)
     }
 }
 
@@ -337,6 +415,8 @@ mod tests {
             (130, 33, 600),
             (600, 20, 40),
             (12, 90, 1000),
+            // Few rows, much work: shared between threads by columns.
+            (20, 70, 1200),
             (5, 3, 0),
         ] {
             for (l_t, r_t) in [(false, false), (true, false), (false, true)] {
@@ -374,7 +454,7 @@ mod tests {
                     chain(m, n, k, &mut want, n + 3, accumulate, lv, rv);
                     for threads in [1, 3] {
                         let mut got = start.clone();
-                        matmul(m, n, k, &mut got, n + 3, accumulate, lv, rv, threads);
+                        matmul(m, n, k, &mut got, n + 3, accumulate, lv, rv, None, threads);
                         // Bit for bit, the padding between rows included
                         // (untouched).
                         assert!(
@@ -402,6 +482,45 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// The epilogue sees each element once, after its whole chain, and
+    /// knows its column: as the chain then the function, element by element.
+    #[test]
+    fn the_epilogue_runs_once_on_each_final_element() {
+        let f = |j0: usize, row: &mut [f32]| {
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = x.max(0.0) * 0.5 + (j0 + c) as f32;
+            }
+        };
+        for &(m, n, k) in &[(7, 40, 600), (300, 17, 9), (20, 70, 1200), (4, 5, 0)] {
+            let (l, r) = (values(m * k.max(1), 3), values(k.max(1) * n, 4));
+            let lv = View {
+                data: &l,
+                rs: k,
+                cs: 1,
+            };
+            let rv = View {
+                data: &r,
+                rs: n,
+                cs: 1,
+            };
+            let mut want = vec![0.0; m * n];
+            chain(m, n, k, &mut want, n, false, lv, rv);
+            for row in want.chunks_mut(n) {
+                f(0, row);
+            }
+            for threads in [1, 2] {
+                let mut got = vec![f32::NAN; m * n];
+                matmul(m, n, k, &mut got, n, false, lv, rv, Some(&f), threads);
+                assert!(
+                    got.iter()
+                        .zip(&want)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{m}×{n}×{k} threads {threads}"
+                );
             }
         }
     }

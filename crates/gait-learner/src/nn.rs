@@ -5,6 +5,7 @@
 //! interface the learner uses for network math (a GPU implementation would
 //! replace this module, not PPO).
 
+use crate::matmul::{Epilogue, Shared, View};
 use serde::{Deserialize, Serialize};
 
 /// `exp(x)` for x ≤ 0 without a library call, so that a loop over a layer
@@ -66,20 +67,22 @@ impl Activation {
     /// alone (ELU and ReLU: a > 0 exactly where z > 0), so that the tape
     /// keeps outputs only.
     fn backward_slice(self, a: &[f32], da: &[f32], dz: &mut [f32]) {
+        // Zipped, so that no index is checked and the loops vectorise.
+        let each = dz.iter_mut().zip(a.iter().zip(da));
         match self {
             Activation::Elu => {
-                for i in 0..dz.len() {
-                    dz[i] = da[i] * if a[i] > 0.0 { 1.0 } else { a[i] + 1.0 };
+                for (dz, (&a, &da)) in each {
+                    *dz = da * if a > 0.0 { 1.0 } else { a + 1.0 };
                 }
             }
             Activation::Relu => {
-                for i in 0..dz.len() {
-                    dz[i] = if a[i] > 0.0 { da[i] } else { 0.0 };
+                for (dz, (&a, &da)) in each {
+                    *dz = if a > 0.0 { da } else { 0.0 };
                 }
             }
             Activation::Tanh => {
-                for i in 0..dz.len() {
-                    dz[i] = da[i] * (1.0 - a[i] * a[i]);
+                for (dz, (&a, &da)) in each {
+                    *dz = da * (1.0 - a * a);
                 }
             }
         }
@@ -113,23 +116,6 @@ fn for_row_blocks(threads: usize, rows: usize, f: impl Fn(usize, usize, usize) +
     }
 }
 
-/// A raw view of a buffer that row blocks write to disjoint parts of.
-#[derive(Clone, Copy)]
-struct Shared(*mut f32, usize);
-unsafe impl Send for Shared {}
-unsafe impl Sync for Shared {}
-impl Shared {
-    fn new(x: &mut [f32]) -> Self {
-        Self(x.as_mut_ptr(), x.len())
-    }
-    /// SAFETY: callers take disjoint ranges at any one time.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn range(&self, start: usize, len: usize) -> &mut [f32] {
-        assert!(start + len <= self.1);
-        std::slice::from_raw_parts_mut(self.0.add(start), len)
-    }
-}
-
 /// The arithmetic of a pass's matrix products.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -144,8 +130,8 @@ pub enum Precision {
 }
 
 /// `dst (m×n, row-major with row stride dst_rs) = [dst +] lhs · rhs` in
-/// `precision`; `packed`: `rhs` packed before, for bf16, which also runs
-/// `epilogue` on the output as it is made (true when it did).
+/// `precision`, then `epilogue` on each final piece of the output; `packed`:
+/// `rhs` packed before, for bf16.
 #[allow(clippy::too_many_arguments)]
 fn product(
     precision: Precision,
@@ -153,56 +139,32 @@ fn product(
     dst: &mut [f32],
     dst_rs: usize,
     accumulate: bool,
-    lhs: (&[f32], (usize, usize)),
-    rhs: (&[f32], (usize, usize)),
+    lhs: View<'_>,
+    rhs: View<'_>,
     packed: Option<&crate::bf16::PackedB>,
-    epilogue: Option<crate::bf16::Epilogue<'_>>,
+    epilogue: Option<Epilogue<'_>>,
     threads: usize,
-) -> bool {
+) {
     if precision == Precision::Bf16 && fills_tiles(m, n, k) {
-        use crate::bf16::View;
-        let (l, r) = (
-            View {
-                data: lhs.0,
-                rs: lhs.1 .0,
-                cs: lhs.1 .1,
-            },
-            View {
-                data: rhs.0,
-                rs: rhs.1 .0,
-                cs: rhs.1 .1,
-            },
-        );
         match packed {
             Some(b) => {
-                crate::bf16::matmul_packed(m, dst, dst_rs, accumulate, l, b, epilogue, threads)
+                crate::bf16::matmul_packed(m, dst, dst_rs, accumulate, lhs, b, epilogue, threads)
             }
-            None => crate::bf16::matmul(m, n, k, dst, dst_rs, accumulate, l, r, epilogue, threads),
+            None => crate::bf16::matmul(
+                m, n, k, dst, dst_rs, accumulate, lhs, rhs, epilogue, threads,
+            ),
         }
-        return epilogue.is_some();
     } else {
-        let ((ld, (lrs, lcs)), (rd, (rrs, rcs))) = (lhs, rhs);
         crate::matmul::matmul(
-            m,
-            n,
-            k,
-            dst,
-            dst_rs,
-            accumulate,
-            crate::matmul::View {
-                data: ld,
-                rs: lrs,
-                cs: lcs,
-            },
-            crate::matmul::View {
-                data: rd,
-                rs: rrs,
-                cs: rcs,
-            },
-            threads,
+            m, n, k, dst, dst_rs, accumulate, lhs, rhs, epilogue, threads,
         );
     }
-    false
+}
+
+/// A row-major matrix with `cols` columns (`transposed`: its transpose's view).
+fn view(data: &[f32], cols: usize, transposed: bool) -> View<'_> {
+    let (rs, cs) = if transposed { (1, cols) } else { (cols, 1) };
+    View { data, rs, cs }
 }
 
 /// Whether an m × n × k product goes to AMX in bf16: it fills whole tiles.
@@ -289,7 +251,7 @@ impl Mlp {
     /// Packs the weight matrices of `params` for bf16 passes
     /// ([`Mlp::forward_packed`], [`Mlp::backward_packed`]), reusing `packed`.
     pub fn pack_weights(&self, params: &[f32], packed: &mut PackedWeights) {
-        use crate::bf16::{PackedB, View};
+        use crate::bf16::PackedB;
         let layers = self.layers();
         packed.forward.resize_with(layers, PackedB::new);
         packed.backward.resize_with(layers, PackedB::new);
@@ -301,20 +263,10 @@ impl Mlp {
             // (none for the first layer). Only what goes to the tiles: a
             // product that does not fill them never reads its pack.
             if fills_tiles(32, n_out, n_in) {
-                let view = View {
-                    data,
-                    rs: 1,
-                    cs: n_in,
-                };
-                packed.forward[l].pack(view, n_in, n_out);
+                packed.forward[l].pack(view(data, n_in, true), n_in, n_out);
             }
             if l > 0 && fills_tiles(32, n_in, n_out) {
-                let view = View {
-                    data,
-                    rs: n_in,
-                    cs: 1,
-                };
-                packed.backward[l].pack(view, n_out, n_in);
+                packed.backward[l].pack(view(data, n_in, false), n_out, n_in);
             }
         }
     }
@@ -354,8 +306,8 @@ impl Mlp {
             let (below, rest) = tape.a.split_at_mut(l);
             let out = &mut rest[0];
             out.resize(batch * n_out, 0.0);
-            // a = x Wᵀ, then, row by row on every thread, a = act(a + bias):
-            // on each piece of the product as it is made, where bf16 can.
+            // a = act(x Wᵀ + bias), the bias and activation on each piece
+            // of the product as it is made, while it is in registers.
             let x: &[f32] = if l == 0 { input } else { &below[l - 1] };
             let bias = &params[b..b + n_out];
             let act = (l + 1 < layers).then_some(self.activation);
@@ -367,29 +319,18 @@ impl Mlp {
                     act.apply_in_place(row);
                 }
             };
-            let finished = product(
+            product(
                 precision,
                 (batch, n_out, n_in),
                 out,
                 n_out,
                 false,
-                (x, (n_in, 1)),
-                (&params[w..b], (1, n_in)),
+                view(x, n_in, false),
+                view(&params[w..b], n_in, true),
                 packed.map(|p| &p.forward[l]),
                 Some(&finish),
                 threads,
             );
-            if finished {
-                continue;
-            }
-            let view = Shared::new(out);
-            for_row_blocks(threads, batch, |first, rows, _| {
-                // SAFETY: row blocks are disjoint.
-                let block = unsafe { view.range(first * n_out, rows * n_out) };
-                for row in block.chunks_mut(n_out) {
-                    finish(0, row);
-                }
-            });
         }
     }
 
@@ -480,8 +421,8 @@ impl Mlp {
                 &mut grads[w..b],
                 n_in,
                 true,
-                (dz_l, (1, n_out)),
-                (x, (n_in, 1)),
+                view(dz_l, n_out, true),
+                view(x, n_in, false),
                 None,
                 None,
                 threads,
@@ -496,8 +437,8 @@ impl Mlp {
                     below,
                     n_in,
                     false,
-                    (dz_l, (n_out, 1)),
-                    (&params[w..b], (n_in, 1)),
+                    view(dz_l, n_out, false),
+                    view(&params[w..b], n_in, false),
                     packed.map(|p| &p.backward[l]),
                     None,
                     threads,
