@@ -7,7 +7,9 @@ rollout inference over the environments' observations, in f32 and again under bf
 autocast (PyTorch's mixed precision: bf16 matrix products, on AMX through oneDNN where the
 CPU has it) when BF16 is 1. Prints one JSON object.
 
-    python3 tools/bench_torch.py OBS ACTIONS HIDDEN(,-separated) SAMPLES EPOCHS MINIBATCHES ENVS THREADS [BF16]
+    python3 tools/bench_torch.py REPEATS OBS ACTIONS HIDDEN(,-separated) SAMPLES EPOCHS MINIBATCHES ENVS THREADS [BF16]
+
+Each learning time is the median of REPEATS iterations after one that warms up (as gait's).
 
 BF16 is 0 where the CPU has neither AVX512-BF16 nor AMX: there oneDNN emulates bf16 products
 (1.4 GFLOP/s for 51,200 x 256 x 512 on one core of an AMD EPYC Zen 2, against 58 in f32), and
@@ -31,8 +33,9 @@ def mlp(sizes):
 
 
 def main():
-    obs, act, hidden, samples, epochs, minibatches, envs, threads = sys.argv[1:9]
-    bf16 = len(sys.argv) < 10 or sys.argv[9] == "1"
+    repeats = int(sys.argv[1])
+    obs, act, hidden, samples, epochs, minibatches, envs, threads = sys.argv[2:10]
+    bf16 = len(sys.argv) < 11 or sys.argv[10] == "1"
     obs, act, samples, epochs, minibatches, envs, threads = map(int, (obs, act, samples, epochs, minibatches, envs, threads))
     hidden = [int(h) for h in hidden.split(",")]
     torch.set_num_threads(threads)
@@ -83,9 +86,12 @@ def main():
 
     def timed(bf16):
         iteration(bf16)  # warm-up: the first touches every buffer (and oneDNN's kernels)
-        start = time.perf_counter()
-        iteration(bf16)
-        return time.perf_counter() - start
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            iteration(bf16)
+            times.append(time.perf_counter() - start)
+        return sorted(times)[len(times) // 2]
 
     learn = timed(False)
     learn_bf16 = timed(True) if bf16 else None

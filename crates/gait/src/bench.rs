@@ -886,6 +886,7 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
         for threads in [1, 2] {
             progress.set_message(format!("{name}, {threads} threads, PyTorch"));
             let torch = run_torch(&[
+                LEARN_REPEATS.to_string(),
                 obs.to_string(),
                 actions.to_string(),
                 hidden
@@ -966,9 +967,9 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     progress.finish_and_clear();
     let report = LearnReport {
         what: if quick {
-            "one 51,200-sample mini-batch step (actor + critic forward, backward, Adam)"
+            "one 51,200-sample mini-batch step (actor + critic forward, backward, Adam), median of 3"
         } else {
-            "one learning iteration: 5 epochs × 1 mini-batch of 204,800 samples"
+            "one learning iteration: 5 epochs × 1 mini-batch of 204,800 samples, median of 3"
         },
         torch_bf16_not_measured: (!cpu.native_bf16).then(|| {
             "this CPU has neither AVX512-BF16 nor AMX-BF16, so PyTorch would emulate bf16 \
@@ -985,9 +986,14 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     learn_table(&report)
 }
 
-/// One PPO update of a rollout of noise (the second of two: the first
-/// touches every buffer, as the PyTorch script warms up), and the median
-/// time of one rollout step's inference (s).
+/// Timed updates per row, after one that warms up, in gait and in the
+/// PyTorch script: their median is reported (single updates here moved by
+/// up to 25 % from run to run).
+const LEARN_REPEATS: usize = 3;
+
+/// The median time of a PPO update of a rollout of noise ([`LEARN_REPEATS`]
+/// of them after one that touches every buffer, as the PyTorch script
+/// warms up), and the median time of one rollout step's inference (s).
 fn time_learner(
     cfg: gait_learner::PpoConfig,
     obs: usize,
@@ -1006,24 +1012,27 @@ fn time_learner(
     let observations: Vec<f32> = (0..envs * obs).map(|_| noise()).collect();
     let rewards: Vec<f32> = (0..envs).map(|_| noise()).collect();
     let (dones, timeouts) = (vec![false; envs], vec![false; envs]);
-    let mut infer = Vec::new();
-    let mut learn = 0.0;
-    // Twice, timing the second: the first touches every buffer
-    // (the PyTorch script warms up the same way).
-    for _ in 0..2 {
-        infer.clear();
+    let (mut infer, mut learn) = (Vec::new(), Vec::new());
+    for rep in 0..=LEARN_REPEATS {
         for _ in 0..steps {
             let t = Instant::now();
             ppo.act(&observations);
-            infer.push(t.elapsed().as_secs_f64());
+            if rep > 0 {
+                infer.push(t.elapsed().as_secs_f64());
+            }
             ppo.process_step(&rewards, &dones, &timeouts);
         }
         let t = Instant::now();
         ppo.update(&observations);
-        learn = t.elapsed().as_secs_f64();
+        if rep > 0 {
+            learn.push(t.elapsed().as_secs_f64());
+        }
     }
-    infer.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    (learn, infer[infer.len() / 2])
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        v[v.len() / 2]
+    };
+    (median(learn), median(infer))
 }
 
 /// The report as a table.
