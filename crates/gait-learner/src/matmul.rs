@@ -236,6 +236,9 @@ impl Part<'_, '_> {
     /// The product's `rows` over the column panels `panels`: tasks given
     /// disjoint rows or disjoint panels write disjoint elements.
     fn multiply(&self, rows: Range<usize>, panels: Range<usize>) {
+        if rows.is_empty() || panels.is_empty() {
+            return;
+        }
         let b = self.b;
         // The task's columns.
         let cols = panels.start * NR..b.n.min(panels.end * NR);
