@@ -1028,10 +1028,7 @@ fn time_learner(
             learn.push(t.elapsed().as_secs_f64());
         }
     }
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        v[v.len() / 2]
-    };
+    use crate::env_cmd::median;
     (median(learn), median(infer))
 }
 
