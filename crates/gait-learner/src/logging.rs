@@ -23,7 +23,8 @@ pub struct IterationRecord {
     pub total_steps: u64,
     pub collection_s: f64,
     pub learning_s: f64,
-    /// Seconds since the run (or its resumption) began.
+    /// Seconds of training in the run so far (a resumed run's include those
+    /// before it was stopped).
     pub elapsed_s: f64,
     pub update: UpdateStats,
     /// Means over recently finished episodes (rsl_rl: the last 100); None
@@ -39,14 +40,15 @@ impl IterationRecord {
         self.steps as f64 / (self.collection_s + self.learning_s).max(1e-9)
     }
 
-    /// Seconds left at the pace so far.
-    pub fn eta_s(&self, iterations_this_session: u64) -> f64 {
+    /// Seconds left at the run's pace so far (its seconds over its
+    /// iterations: both count from the run's start, resumed or not).
+    pub fn eta_s(&self) -> f64 {
         let left = self.last_iteration.saturating_sub(self.iteration) as f64;
-        self.elapsed_s / iterations_this_session.max(1) as f64 * left
+        self.elapsed_s / self.iteration.max(1) as f64 * left
     }
 
     /// The console block, after rsl_rl's `OnPolicyRunner.log`.
-    pub fn console_block(&self, iterations_this_session: u64) -> String {
+    pub fn console_block(&self) -> String {
         const WIDTH: usize = 80;
         const PAD: usize = 35;
         let mut s = String::new();
@@ -98,10 +100,7 @@ impl IterationRecord {
             format!("{:.2}s", self.collection_s + self.learning_s),
         );
         line("Total time:", format!("{:.2}s", self.elapsed_s));
-        line(
-            "ETA:",
-            format!("{:.1}s", self.eta_s(iterations_this_session)),
-        );
+        line("ETA:", format!("{:.1}s", self.eta_s()));
         s
     }
 }

@@ -64,7 +64,7 @@ fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iter
     assert!(lines[4].starts_with("4,4000,3.000,1333.3,"), "{}", lines[4]);
     assert!(lines[4].ends_with(",8,100,0.0625,4.5"), "{}", lines[4]);
 
-    let block = record(2).console_block(2);
+    let block = record(2).console_block();
     for text in [
         "Learning iteration 2/10",
         "Computation: 1333 steps/s (collection: 0.500s, learning 0.250s)",

@@ -149,7 +149,8 @@ struct TrainArgs {
     /// CPU), `cpu-walk` (walking and turning only, with a bigger network),
     /// `seed` (SPEC exactly: 4096 environments, 1500 iterations), `tiny`
     /// (a smoke test), `walk` (the default without jumps, for any
-    /// --robot), or a robot's own: `a1`, `anymal-b`, `b1`.
+    /// --robot), `rough` (`walk` on the terrain grid with the height
+    /// scan), or a robot's own: `a1`, `anymal-b`, `b1`.
     #[arg(long, default_value = "cpu")]
     preset: String,
     /// A TOML file over the preset: sections [run], [env] and [ppo]
@@ -910,6 +911,33 @@ fn train_cmd(args: &TrainArgs) -> Result<()> {
             } else {
                 run.clone()
             };
+            // A resumed run follows its own config.toml: settings given
+            // beside --resume would be silently dropped, so they are refused.
+            let ignored: Vec<&str> = [
+                ("--config", args.config.is_some()),
+                ("--set", !args.overrides.is_empty()),
+                ("--envs", args.envs.is_some()),
+                ("--seed", args.seed.is_some()),
+                ("--run-dir", args.run_dir.is_some()),
+            ]
+            .into_iter()
+            .filter_map(|(flag, given)| given.then_some(flag))
+            .collect();
+            if !ignored.is_empty() {
+                anyhow::bail!(
+                    "--resume goes on with {} as it is; {} do not apply to it (edit that file \
+                     to change the rest of the run)",
+                    run.join("config.toml").display(),
+                    ignored.join(", ")
+                );
+            }
+            if args.print_config {
+                print!(
+                    "{}",
+                    train::TrainConfig::of_run(&run, args.iterations)?.to_toml()
+                );
+                return Ok(());
+            }
             train::Trainer::resume(&args.robot.package_paths, run, args.iterations)?
         }
         None => {

@@ -532,6 +532,22 @@ impl TrainConfig {
         Ok(c)
     }
 
+    /// The configuration of the run in `run_dir` (its `config.toml`, which
+    /// `--resume` follows), with its end moved to `iterations` when given.
+    pub fn of_run(run_dir: &Path, iterations: Option<u64>) -> Result<Self> {
+        let path = run_dir.join("config.toml");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let mut cfg: TrainConfig = toml::from_str(&text)
+            .with_context(|| format!("{} is not a training config", path.display()))?;
+        cfg.check_stages()
+            .with_context(|| format!("in {}", path.display()))?;
+        if let Some(k) = iterations {
+            cfg.run.iterations = k;
+        }
+        Ok(cfg)
+    }
+
     /// The preset, a TOML file over it (sections `[run]`, `[env]`, `[ppo]`),
     /// then `key.path=value` overrides.
     pub fn load(
@@ -659,7 +675,6 @@ pub struct Trainer {
     total_steps: u64,
     episodes: EpisodeWindow,
     started: Instant,
-    started_at: u64,
     elapsed_before: f64,
     nonfinite_reported: usize,
     /// Which of `TERMS` get a `metrics.csv` column: those `[env]` or some
@@ -775,15 +790,7 @@ impl Trainer {
         iterations: Option<u64>,
     ) -> Result<Self> {
         let config_path = run_dir.join("config.toml");
-        let text = std::fs::read_to_string(&config_path)
-            .with_context(|| format!("cannot read {}", config_path.display()))?;
-        let mut cfg: TrainConfig = toml::from_str(&text)
-            .with_context(|| format!("{} is not a training config", config_path.display()))?;
-        cfg.check_stages()
-            .with_context(|| format!("in {}", config_path.display()))?;
-        if let Some(k) = iterations {
-            cfg.run.iterations = k;
-        }
+        let cfg = TrainConfig::of_run(&run_dir, iterations)?;
         let checkpoint = latest_checkpoint(&run_dir)?;
         let (ppo, info) = Ppo::load_checkpoint(&checkpoint, cfg.env.num_envs)?;
         let number = |key: &str| {
@@ -904,7 +911,6 @@ impl Trainer {
             total_steps,
             episodes: EpisodeWindow::new(),
             started: Instant::now(),
-            started_at: iteration,
             elapsed_before,
             nonfinite_reported: 0,
             logged_terms,
@@ -1026,11 +1032,6 @@ impl Trainer {
         Ok(())
     }
 
-    /// Iterations run since this process started (for the ETA).
-    pub fn iterations_this_session(&self) -> u64 {
-        self.iteration - self.started_at
-    }
-
     /// Writes `model_{iteration}.safetensors` (and `learning_curve.png`
     /// from `metrics.csv`); returns the checkpoint's path.
     pub fn save(&self) -> Result<PathBuf> {
@@ -1109,12 +1110,7 @@ pub fn run(trainer: &mut Trainer, stop: &AtomicBool) -> Result<PathBuf> {
         ));
         let print = trainer.cfg.run.print_interval.max(1);
         if trainer.iteration.is_multiple_of(print) || trainer.iteration == total {
-            progress.suspend(|| {
-                println!(
-                    "{}",
-                    record.console_block(trainer.iterations_this_session())
-                )
-            });
+            progress.suspend(|| println!("{}", record.console_block()));
         }
         let interrupted = stop.load(Ordering::Relaxed);
         let save_interval = trainer.cfg.run.save_interval.max(1);

@@ -92,6 +92,29 @@ fn train_resume_and_eval_the_tiny_preset() {
     let iterations: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
     assert_eq!(iterations, ["1", "2", "3", "4"]);
 
+    // --print-config with --resume prints the run's own config (its end
+    // moved) and trains nothing; settings the run would not follow are
+    // refused, naming its config.toml.
+    let printed = run_ok(
+        gait()
+            .args(["train", "--iterations", "9", "--print-config", "--resume"])
+            .arg(&dir),
+    );
+    assert!(printed.contains("iterations = 9"), "{printed}");
+    assert!(!dir.join("model_5.safetensors").exists());
+    assert_eq!(csv_rows(&dir).len(), 5, "--print-config trained");
+    let out = gait()
+        .args(["train", "--set", "ppo.learning_rate=1e-4", "--resume"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("config.toml") && err.contains("--set"),
+        "{err}"
+    );
+
     // Eval on the result: every scenario reported, numbers finite.
     let json = run_ok(
         gait()
