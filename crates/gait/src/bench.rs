@@ -748,7 +748,7 @@ struct LearnRow {
 
 #[derive(Serialize)]
 struct LearnReport {
-    what: &'static str,
+    what: String,
     cpu: CpuPeak,
     rows: Vec<LearnRow>,
     torch_not_measured: Option<String>,
@@ -966,11 +966,14 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     }
     progress.finish_and_clear();
     let report = LearnReport {
-        what: if quick {
-            "one 51,200-sample mini-batch step (actor + critic forward, backward, Adam), median of 3"
-        } else {
-            "one learning iteration: 5 epochs × 1 mini-batch of 204,800 samples, median of 3"
-        },
+        what: format!(
+            "{}, median of {LEARN_REPEATS} after a warm-up",
+            if quick {
+                "one 51,200-sample mini-batch step (actor + critic forward, backward, Adam)"
+            } else {
+                "one learning iteration: 5 epochs × 1 mini-batch of 204,800 samples"
+            }
+        ),
         torch_bf16_not_measured: (!cpu.native_bf16).then(|| {
             "this CPU has neither AVX512-BF16 nor AMX-BF16, so PyTorch would emulate bf16 \
              products (oneDNN: 1.4 GFLOP/s where f32 ran at 58 on an AMD EPYC Zen 2)"
@@ -1115,7 +1118,7 @@ struct TrainRow {
 
 #[derive(Serialize)]
 struct TrainReport {
-    what: &'static str,
+    what: String,
     genesis_quoted_steps_per_s: f64,
     rows: Vec<TrainRow>,
 }
@@ -1207,7 +1210,9 @@ pub fn train(
     }
     progress.finish_and_clear();
     let report = TrainReport {
-        what: "training iterations end to end (rollout + PPO update), median",
+        what: format!(
+            "training iterations end to end (rollout + PPO update), median of {iterations} after a warm-up"
+        ),
         genesis_quoted_steps_per_s: GENESIS,
         rows,
     };
