@@ -4,11 +4,13 @@ use std::io::Write;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use gait_model::{Model, RootJoint};
 use gait_sim::{Batch, F32x8, F64x4, Real, Scalar, Sim, SimConfig, TrainPack};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
+
+use crate::stats::{median, median_by};
 
 const PINOCCHIO_SCRIPT: &str = include_str!("../../../tools/bench_pinocchio.py");
 const MUJOCO_SCRIPT: &str = include_str!("../../../tools/bench_mujoco.py");
@@ -417,9 +419,8 @@ fn stage_times(model: &Model, config: &SimConfig, worlds: usize) -> Result<Vec<S
     let per = 1e6 / (worlds * config.substeps) as f64;
     let medians: Vec<f64> = (0..gait_sim::STAGES.len())
         .map(|k| {
-            let mut v: Vec<f64> = samples.iter().map(|t| t[k]).collect();
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2] * per
+            let v: Vec<f64> = samples.iter().map(|t| t[k]).collect();
+            median(&v).expect("15 timed steps") * per
         })
         .collect();
     let total: f64 = medians.iter().sum();
@@ -477,17 +478,16 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
             slope_ratio: slope_us / plane_us,
         });
     }
-    let median = |f: fn(&FieldRound) -> f64| {
-        let mut v: Vec<f64> = rounds.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
+    let median_of = |f: fn(&FieldRound) -> f64| {
+        let v: Vec<f64> = rounds.iter().map(f).collect();
+        median(&v).expect("FIELD_ROUNDS > 0")
     };
     Ok(HeightFieldCost {
-        plane_us: median(|r| r.plane_us),
-        field_us: median(|r| r.field_us),
-        slope_us: median(|r| r.slope_us),
-        ratio: median(|r| r.ratio),
-        slope_ratio: median(|r| r.slope_ratio),
+        plane_us: median_of(|r| r.plane_us),
+        field_us: median_of(|r| r.field_us),
+        slope_us: median_of(|r| r.slope_us),
+        ratio: median_of(|r| r.ratio),
+        slope_ratio: median_of(|r| r.slope_ratio),
         collision_share: stage_times(model, &on_flat, 4096)?
             .iter()
             .find(|r| r.stage == "collision")
@@ -689,11 +689,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
     let height_field = height_field_cost(model, &config)?;
     let (rounds, mujoco) = mujoco_rounds(model, &config, &progress)?;
     progress.finish_and_clear();
-    let median_of = |f: fn(&MujocoRound) -> f64| {
-        let mut v: Vec<f64> = rounds.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied()
-    };
+    let median_of = |f: fn(&MujocoRound) -> f64| median(&rounds.iter().map(f).collect::<Vec<_>>());
     let report = SimReport {
         robot: model.name.clone(),
         dt: config.dt,
@@ -1031,8 +1027,10 @@ fn time_learner(
             learn.push(t.elapsed().as_secs_f64());
         }
     }
-    use crate::env_cmd::median;
-    (median(learn), median(infer))
+    (
+        median(&learn).expect("LEARN_REPEATS > 1"),
+        median(&infer).expect("a rollout of steps"),
+    )
 }
 
 /// The report as a table.
@@ -1187,8 +1185,8 @@ pub fn train(
         }
         drop(trainer);
         let _ = std::fs::remove_dir_all(&dir);
-        samples.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
-        let (fps, c, l) = samples[samples.len() / 2];
+        let (fps, c, l) =
+            median_by(&samples, |s| s.0).context("bench train: no timed iteration")?;
         let first = rows
             .iter()
             .find(|r| r.preset == preset && r.precision == precision_name)

@@ -3,9 +3,11 @@
 use std::fmt::Write;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use gait_env::{base_obs_len, EnvConfig, LocomotionEnv};
 use serde::Serialize;
+
+use crate::stats::median;
 
 /// What `gait env --describe` prints: the observation, the rewards, the
 /// jump machine, commands, episode and randomisation of a task.
@@ -341,12 +343,6 @@ struct EnvBench {
     env_steps_per_s: f64,
 }
 
-/// The middle value (the upper one of an even count).
-pub(crate) fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[v.len() / 2]
-}
-
 /// Times env.step (physics and task) against the physics alone, on the same
 /// environments, interleaved so that both see the same machine.
 pub fn bench(mut cfg: EnvConfig, json: bool) -> Result<String> {
@@ -385,7 +381,10 @@ pub fn bench(mut cfg: EnvConfig, json: bool) -> Result<String> {
             whole.push(e);
         }
     }
-    let (p, e) = (median(physics), median(whole));
+    let (p, e) = (
+        median(&physics).context("bench env: no timed round")?,
+        median(&whole).context("bench env: no timed round")?,
+    );
     let report = EnvBench {
         envs: n,
         threads: if cfg.threads == 0 {

@@ -11,6 +11,7 @@ mod eval;
 mod plot;
 mod plot_cmd;
 mod robot_cmd;
+mod stats;
 mod train;
 
 use std::path::{Path, PathBuf};
