@@ -119,3 +119,24 @@ fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iter
     assert!((fps - 1000.0 / 0.75).abs() < 1e-3, "{fps}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_resumed_runs_eta_is_the_runs_pace_times_the_iterations_left() {
+    // Resumed at 1,300 of 1,700 (the first iteration of this process is
+    // 1,301), 4,400 s on the run's clock: 4400 / 1301 × 399 = 1349.42 s.
+    // The bug this pins took the run's seconds over this process's
+    // iterations: 4400 / 1 × 399.
+    let r = IterationRecord {
+        last_iteration: 1700,
+        elapsed_s: 4400.0,
+        ..record(1301)
+    };
+    assert!((r.eta_s() - 1349.423).abs() < 1e-3, "{}", r.eta_s());
+    assert!(r.console_block().contains("ETA: 1349.4s"));
+    // At the last iteration nothing is left.
+    let done = IterationRecord {
+        iteration: 1700,
+        ..r.clone()
+    };
+    assert_eq!(done.eta_s(), 0.0);
+}

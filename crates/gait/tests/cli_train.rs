@@ -91,6 +91,17 @@ fn train_resume_and_eval_the_tiny_preset() {
     let rows = csv_rows(&dir);
     let iterations: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
     assert_eq!(iterations, ["1", "2", "3", "4"]);
+    // The run's clock goes on over the resume: the seconds before it come
+    // from the checkpoint, so the ETA (the run's seconds over its
+    // iterations, `IterationRecord::eta_s`) keeps the run's pace.
+    let elapsed: Vec<f64> = rows[1..]
+        .iter()
+        .map(|r| r[col("elapsed_s")].parse().unwrap())
+        .collect();
+    assert!(
+        elapsed.windows(2).all(|w| w[1] > w[0]),
+        "elapsed_s restarted at the resume: {elapsed:?}"
+    );
 
     // --print-config with --resume prints the run's own config (its end
     // moved) and trains nothing; settings the run would not follow are
