@@ -828,6 +828,9 @@ def main(argv=None):
                     "`gait export --terrain DIR --courses` wrote (see tools/sim2sim_terrain.py)")
     ap.add_argument("--gait-eval-terrain", default=None, metavar="JSON",
                     help="with --terrain: gait eval --terrain's JSON of the same checkpoint (side by side)")
+    ap.add_argument("--spread", type=float, default=1.0, metavar="M",
+                    help="with --terrain: each course's robots start spread evenly over ±M of its centre line "
+                    "(gait eval --spread; default 1)")
     args = ap.parse_args(argv)
     if args.terrain:
         return main_terrain(args)
@@ -916,14 +919,22 @@ def main_terrain(args):
                 raise InputError(f"{args.gait_eval_terrain}: not gait eval --terrain's JSON ({e})")
             if "courses" not in gait:
                 raise InputError(f"{args.gait_eval_terrain}: not gait eval --terrain's JSON (no 'courses')")
+            # A report from before --spread put every robot on the centre line.
+            if abs(gait.get("spread_m", 0.0) - args.spread) > 1e-9:
+                raise InputError(f"{args.gait_eval_terrain}: gait's robots started spread ±{gait.get('spread_m', 0.0)} m, "
+                                 f"these ±{args.spread} m (give the same --spread to both)")
         if any(b["name"] == "height_scan" for b in contract["observation"]) and "height_scan" not in contract:
             raise InputError(f"{args.policy}: the policy reads a height scan but its contract has no "
                              "'height_scan' grid (export it with a current `gait export`)")
     except InputError as e:
         print(f"sim2sim_mujoco: {e}", file=sys.stderr)
         return 2
+    if not 0.0 <= args.spread <= 2.0:
+        print(f"sim2sim_mujoco: --spread {args.spread}: robots start within ±2 m of a course's centre line "
+              "(the courses are 6 m wide)", file=sys.stderr)
+        return 2
     report = st.evaluate_courses(session, contract, robot, ground, terrain, max(1, args.envs), args.seed,
-                                 progress=not args.json)
+                                 spread=args.spread, progress=not args.json)
     report.update({"policy": args.policy, "mjcf": mjcf, "terrain": args.terrain,
                    "mujoco_version": mujoco.__version__})
     if gait is not None:
@@ -935,7 +946,7 @@ def main_terrain(args):
         print(json.dumps(report, indent=2))
     else:
         header = (f"sim2sim courses: {args.policy} in MuJoCo {mujoco.__version__} on {mjcf} with "
-                  f"{args.terrain}; {args.envs} robots a course, seed {args.seed}")
+                  f"{args.terrain}; {args.envs} robots a course spread ±{args.spread} m, seed {args.seed}")
         print(st.table(report, gait, header))
     return 0
 

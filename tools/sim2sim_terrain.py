@@ -5,7 +5,8 @@ height field), terrain.xml (its asset and geom) and terrain.json (the course
 names and starts). The scene's floor plane is replaced by that height field
 (with the floor's friction and contact parameters), and each robot runs the
 protocol of `gait eval --terrain` (crates/gait/src/eval.rs): from a standing
-start at its course's start, 0.6 m/s ahead for 15 s with the heading held
+start at its course's start (the robots of a course spread evenly over
+±--spread m across it, 1 m by default), 0.6 m/s ahead for 15 s with the heading held
 (ωz = clip(−yaw, ±1)), crossed when the base gets 6 m ahead without a fall,
 the linear-velocity error scored after 2 s until then.
 
@@ -32,6 +33,14 @@ CROSSED_M = 6.0
 SETTLE_S = 2.0
 # gait's spawn: the start lifted by the highest ground within this radius.
 SPAWN_RADIUS = 0.3
+# gait eval --terrain's default --spread (eval::COURSE_SPREAD_M).
+COURSE_SPREAD_M = 1.0
+
+
+def lateral_offset(i, k, spread):
+    """Robot i of a course's k: its start's sideways offset, the middles of k
+    equal parts of [-spread, +spread] (gait's eval::lateral_offset)."""
+    return spread * (2.0 * (i + 0.5) / max(k, 1) - 1.0)
 
 
 def load_terrain(directory):
@@ -110,8 +119,8 @@ class Ground:
 class CourseEnv(s2s.Env):
     """One robot on its course: gait's draws, its spawn, the scan from MuJoCo's ground."""
 
-    def __init__(self, robot, contract, index, seed, command, ground, start):
-        self.ground, self.start = ground, start
+    def __init__(self, robot, contract, index, seed, command, ground, start, lateral=0.0):
+        self.ground, self.start, self.lateral = ground, start, lateral
         self.r, self.c = robot, contract
         # gait draws each robot's starting level on terrain before its first reset.
         self.rng = s2s.SplitMix(seed, index)
@@ -134,14 +143,16 @@ class CourseEnv(s2s.Env):
         near = [(x + rr * a, y + rr * b) for a in (-1, 0, 1) for b in (-1, 0, 1)]
         z = max(self.ground.height(self.d, px, py) for px, py in near)
         b = self.r.base_qadr
-        self.d.qpos[b : b + 3] = [x, y, self.c["training"]["init_height"] + z]
+        # Then moved sideways, as gait eval does after its reset (the start
+        # area is level across the course: the height stays).
+        self.d.qpos[b : b + 3] = [x, y + self.lateral, self.c["training"]["init_height"] + z]
         mujoco.mj_forward(self.r.m, self.d)
 
     def ground_height(self, x, y):
         return self.ground.height(self.d, x, y)
 
 
-def evaluate_courses(session, contract, robot, ground, terrain, k, seed, progress=False):
+def evaluate_courses(session, contract, robot, ground, terrain, k, seed, spread=COURSE_SPREAD_M, progress=False):
     """gait eval --terrain's report, in MuJoCo: {courses: [{name, envs, success_rate, ...}]}."""
     dt = contract["control"]["dt"]
     nominal = contract["commands"]["nominal_height"]
@@ -149,7 +160,8 @@ def evaluate_courses(session, contract, robot, ground, terrain, k, seed, progres
     envs, owner = [], []
     for c, start in enumerate(terrain["starts"]):
         for i in range(k):
-            envs.append(CourseEnv(robot, contract, c * k + i, seed, list(command), ground, start))
+            envs.append(CourseEnv(robot, contract, c * k + i, seed, list(command), ground, start,
+                                  lateral_offset(i, k, spread)))
             owner.append(c)
     n = len(envs)
     x0 = [e.d.qpos[robot.base_qadr] for e in envs]
@@ -206,6 +218,7 @@ def evaluate_courses(session, contract, robot, ground, terrain, k, seed, progres
         "command_vx": COURSE_SPEED,
         "episode_s": COURSE_S,
         "crossed_m": CROSSED_M,
+        "spread_m": spread,
         "courses": courses,
     }
 

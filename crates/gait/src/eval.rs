@@ -8,7 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use gait_env::config::CommandConfig;
-use gait_env::terrain::{Course, Terrain};
+use gait_env::terrain::{self, Course, Terrain};
 use gait_env::{EnvConfig, LocomotionEnv};
 use gait_learner::ActorCritic;
 use serde::Serialize;
@@ -265,6 +265,21 @@ pub const COURSES: [(&str, Course); 8] = [
 /// The forward command on the courses (m/s) and the time given (s).
 pub const COURSE_SPEED: f64 = 0.6;
 pub const COURSE_S: f64 = 15.0;
+/// How far to either side of a course's centre line its robots start, by
+/// default (m): spread evenly over the width ([`lateral_offset`]), they
+/// walk different paths through the obstacles and the rough ground, so a
+/// success rate is over paths rather than one path's luck (32 robots on
+/// the centre line meet the same block edge). The courses are
+/// `terrain::COURSE_WIDTH` wide: this leaves 2 m to the next course.
+pub const COURSE_SPREAD_M: f64 = 1.0;
+
+/// Robot `i` of a course's `k`: its start's sideways offset from the
+/// centre line, the middles of `k` equal parts of [−spread, +spread]
+/// (tools/sim2sim_terrain.py places MuJoCo's robots the same way).
+pub fn lateral_offset(i: usize, k: usize, spread_m: f64) -> f64 {
+    spread_m * (2.0 * (i as f64 + 0.5) / k.max(1) as f64 - 1.0)
+}
+
 /// A course is crossed when the base gets this far ahead of its start
 /// without a fall: past every feature (stairs and the slope end 4 m in).
 pub const CROSSED_M: f64 = 6.0;
@@ -290,14 +305,16 @@ pub struct TerrainReport {
     pub command_vx: f64,
     pub episode_s: f64,
     pub crossed_m: f64,
+    /// The robots started spread over ± this much of the centre line (m).
+    pub spread_m: f64,
     pub courses: Vec<CourseResult>,
 }
 
 impl TerrainReport {
     pub fn table(&self) -> String {
         let mut s = format!(
-            "terrain courses ({} m/s ahead for {} s; crossed: {} m without a fall)\n{:<20} {:>5} {:>8} {:>7} {:>9} {:>10}\n",
-            self.command_vx, self.episode_s, self.crossed_m, "course", "envs", "success", "falls", "lin err", "progress"
+            "terrain courses ({} m/s ahead for {} s, starts spread ±{} m across; crossed: {} m without a fall)\n{:<20} {:>5} {:>8} {:>7} {:>9} {:>10}\n",
+            self.command_vx, self.episode_s, self.spread_m, self.crossed_m, "course", "envs", "success", "falls", "lin err", "progress"
         );
         for c in &self.courses {
             s.push_str(&format!(
@@ -315,15 +332,23 @@ impl TerrainReport {
 }
 
 /// Every course, `envs_per_course` robots each, from a standing start at
-/// the course's start facing it, for flat and terrain policies alike (a
-/// policy with a height scan reads it here).
+/// the course's start facing it, spread ±`spread_m` across it, for flat
+/// and terrain policies alike (a policy with a height scan reads it here).
 pub fn evaluate_terrain(
     model: &gait_model::Model,
     checkpoint: &Path,
     envs_per_course: usize,
     seed: u64,
+    spread_m: f64,
     changes: &TaskChanges,
 ) -> Result<TerrainReport> {
+    if !(0.0..=terrain::COURSE_WIDTH / 2.0 - 1.0).contains(&spread_m) {
+        anyhow::bail!(
+            "--spread {spread_m}: robots start within ±{} m of a course's centre line (the courses are {} m wide)",
+            terrain::COURSE_WIDTH / 2.0 - 1.0,
+            terrain::COURSE_WIDTH
+        );
+    }
     let (policy, info) = ActorCritic::load(checkpoint)?;
     let task = match recorded_task(info.extra.get("env_config"), checkpoint)? {
         Some(task) => task,
@@ -353,6 +378,14 @@ pub fn evaluate_terrain(
         env.set_tile(e, 0, e / k);
     }
     env.reset_all();
+    // Sideways from the tile's centre: the start area (the course's first
+    // metre) is level across the course, so the height stays.
+    for e in 0..n {
+        let (q, v) = env.state(e);
+        let (mut q, v) = (q.to_vec(), v.to_vec());
+        q[1] += lateral_offset(e % k, k, spread_m) as f32;
+        env.set_state(e, &q, &v);
+    }
     let start: Vec<f64> = (0..n).map(|e| env.state(e).0[0] as f64).collect();
     let command = [COURSE_SPEED, 0.0, 0.0, nominal];
     for e in 0..n {
@@ -398,6 +431,19 @@ pub fn evaluate_terrain(
             let (q, v) = env.state(e);
             if debug {
                 last[e] = [q[0], q[1], q[2], env.ground_height(e) as f32];
+                // Each course's first robot, twice a second: its path, to
+                // set beside tools/sim2sim_mujoco.py's in MuJoCo.
+                if e % k == 0 && step % (0.5 / dt).round() as usize == 0 {
+                    eprintln!(
+                        "path: course {} t {:.1} s, x {:.3} y {:.3} z {:.3} ground {:.3}",
+                        e / k,
+                        step as f64 * dt,
+                        q[0] as f64 - start[e],
+                        q[1],
+                        q[2],
+                        env.ground_height(e)
+                    );
+                }
             }
             best[e] = best[e].max(q[0] as f64 - start[e]);
             if step >= settle && best[e] < CROSSED_M {
@@ -438,6 +484,7 @@ pub fn evaluate_terrain(
         command_vx: COURSE_SPEED,
         episode_s: COURSE_S,
         crossed_m: CROSSED_M,
+        spread_m,
         courses,
     })
 }
@@ -1302,6 +1349,15 @@ mod tests {
             "{err}"
         );
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn course_starts_spread_evenly_across_the_centre_line() {
+        // Four robots over ±1 m: the middles of four 0.5 m parts.
+        let four: Vec<f64> = (0..4).map(|i| lateral_offset(i, 4, 1.0)).collect();
+        assert_eq!(four, [-0.75, -0.25, 0.25, 0.75]);
+        assert_eq!(lateral_offset(0, 1, 1.0), 0.0);
+        assert_eq!(lateral_offset(3, 8, 0.0), 0.0);
     }
 
     #[test]

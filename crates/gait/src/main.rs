@@ -204,6 +204,11 @@ struct EvalArgs {
     /// (eval_terrain_*.json).
     #[arg(long, conflicts_with = "levels")]
     terrain: bool,
+    /// With `--terrain`: each course's robots start spread evenly over ±M
+    /// of its centre line (m), so that they take different paths; 0 puts
+    /// them all on the line (the protocol before this option).
+    #[arg(long, value_name = "M", default_value_t = eval::COURSE_SPREAD_M, requires = "terrain")]
+    spread: f64,
     /// A terrain policy on its training grid under the curriculum for this
     /// many episodes, at nominal physics with random commands: the moves up
     /// and down per terrain kind and level, and the mean level the policy
@@ -1058,8 +1063,14 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
         return write_report(&report, &report.table(), &path, args.json);
     }
     if args.terrain {
-        let report =
-            eval::evaluate_terrain(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
+        let report = eval::evaluate_terrain(
+            &model,
+            &args.checkpoint,
+            args.envs,
+            args.seed,
+            args.spread,
+            &changes,
+        )?;
         let path = out.join(format!("eval_terrain_{stem}.json"));
         return write_report(&report, &report.table(), &path, args.json);
     }

@@ -63,6 +63,7 @@ fn the_pretrained_policy_on_the_terrain_courses() {
     let out = Command::new(env!("CARGO_BIN_EXE_gait"))
         .args(["eval", "--terrain", "--envs", "2", "--json", "--out"])
         .arg(&dir)
+        .env("GAIT_EVAL_DEBUG", "1")
         .output()
         .unwrap();
     assert!(
@@ -71,6 +72,22 @@ fn the_pretrained_policy_on_the_terrain_courses() {
         String::from_utf8_lossy(&out.stderr)
     );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Two robots a course, spread over ±1 m: the first starts 0.5 m to the
+    // right of the flat course's centre line (y = 3 m, the middle of the
+    // first 6 m course), as its path (GAIT_EVAL_DEBUG) shows.
+    assert_eq!(report["spread_m"], 1.0);
+    let debug = String::from_utf8_lossy(&out.stderr);
+    let y0: f64 = debug
+        .lines()
+        .find(|l| l.starts_with("path: course 0 t 0.0 s"))
+        .and_then(|l| l.split(" y ").nth(1))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no start in\n{debug}"));
+    assert!(
+        (y0 - 2.5).abs() < 0.01,
+        "the first robot starts at y = {y0}"
+    );
     let courses = report["courses"].as_array().unwrap();
     let names: Vec<&str> = courses
         .iter()

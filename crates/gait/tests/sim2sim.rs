@@ -297,7 +297,9 @@ for course, x, yaw in [(2, 2.55, 0.3), (4, 2.2, 0.0), (5, 3.0, -0.5), (6, 4.0, 1
     e.d.qpos[b : b + 7] = [x, y, z, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
     mujoco.mj_forward(robot.m, e.d)
     out.append({"base": [x, y, z], "yaw": yaw, "scan": list(e.height_scan(e.state()[0]))})
-print(json.dumps(out))
+# A robot started 0.75 m to the side of the flat course's centre line.
+side = st.CourseEnv(robot, contract, 1, 7, [0, 0, 0, 0.3], ground, t["starts"][0], st.lateral_offset(3, 4, 1.0))
+print(json.dumps({"poses": out, "side_y": float(side.d.qpos[robot.base_qadr + 1]), "centre_y": t["starts"][0][1]}))
 "#;
     let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tools");
     let out = Command::new("python3")
@@ -314,7 +316,14 @@ print(json.dumps(out))
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let poses: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let poses = &report["poses"];
+    // Robot 3 of 4 over ±1 m starts 0.75 m to the left, as in gait eval.
+    let side = report["side_y"].as_f64().unwrap() - report["centre_y"].as_f64().unwrap();
+    assert!(
+        (side - 0.75).abs() < 1e-9,
+        "MuJoCo's robot 3 of 4 starts {side} m aside"
+    );
     let field = exported_field(&courses);
     let scan = gait_env::terrain::ScanConfig::default();
     let mut varied = 0.0f64;
@@ -399,6 +408,22 @@ print(json.dumps(out))
     .unwrap();
     let walking = run(&pretrained.join("policy.onnx"), Some(&eval_json));
     assert_eq!(walking["gait"].as_array().unwrap().len(), 8);
+    assert_eq!(walking["spread_m"], 1.0);
+    // gait's report and MuJoCo's must be of the same protocol.
+    let out = Command::new("python3")
+        .arg(tool())
+        .arg(pretrained.join("policy.onnx"))
+        .arg("--mjcf")
+        .arg(&scene)
+        .arg("--terrain")
+        .arg(&courses)
+        .args(["--envs", "1", "--spread", "0", "--gait-eval-terrain"])
+        .arg(&eval_json)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--spread"), "{err}");
     assert_eq!(course(&walking, "flat", "success_rate"), 1.0);
     assert!(course(&walking, "flat", "lin_vel_error") < 0.2);
     let _ = std::fs::remove_dir_all(&dir);
