@@ -103,11 +103,6 @@ impl RobotFileArgs {
         Ok(self.robot.as_deref().map(RobotConfig::find).transpose()?)
     }
 
-    /// The robot given, or the Go2.
-    fn file_or_go2(&self) -> Result<RobotConfig> {
-        Ok(self.file()?.unwrap_or_else(RobotConfig::go2))
-    }
-
     /// `trained` (a checkpoint's robot), refusing a different `--robot`.
     fn check_trained(&self, trained: &RobotConfig, checkpoint: &std::path::Path) -> Result<()> {
         if let Some(given) = self.file()? {
@@ -299,9 +294,10 @@ struct ExportArgs {
 /// Which task configuration to use.
 #[derive(Args, Clone)]
 struct TaskArgs {
-    /// A built-in preset: `seed` (SPEC exactly, the default) or `genesis`.
-    /// `gait play --checkpoint` without a preset, file or override runs the
-    /// task the checkpoint was trained on.
+    /// A built-in preset: `seed` (SPEC exactly, the default) or `genesis`;
+    /// or a training preset's task as its run starts (before its stages),
+    /// e.g. `rough`. `gait play --checkpoint` without a preset, file or
+    /// override runs the task the checkpoint was trained on.
     #[arg(long)]
     preset: Option<String>,
     /// A TOML file over the preset.
@@ -313,6 +309,17 @@ struct TaskArgs {
 }
 
 impl TaskArgs {
+    /// The robot of a robot's own training preset (`a1`), when no
+    /// `--robot` names one.
+    fn preset_robot(&self) -> Result<Option<RobotConfig>> {
+        Ok(self
+            .preset
+            .as_deref()
+            .and_then(train::preset_robot)
+            .map(RobotConfig::builtin)
+            .transpose()?)
+    }
+
     /// No preset, file or override given.
     fn is_default(&self) -> bool {
         self.preset.is_none() && self.config.is_none() && self.overrides.is_empty()
@@ -332,10 +339,26 @@ impl TaskArgs {
             .as_ref()
             .map(|p| p.display().to_string())
             .unwrap_or_default();
-        let mut base = gait_env::EnvConfig::preset(self.preset.as_deref().unwrap_or("seed"))?;
-        if let Some(robot) = robot {
-            base = base.with_robot(robot);
-        }
+        let preset = self.preset.as_deref().unwrap_or("seed");
+        let base = match gait_env::EnvConfig::preset(preset) {
+            Ok(base) => match robot {
+                Some(robot) => base.with_robot(robot),
+                None => base,
+            },
+            Err(gait_env::config::ConfigError::UnknownPreset(_))
+                if train::PRESETS.contains(&preset) =>
+            {
+                let robot = match robot {
+                    Some(robot) => robot,
+                    None => self.preset_robot()?.unwrap_or_else(RobotConfig::go2),
+                };
+                train::TrainConfig::preset_for(preset, &robot)?.env
+            }
+            Err(_) => anyhow::bail!(
+                "unknown preset '{preset}' (tasks: seed, genesis; training presets: {})",
+                train::PRESETS.join(", ")
+            ),
+        };
         Ok(gait_env::config::layered(
             &base,
             text.as_deref().map(|t| (name.as_str(), t)),
@@ -767,7 +790,13 @@ fn play(args: &PlayArgs) -> Result<()> {
                     }
                     task.nominal()
                 }
-                None => args.task.load(Some(args.robot.file_or_go2()?))?,
+                None => {
+                    let robot = match args.robot.file()? {
+                        Some(robot) => robot,
+                        None => args.task.preset_robot()?.unwrap_or_else(RobotConfig::go2),
+                    };
+                    args.task.load(Some(robot))?
+                }
             };
             let model = args.robot.model(&mut task.robot)?;
             let envs = args.envs.max(1);

@@ -58,6 +58,29 @@ fn describe_shows_the_scan_and_the_ground() {
 }
 
 #[test]
+fn a_training_presets_task_is_a_task_preset_too() {
+    // `--preset rough` names the rough run's task: terrain, and the
+    // policy's 280 numbers (SPEC's 48, one past frame of 6 + 3 × 12, the
+    // base velocity's 3, the scan's 187).
+    let out = gait(&["env", "--preset", "rough", "--describe"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("observation (280 numbers"), "{text}");
+    assert!(text.contains("ground: terrain"), "{text}");
+    let bad = gait(&["env", "--preset", "bumpy", "--describe"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success());
+    assert!(
+        err.contains("'bumpy'") && err.contains("genesis") && err.contains("rough"),
+        "{err}"
+    );
+}
+
+#[test]
 fn the_pretrained_policy_on_the_terrain_courses() {
     let dir = std::env::temp_dir().join(format!("gait-eval-terrain-{}", std::process::id()));
     let out = Command::new(env!("CARGO_BIN_EXE_gait"))
