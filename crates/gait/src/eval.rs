@@ -331,6 +331,54 @@ impl TerrainReport {
     }
 }
 
+/// Moves each course's `k` robots sideways from the tile's centre, to
+/// their [`lateral_offset`]s. The start area (the course's first metre) is
+/// level across the course, so the height stays.
+fn spread_across_courses(env: &mut LocomotionEnv, k: usize, spread_m: f64) {
+    for e in 0..env.num_envs() {
+        let (q, v) = env.state(e);
+        let (mut q, v) = (q.to_vec(), v.to_vec());
+        q[1] += lateral_offset(e % k, k, spread_m) as f32;
+        env.set_state(e, &q, &v);
+    }
+}
+
+/// Each course's figures from its `k` robots' outcomes (robot `e` is on
+/// course `e / k`): fell, farthest progress (m), and the summed
+/// linear-velocity error with its count of scored steps.
+fn course_results(
+    k: usize,
+    fell: &[bool],
+    best: &[f64],
+    err: &[(f64, usize)],
+) -> Vec<CourseResult> {
+    COURSES
+        .iter()
+        .enumerate()
+        .map(|(c, (name, _))| {
+            let envs = c * k..(c + 1) * k;
+            let share = |f: &dyn Fn(usize) -> bool| {
+                envs.clone().filter(|&e| f(e)).count() as f64 / k as f64
+            };
+            let (sum, count) = envs
+                .clone()
+                .fold((0.0, 0), |(s, m), e| (s + err[e].0, m + err[e].1));
+            CourseResult {
+                name: name.to_string(),
+                envs: k,
+                success_rate: share(&|e| !fell[e] && best[e] >= CROSSED_M),
+                fall_rate: share(&|e| fell[e]),
+                lin_vel_error: if count > 0 {
+                    sum / count as f64
+                } else {
+                    f64::NAN
+                },
+                mean_progress_m: envs.clone().map(|e| best[e]).sum::<f64>() / k as f64,
+            }
+        })
+        .collect()
+}
+
 /// Every course, `envs_per_course` robots each, from a standing start at
 /// the course's start facing it, spread ±`spread_m` across it, for flat
 /// and terrain policies alike (a policy with a height scan reads it here).
@@ -378,14 +426,7 @@ pub fn evaluate_terrain(
         env.set_tile(e, 0, e / k);
     }
     env.reset_all();
-    // Sideways from the tile's centre: the start area (the course's first
-    // metre) is level across the course, so the height stays.
-    for e in 0..n {
-        let (q, v) = env.state(e);
-        let (mut q, v) = (q.to_vec(), v.to_vec());
-        q[1] += lateral_offset(e % k, k, spread_m) as f32;
-        env.set_state(e, &q, &v);
-    }
+    spread_across_courses(&mut env, k, spread_m);
     let start: Vec<f64> = (0..n).map(|e| env.state(e).0[0] as f64).collect();
     let command = [COURSE_SPEED, 0.0, 0.0, nominal];
     for e in 0..n {
@@ -453,31 +494,7 @@ pub fn evaluate_terrain(
             }
         }
     }
-    let courses = COURSES
-        .iter()
-        .enumerate()
-        .map(|(c, (name, _))| {
-            let envs = c * k..(c + 1) * k;
-            let share = |f: &dyn Fn(usize) -> bool| {
-                envs.clone().filter(|&e| f(e)).count() as f64 / k as f64
-            };
-            let (sum, count) = envs
-                .clone()
-                .fold((0.0, 0), |(s, m), e| (s + err[e].0, m + err[e].1));
-            CourseResult {
-                name: name.to_string(),
-                envs: k,
-                success_rate: share(&|e| !fell[e] && best[e] >= CROSSED_M),
-                fall_rate: share(&|e| fell[e]),
-                lin_vel_error: if count > 0 {
-                    sum / count as f64
-                } else {
-                    f64::NAN
-                },
-                mean_progress_m: envs.clone().map(|e| best[e]).sum::<f64>() / k as f64,
-            }
-        })
-        .collect();
+    let courses = course_results(k, &fell, &best, &err);
     Ok(TerrainReport {
         checkpoint: checkpoint.display().to_string(),
         seed,
