@@ -87,7 +87,7 @@ fn median_call_time(mut call: impl FnMut()) -> Duration {
         }
         calls *= 2;
     }
-    let mut samples: Vec<Duration> = (0..7)
+    let samples: Vec<Duration> = (0..7)
         .map(|_| {
             let start = Instant::now();
             for _ in 0..calls {
@@ -96,8 +96,7 @@ fn median_call_time(mut call: impl FnMut()) -> Duration {
             start.elapsed() / calls
         })
         .collect();
-    samples.sort();
-    samples[samples.len() / 2]
+    median_by(&samples, Duration::as_secs_f64).expect("seven samples")
 }
 
 fn bench_dynamics_one<T: Real>(
