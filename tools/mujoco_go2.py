@@ -16,9 +16,10 @@ def load_urdf_text(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5
 
 def urdf_spec(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5,
               cone=mujoco.mjtCone.mjCONE_PYRAMIDAL, iterations=200, tolerance=1e-12,
-              floor=True, friction=1.0):
+              floor=True, friction=1.0, floating=True):
     """load_urdf_text's model before compiling (an mjSpec), optionally without
-    the floor and with another friction coefficient."""
+    the floor, with another friction coefficient, or with the base welded to
+    the world (floating=False)."""
     head = urdf.index(">", urdf.index("<robot")) + 1
     spec = mujoco.MjSpec.from_string(urdf[:head] + COMPILER + urdf[head:])
     spec.option.timestep = timestep
@@ -26,7 +27,8 @@ def urdf_spec(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5,
     spec.option.cone = cone
     spec.option.iterations = iterations
     spec.option.tolerance = tolerance
-    spec.worldbody.first_body().add_freejoint()
+    if floating:
+        spec.worldbody.first_body().add_freejoint()
     for g in spec.geoms:
         g.contype, g.conaffinity = 1, 0  # no self-collision
         g.friction = [friction, 0.005, 0.0001]

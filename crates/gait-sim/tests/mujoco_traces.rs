@@ -1,6 +1,7 @@
 //! The simulator against MuJoCo on the same robot and settings
 //! (tools/gen_mujoco_traces.py): drop, passive collapse, a sideways push,
-//! open-loop trotting, and a sliding box.
+//! open-loop trotting, a sliding box, friction loss, and a welded leg swinging
+//! with and without joint damping (tools/gen_mujoco_leg_traces.py).
 
 use std::path::Path;
 
@@ -309,4 +310,65 @@ fn friction_loss_matches_mujoco() {
     }
     // Held: it covers a fraction of the way that turning does not.
     assert!(finals[0] < 0.7 && finals[1] > 0.95, "{finals:?}");
+}
+
+/// The Go2's base welded in the air and its front-left leg's PD targets
+/// stepped (tools/gen_mujoco_leg_traces.py): joint damping and friction loss
+/// (Menagerie's 2 N·m·s/rad and 0.2 N·m) on a leg that swings, rings when
+/// undamped, saturates its torque and reaches the calf's limit.
+#[test]
+fn a_welded_legs_swing_matches_mujoco_with_and_without_menageries_damping() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mujoco_leg_traces.json");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let mut model = gait_model::builtin::go2();
+    model.root_joint = gait_model::RootJoint::Fixed;
+    // MuJoCo's joints by name, in gait's model order.
+    let names: Vec<String> = serde_json::from_value(r["joint_order"].clone()).unwrap();
+    let order: Vec<usize> = model
+        .joints()
+        .map(|j| names.iter().position(|n| *n == j.name).unwrap())
+        .collect();
+    let to_gait = |mj: Vec<f64>| order.iter().map(|&i| mj[i]).collect::<Vec<f64>>();
+    let thigh = model.joint_index("FL_thigh_joint").unwrap();
+    for case in r["cases"].as_array().unwrap() {
+        let config = SimConfig {
+            dt: r["timestep"].as_f64().unwrap(),
+            substeps: 1,
+            kp: r["kp"].as_f64().unwrap(),
+            kd: r["kv"].as_f64().unwrap(),
+            armature: Some(r["armature"].as_f64().unwrap()),
+            damping: Some(case["damping"].as_f64().unwrap()),
+            frictionloss: Some(case["frictionloss"].as_f64().unwrap()),
+            // Nothing to touch.
+            terrain: gait_sim::collision::Terrain::Plane { height: -10.0 },
+            ..SimConfig::default()
+        };
+        let mut sim = Sim::<f64>::new(&model, config, 1, 1).unwrap();
+        let start = to_gait(floats(&case["start"]));
+        sim.set_state(0, &start, &vec![0.0; start.len()]);
+        sim.set_targets(0, &to_gait(floats(&case["target"])));
+        let mut worst = 0.0f64;
+        let mut swing = 0.0f64;
+        for mj in case["qpos"].as_array().unwrap() {
+            sim.step();
+            let (ours, theirs) = (sim.q(0), to_gait(floats(mj)));
+            for (a, b) in ours.iter().zip(&theirs) {
+                worst = worst.max((a - b).abs());
+            }
+            swing = swing.max((theirs[thigh] - start[thigh]).abs());
+        }
+        eprintln!(
+            "damping {} friction loss {} step {:?}: worst joint error {worst:.2e} rad \
+             (MuJoCo's thigh swings up to {swing:.3} rad)",
+            case["damping"],
+            case["frictionloss"],
+            floats(&case["step"])
+        );
+        // The swing is real (the test would pass a leg that does not move).
+        assert!(swing > 0.4, "thigh swing {swing}");
+        // One solver step for step, as MuJoCo's (seen: 3e-15 rad; 1 % more
+        // damping gives 2e-3).
+        assert!(worst < 1e-6, "worst joint error {worst} rad");
+    }
 }
