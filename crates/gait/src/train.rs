@@ -454,6 +454,7 @@ impl TrainConfig {
         // diagonal feet's contacts differing instead stood still (level
         // 0.003 at iteration 250): standing never pays it.
         c.env.rewards.trot = 0.5;
+        menageries_actuator_throughout(&mut c);
         c.run.max_std_iterations = 1500;
         c.run.iterations = 1500;
         Ok(c)
@@ -695,6 +696,49 @@ fn critic_inputs(env: &LocomotionEnv, asymmetric: bool) -> &[f32] {
 /// What differs between simulators, and between a simulator and the robot,
 /// drawn per episode and per world (the `cpu` preset's; `seed` keeps SPEC's
 /// exact physics).
+/// The rough preset's joints as MuJoCo Menagerie's Go2 has them, from the
+/// first iteration: damping 2 N·m·s/rad and friction loss 0.2 N·m as the
+/// nominal physics (so `gait eval` runs there too), and the randomisation's
+/// damping drawn around it (1.5–2.5) instead of widening from 0.
+///
+/// A climb is a fast swing, and the same action swings a damped leg about
+/// half as far in the first 50 ms (`examples/leg_swing`). Policies that
+/// learned the terrain on free legs and met the damping later (every run
+/// before rough22: the stages to 2.5, or fine-tunes at 1.5–2.5) lost their
+/// stairs behind it, in gait at Menagerie's damping and in MuJoCo alike.
+/// rough22, this recipe, crossed MuJoCo's courses as it crossed gait's: at
+/// 1,100, 10 cm stairs up 94 % there (the best before: 19 %), 10 cm
+/// obstacles 88 %, both stairs down, the slope and rough ground 100 %.
+fn menageries_actuator_throughout(c: &mut TrainConfig) {
+    c.env.sim.damping = 2.0;
+    c.env.sim.frictionloss = 0.2;
+    let range = |lo: f64, hi: f64| toml::Value::Array(vec![lo.into(), hi.into()]);
+    for stage in &mut c.run.stages {
+        if stage.name != "randomisation" {
+            continue;
+        }
+        let Some(toml::Value::Table(r)) = stage.env.get_mut("randomization") else {
+            continue;
+        };
+        for (key, lo, hi) in [("damping", 1.5, 2.5), ("frictionloss", 0.1, 0.3)] {
+            if let Some(toml::Value::Table(t)) = r.get_mut(key) {
+                t.insert("range".into(), range(lo, hi));
+            }
+        }
+    }
+    // The pushes stay where they were; the damping no longer widens.
+    c.run.stages.retain(|s| s.name != "damping to 2.5");
+    for stage in &mut c.run.stages {
+        if stage.name == "damping to 1.5, pushes" {
+            *stage = Stage::new(
+                "pushes",
+                stage.from_iteration,
+                "randomization.pushes = true",
+            );
+        }
+    }
+}
+
 pub fn transfer_randomisation(env: &mut EnvConfig) {
     use gait_env::config::Randomized;
     let on = |lo: f64, hi: f64| Randomized {
@@ -1284,6 +1328,33 @@ mod tests {
         assert_eq!(
             (cpu.env.robot.actuators[".*"].kp, cpu.env.robot.action_scale),
             (35.0, 0.5)
+        );
+    }
+
+    #[test]
+    fn the_rough_preset_trains_on_menageries_actuator_from_the_start() {
+        let rough = TrainConfig::preset("rough").unwrap();
+        let at = |it| rough.env_at(it).unwrap();
+        // Menagerie's Go2: damping 2 N·m·s/rad, friction loss 0.2 N·m; the
+        // nominal physics `gait eval` runs, before and after the stages.
+        for it in [0, 499, 1499] {
+            let nominal = at(it).nominal();
+            assert_eq!((nominal.sim.damping, nominal.sim.frictionloss), (2.0, 0.2));
+        }
+        assert!(!at(499).randomization.damping.enabled);
+        // Drawn around Menagerie's from the randomisation stage on, never
+        // from 0.
+        for it in [500, 700, 1499] {
+            let r = at(it).randomization;
+            assert!(r.damping.enabled && r.frictionloss.enabled);
+            assert_eq!(r.damping.range, [1.5, 2.5]);
+            assert_eq!(r.frictionloss.range, [0.1, 0.3]);
+        }
+        assert!(!at(599).randomization.pushes && at(600).randomization.pushes);
+        let names: Vec<&str> = rough.run.stages.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["full commands", "randomisation", "pushes", "seed kernel"]
         );
     }
 }
