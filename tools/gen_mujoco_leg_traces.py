@@ -48,7 +48,7 @@ def main():
         model = spec.compile()
         names = [model.joint(j).name for j in range(model.njnt)]
         out["joint_order"] = names
-        stand = np.array(default_pose_of(model))
+        stand = np.array(default_pose(model, first=0))
         thigh, calf = names.index("FL_thigh_joint"), names.index("FL_calf_joint")
         for d_thigh, d_calf in STEPS_RAD:
             data = mujoco.MjData(model)
@@ -70,20 +70,6 @@ def main():
                   f"calf {q[9, calf]:.4f} {q[19, calf]:.4f}")
     OUT.write_text(json.dumps(out) + "\n")
     print(f"wrote {OUT.relative_to(ROOT)}")
-
-
-def default_pose_of(model):
-    """mujoco_go2.default_pose counts joints from 1 (after the free joint)."""
-    pose = []
-    for j in range(model.njnt):
-        name = model.joint(j).name
-        if "hip" in name:
-            pose.append(0.0)
-        elif "thigh" in name:
-            pose.append(0.8 if name.startswith("F") else 1.0)
-        else:
-            pose.append(-1.5)
-    return pose
 
 
 if __name__ == "__main__":

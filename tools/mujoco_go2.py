@@ -55,9 +55,11 @@ def urdf_spec(urdf, actuated, timestep=0.005, armature=0.1, kp=20.0, kv=0.5,
     return spec
 
 
-def default_pose(model):
+def default_pose(model, first=1):
+    """The Go2's default joint angles, from joint `first` on (1: after the
+    free joint; 0 for a model with its base welded)."""
     pose = []
-    for j in range(1, model.njnt):
+    for j in range(first, model.njnt):
         name = model.joint(j).name
         if "hip" in name:
             pose.append(0.0)
