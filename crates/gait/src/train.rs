@@ -693,9 +693,6 @@ fn critic_inputs(env: &LocomotionEnv, asymmetric: bool) -> &[f32] {
     }
 }
 
-/// What differs between simulators, and between a simulator and the robot,
-/// drawn per episode and per world (the `cpu` preset's; `seed` keeps SPEC's
-/// exact physics).
 /// The rough preset's joints as MuJoCo Menagerie's Go2 has them, from the
 /// first iteration: damping 2 N·m·s/rad and friction loss 0.2 N·m as the
 /// nominal physics (so `gait eval` runs there too), and the randomisation's
@@ -707,8 +704,9 @@ fn critic_inputs(env: &LocomotionEnv, asymmetric: bool) -> &[f32] {
 /// before rough22: the stages to 2.5, or fine-tunes at 1.5–2.5) lost their
 /// stairs behind it, in gait at Menagerie's damping and in MuJoCo alike.
 /// rough22, this recipe, crossed MuJoCo's courses as it crossed gait's: at
-/// 1,100, 10 cm stairs up 94 % there (the best before: 19 %), 10 cm
-/// obstacles 88 %, both stairs down, the slope and rough ground 100 %.
+/// 1,500, 10 cm stairs up 100 % there (the best before: 19 %), both stairs
+/// down, the slope and rough ground 100 %, 10 cm obstacles 75 %; 15 cm
+/// stairs up 0 %, as in gait.
 fn menageries_actuator_throughout(c: &mut TrainConfig) {
     c.env.sim.damping = 2.0;
     c.env.sim.frictionloss = 0.2;
@@ -739,6 +737,9 @@ fn menageries_actuator_throughout(c: &mut TrainConfig) {
     }
 }
 
+/// What differs between simulators, and between a simulator and the robot,
+/// drawn per episode and per world (the `cpu` preset's; `seed` keeps SPEC's
+/// exact physics).
 pub fn transfer_randomisation(env: &mut EnvConfig) {
     use gait_env::config::Randomized;
     let on = |lo: f64, hi: f64| Randomized {
