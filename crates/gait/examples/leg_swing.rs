@@ -5,10 +5,12 @@
 //! its peak speed, and the foot's rise, for each actuator (a diagnosis, not
 //! a test).
 //! `cargo run --release -p gait --example leg_swing -- [KP KD [THIGH_STEP CALF_STEP]]`
-use gait_env::config::EnvConfig;
 use gait_model::{Pose, RootJoint};
 use gait_sim::collision::Terrain;
 use gait_sim::{Sim, SimConfig};
+
+/// The task's physics substep (s).
+const SUBSTEP_S: f64 = 0.005;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<f64> = std::env::args()
@@ -20,8 +22,7 @@ fn main() -> anyhow::Result<()> {
     // that folds the leg: the thigh forward, the calf in.
     let (kp, kd) = (arg(0, 35.0), arg(1, 0.5));
     let (thigh_step, calf_step) = (arg(2, -0.5), arg(3, -0.5));
-    let cfg = EnvConfig::default();
-    let (mut model, _) = cfg.robot.load_model(&[])?;
+    let mut model = gait_model::builtin::go2();
     model.root_joint = RootJoint::Fixed;
     let joint = |name: &str| {
         model
@@ -33,12 +34,7 @@ fn main() -> anyhow::Result<()> {
         .frame_index("FL_foot")
         .ok_or_else(|| anyhow::anyhow!("no frame FL_foot"))?;
     let nj = model.joints().count();
-    let robot = cfg.robot.resolve(&model)?;
-    // The default pose in model order (the robot file's is in policy order).
-    let mut default = vec![0.0; nj];
-    for (i, &m) in robot.policy_to_model.iter().enumerate() {
-        default[m] = robot.default_pose[i];
-    }
+    let default = gait_model::builtin::go2_default_pose(&model);
     let mut target = default.clone();
     target[thigh] += thigh_step;
     target[calf] += calf_step;
@@ -56,14 +52,13 @@ fn main() -> anyhow::Result<()> {
     );
     for (damping, frictionloss) in [(0.0, 0.0), (2.0, 0.0), (0.0, 0.2), (2.0, 0.2)] {
         let config = SimConfig {
-            dt: 0.005,
+            dt: SUBSTEP_S,
             substeps: 1,
             kp,
             kd,
             damping: Some(damping),
             frictionloss: Some(frictionloss),
             armature: Some(0.01),
-            effort: Some(robot.effort.clone()),
             // Nothing to touch: the leg swings in the air.
             terrain: Terrain::Plane { height: -10.0 },
             ..SimConfig::default()
@@ -74,7 +69,7 @@ fn main() -> anyhow::Result<()> {
         let mut trace = vec![(0.0, default.clone(), vec![0.0; nj])];
         for k in 1..=100 {
             sim.step();
-            trace.push((k as f64 * 5.0, sim.q(0), sim.v(0)));
+            trace.push((k as f64 * SUBSTEP_S * 1e3, sim.q(0), sim.v(0)));
         }
         let answer = |j: usize| {
             let step = target[j] - default[j];
