@@ -699,7 +699,7 @@ fn critic_inputs(env: &LocomotionEnv, asymmetric: bool) -> &[f32] {
 /// damping drawn around it (1.5–2.5) instead of widening from 0.
 ///
 /// A climb is a fast swing, and the same action swings a damped leg about
-/// half as far in the first 50 ms (`examples/leg_swing`). Policies that
+/// a third as far in the first 50 ms (`examples/leg_swing`). Policies that
 /// learned the terrain on free legs and met the damping later (every run
 /// before rough22: the stages to 2.5, or fine-tunes at 1.5–2.5) lost their
 /// stairs behind it, in gait at Menagerie's damping and in MuJoCo alike.
