@@ -185,16 +185,16 @@ impl TrainConfig {
     pub fn preset_for(name: &str, robot: &RobotConfig) -> Result<Self> {
         Ok(match name {
             "seed" => Self::seed_preset(robot)?,
-            "cpu" => Self::cpu_preset(robot)?,
+            "cpu" => Self::cpu_preset(robot, Damping::Widened)?,
             "cpu-walk" => Self::cpu_walk_preset(robot)?,
             "tiny" => Self::tiny_preset(robot)?,
-            "walk" | "a1" | "b1" => Self::walk_preset(robot)?,
+            "walk" | "a1" | "b1" => Self::walk_preset(robot, Damping::Widened)?,
             "rough" => Self::rough_preset(robot)?,
             "anymal-b" => {
                 // 700 iterations: the ANYmal's many collision shapes make
                 // its steps the dearest (2.5 s an iteration by 400 on two
                 // cores), and it meets the walking targets by then.
-                let mut c = Self::walk_preset(robot)?;
+                let mut c = Self::walk_preset(robot, Damping::Widened)?;
                 c.run.iterations = 700;
                 c
             }
@@ -217,8 +217,9 @@ impl TrainConfig {
     }
 
     /// The default: `cpu-walk` with a smaller network, an asymmetric critic,
-    /// a history frame, jumps and training for transfer.
-    fn cpu_preset(robot: &RobotConfig) -> Result<Self> {
+    /// a history frame, jumps and training for transfer (meeting the joint
+    /// damping as `damping` says).
+    fn cpu_preset(robot: &RobotConfig, damping: Damping) -> Result<Self> {
         let mut c = Self::cpu_walk_preset(robot)?;
         // Half the network width: 128-64-32 for the actor and the
         // critic. Learning is three quarters of an iteration on two
@@ -250,7 +251,7 @@ impl TrainConfig {
             500,
             "rewards.kernel = \"sigma_squared\"",
         ));
-        c.train_for_transfer(robot);
+        c.train_for_transfer(robot, damping);
         // 950 iterations: 1,567 s (26 min) for the README's run, 1,836 s
         // for one before it; this machine's speed drifts by a third
         // from hour to hour (1.4–2.2 s an iteration).
@@ -313,7 +314,7 @@ impl TrainConfig {
 
     /// Training for transfer: stiffer PD, a smaller action noise, and the
     /// randomisation in stages once a gait is found.
-    fn train_for_transfer(&mut self, robot: &RobotConfig) {
+    fn train_for_transfer(&mut self, robot: &RobotConfig, damping: Damping) {
         let c = self;
         // Training for transfer: a policy must walk on actuators and
         // ground it never saw exactly. Without this the policy
@@ -347,33 +348,44 @@ impl TrainConfig {
         // learned), the same failure as jumps from the start had. The
         // first 200 iterations are the untransferred preset's, which
         // walks forward by iteration 200; then every randomisation
-        // but damping's full range and the pushes; then Menagerie's
-        // damping slows a leg Kp 20 drives (its time constant
-        // (2 + 0.5) / 20 = 0.125 s, against a 0.25 s trot
-        // half-period), so its range widens in two steps.
+        // but the pushes (and, on free joints, damping's full range);
+        // then the pushes.
+        damping.set_nominal(&mut c.env);
         c.run.stages.push(Stage::from_env(
             "randomisation",
             200,
             &{
                 let mut env = c.env.clone();
                 transfer_randomisation(&mut env);
-                env.randomization.damping.range = [0.0, 0.5];
+                damping.set_first_ranges(&mut env);
                 env.randomization.pushes = false;
                 env
             },
             &c.env,
         ));
-        c.run.stages.push(Stage::new(
-            "damping to 1.5, pushes",
-            300,
-            "randomization.damping.range = [0.0, 1.5]\n\
-             randomization.pushes = true",
-        ));
-        c.run.stages.push(Stage::new(
-            "damping to 2.5",
-            400,
-            "randomization.damping.range = [0.0, 2.5]",
-        ));
+        match damping {
+            // Menagerie's damping slows a leg Kp 20 drives (its time
+            // constant (2 + 0.5) / 20 = 0.125 s, against a 0.25 s trot
+            // half-period), so its range widens in two steps.
+            Damping::Widened => {
+                c.run.stages.push(Stage::new(
+                    "damping to 1.5, pushes",
+                    300,
+                    "randomization.damping.range = [0.0, 1.5]\n\
+                     randomization.pushes = true",
+                ));
+                c.run.stages.push(Stage::new(
+                    "damping to 2.5",
+                    400,
+                    "randomization.damping.range = [0.0, 2.5]",
+                ));
+            }
+            Damping::Throughout => {
+                c.run
+                    .stages
+                    .push(Stage::new("pushes", 300, "randomization.pushes = true"))
+            }
+        }
         c.run.stages.sort_by_key(|s| s.from_iteration);
     }
 
@@ -382,8 +394,8 @@ impl TrainConfig {
     /// asymmetric critic, a history frame, the transfer randomisation in
     /// stages, the seed's kernel from iteration 500) on the robot file's
     /// gains, without jumps (their apex range is the Go2's).
-    fn walk_preset(robot: &RobotConfig) -> Result<Self> {
-        let mut c = Self::cpu_preset(robot)?;
+    fn walk_preset(robot: &RobotConfig, damping: Damping) -> Result<Self> {
+        let mut c = Self::cpu_preset(robot, damping)?;
         c.run.stages.retain(|s| s.name != "jumps");
         c.env.commands.jump_rate = 0.0;
         // legged_gym's torque weight, a tenth of SPEC's: Σ τ² grows with
@@ -397,7 +409,7 @@ impl TrainConfig {
     /// slopes, stairs up and down, obstacles; 10 levels) with its
     /// curriculum, and the height scan to the policy and the critic.
     fn rough_preset(robot: &RobotConfig) -> Result<Self> {
-        let mut c = Self::walk_preset(robot)?;
+        let mut c = Self::walk_preset(robot, Damping::Throughout)?;
         c.env.ground.kind = gait_env::config::GroundKind::Terrain;
         c.env.observation.height_scan = gait_env::config::ScanUse::Both;
         // On a 25° slope the base pitches 25°: a fall is the base or a
@@ -454,7 +466,6 @@ impl TrainConfig {
         // diagonal feet's contacts differing instead stood still (level
         // 0.003 at iteration 250): standing never pays it.
         c.env.rewards.trot = 0.5;
-        menageries_actuator_throughout(&mut c);
         c.run.max_std_iterations = 1500;
         c.run.iterations = 1500;
         Ok(c)
@@ -693,46 +704,48 @@ fn critic_inputs(env: &LocomotionEnv, asymmetric: bool) -> &[f32] {
     }
 }
 
-/// The rough preset's joints as MuJoCo Menagerie's Go2 has them, from the
-/// first iteration: damping 2 N·m·s/rad and friction loss 0.2 N·m as the
-/// nominal physics (so `gait eval` runs there too), and the randomisation's
-/// damping drawn around it (1.5–2.5) instead of widening from 0.
-///
-/// A climb is a fast swing, and the same action swings a damped leg about
-/// a third as far in the first 50 ms (`examples/leg_swing`). Policies that
-/// learned the terrain on free legs and met the damping later (every run
-/// before rough22: the stages to 2.5, or fine-tunes at 1.5–2.5) lost their
-/// stairs behind it, in gait at Menagerie's damping and in MuJoCo alike.
-/// rough22, this recipe, crossed MuJoCo's courses as it crossed gait's: at
-/// 1,500, 10 cm stairs up 100 % there (the best before: 19 %), both stairs
-/// down, the slope and rough ground 100 %, 10 cm obstacles 75 %; 15 cm
-/// stairs up 0 %, as in gait.
-fn menageries_actuator_throughout(c: &mut TrainConfig) {
-    c.env.sim.damping = 2.0;
-    c.env.sim.frictionloss = 0.2;
-    let range = |lo: f64, hi: f64| toml::Value::Array(vec![lo.into(), hi.into()]);
-    for stage in &mut c.run.stages {
-        if stage.name != "randomisation" {
-            continue;
-        }
-        let Some(toml::Value::Table(r)) = stage.env.get_mut("randomization") else {
-            continue;
-        };
-        for (key, lo, hi) in [("damping", 1.5, 2.5), ("frictionloss", 0.1, 0.3)] {
-            if let Some(toml::Value::Table(t)) = r.get_mut(key) {
-                t.insert("range".into(), range(lo, hi));
-            }
+/// How training for transfer meets the joint damping and friction loss of
+/// MuJoCo Menagerie's Go2 (2 N·m·s/rad and 0.2 N·m).
+#[derive(Clone, Copy, Debug)]
+enum Damping {
+    /// The model's free joints as the nominal physics, the damping's range
+    /// widened from 0 in stages (to 0.5, 1.5, 2.5): the presets on the plane.
+    Widened,
+    /// Menagerie's damping and friction loss as the nominal physics from
+    /// the first iteration (so `gait eval` runs there too), and the
+    /// randomisation's drawn around them (1.5–2.5, 0.1–0.3): `rough`.
+    ///
+    /// A climb is a fast swing, and the same action swings a damped leg
+    /// about a third as far in the first 50 ms (`examples/leg_swing`).
+    /// Policies that learned the terrain on free legs and met the damping
+    /// later (every run before rough22: the stages to 2.5, or fine-tunes at
+    /// 1.5–2.5) lost their stairs behind it, in gait at Menagerie's damping
+    /// and in MuJoCo alike. rough22, this recipe, crossed MuJoCo's courses
+    /// as it crossed gait's: at 1,500, 10 cm stairs up 100 % there (the
+    /// best before: 19 %), both stairs down, the slope and rough ground
+    /// 100 %, 10 cm obstacles 75 %; 15 cm stairs up 0 %, as in gait.
+    Throughout,
+}
+
+impl Damping {
+    /// The nominal joint damping and friction loss.
+    fn set_nominal(self, env: &mut EnvConfig) {
+        if let Damping::Throughout = self {
+            env.sim.damping = 2.0;
+            env.sim.frictionloss = 0.2;
         }
     }
-    // The pushes stay where they were; the damping no longer widens.
-    c.run.stages.retain(|s| s.name != "damping to 2.5");
-    for stage in &mut c.run.stages {
-        if stage.name == "damping to 1.5, pushes" {
-            *stage = Stage::new(
-                "pushes",
-                stage.from_iteration,
-                "randomization.pushes = true",
-            );
+
+    /// The damping and friction-loss ranges of the first randomisation
+    /// stage (over `transfer_randomisation`'s).
+    fn set_first_ranges(self, env: &mut EnvConfig) {
+        let r = &mut env.randomization;
+        match self {
+            Damping::Widened => r.damping.range = [0.0, 0.5],
+            Damping::Throughout => {
+                r.damping.range = [1.5, 2.5];
+                r.frictionloss.range = [0.1, 0.3];
+            }
         }
     }
 }
