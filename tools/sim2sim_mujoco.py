@@ -69,6 +69,7 @@ EVENT_EVERY_S = 4.0
 FALL_TILT_DEG = 45.0
 INIT_JOINT_NOISE = 0.1
 INIT_VELOCITY_NOISE = 0.2
+GAIT_EVAL_SPREAD_M = 1.0  # gait eval --spread's default (eval::COURSE_SPREAD_M)
 
 TARGETS = {
     "lin_vel_error_max": 0.2,
@@ -828,9 +829,9 @@ def main(argv=None):
                     "`gait export --terrain DIR --courses` wrote (see tools/sim2sim_terrain.py)")
     ap.add_argument("--gait-eval-terrain", default=None, metavar="JSON",
                     help="with --terrain: gait eval --terrain's JSON of the same checkpoint (side by side)")
-    ap.add_argument("--spread", type=float, default=1.0, metavar="M",
+    ap.add_argument("--spread", type=float, default=None, metavar="M",
                     help="with --terrain: each course's robots start spread evenly over ±M of its centre line "
-                    "(gait eval --spread; default 1)")
+                    "(gait eval --spread; default: the --gait-eval-terrain report's, else gait eval's 1)")
     args = ap.parse_args(argv)
     if args.terrain:
         return main_terrain(args)
@@ -920,7 +921,10 @@ def main_terrain(args):
             if "courses" not in gait:
                 raise InputError(f"{args.gait_eval_terrain}: not gait eval --terrain's JSON (no 'courses')")
             # A report from before --spread put every robot on the centre line.
-            if abs(gait.get("spread_m", 0.0) - args.spread) > 1e-9:
+            gait_spread = gait.get("spread_m", 0.0)
+            if args.spread is None:
+                args.spread = gait_spread
+            if abs(gait_spread - args.spread) > 1e-9:
                 raise InputError(f"{args.gait_eval_terrain}: gait's robots started spread ±{gait.get('spread_m', 0.0)} m, "
                                  f"these ±{args.spread} m (give the same --spread to both)")
         if any(b["name"] == "height_scan" for b in contract["observation"]) and "height_scan" not in contract:
@@ -929,6 +933,8 @@ def main_terrain(args):
     except InputError as e:
         print(f"sim2sim_mujoco: {e}", file=sys.stderr)
         return 2
+    if args.spread is None:
+        args.spread = GAIT_EVAL_SPREAD_M
     if not 0.0 <= args.spread <= 2.0:
         print(f"sim2sim_mujoco: --spread {args.spread}: robots start within ±2 m of a course's centre line "
               "(the courses are 6 m wide)", file=sys.stderr)
