@@ -925,7 +925,7 @@ def main_terrain(args):
             if args.spread is None:
                 args.spread = gait_spread
             if abs(gait_spread - args.spread) > 1e-9:
-                raise InputError(f"{args.gait_eval_terrain}: gait's robots started spread ±{gait.get('spread_m', 0.0)} m, "
+                raise InputError(f"{args.gait_eval_terrain}: gait's robots started spread ±{gait_spread} m, "
                                  f"these ±{args.spread} m (give the same --spread to both)")
         if any(b["name"] == "height_scan" for b in contract["observation"]) and "height_scan" not in contract:
             raise InputError(f"{args.policy}: the policy reads a height scan but its contract has no "

@@ -723,7 +723,10 @@ enum Damping {
     /// and in MuJoCo alike. rough22, this recipe, crossed MuJoCo's courses
     /// as it crossed gait's: at 1,500, 10 cm stairs up 100 % there (the
     /// best before: 19 %), both stairs down, the slope and rough ground
-    /// 100 %, 10 cm obstacles 75 %; 15 cm stairs up 0 %, as in gait.
+    /// 100 %, 10 cm obstacles 75 %; 15 cm stairs up 0 %, as in gait. On
+    /// the same actuator without the rest of the randomisation (rough23)
+    /// a policy climbed 15 cm stairs at 1,150 (gait 78 %, MuJoCo 94 %):
+    /// the damping slows the curriculum's start but does not stop a climb.
     Throughout,
 }
 
