@@ -218,6 +218,44 @@ impl TaskChanges {
         let file = self.file.as_ref().map(|(o, t)| (o.as_str(), t.as_str()));
         Ok(gait_env::config::layered(&task, file, &self.overrides)?)
     }
+
+    /// As [`apply`](Self::apply), for an evaluation that drives the task
+    /// from outside ([`EnvConfig::held_commands`]): a change to a setting
+    /// that this overwrites would be dropped without a word, so it is an
+    /// error that names the setting.
+    pub fn apply_held(&self, task: EnvConfig) -> Result<EnvConfig> {
+        let changed = self.apply(task.clone())?;
+        let (t, c) = (&task, &changed);
+        let overwritten = [
+            ("commands.held", t.commands.held != c.commands.held),
+            (
+                "commands.jump_rate",
+                t.commands.jump_rate != c.commands.jump_rate,
+            ),
+            (
+                "commands.curriculum",
+                t.commands.curriculum != c.commands.curriculum,
+            ),
+            (
+                "ground.curriculum",
+                t.ground.curriculum != c.ground.curriculum,
+            ),
+            (
+                "randomization.pushes",
+                t.randomization.pushes != c.randomization.pushes,
+            ),
+            ("episode.length_s", t.episode.length_s != c.episode.length_s),
+        ];
+        if let Some((key, _)) = overwritten.iter().find(|(_, differs)| *differs) {
+            anyhow::bail!(
+                "{key}: an evaluation sets this itself (commands held as set, no random jumps, \
+                 pushes or curriculum, no time-outs; the flat scenarios push and jump as timed \
+                 events), so a change to it would be dropped; `gait eval --levels` runs the \
+                 curriculum, with the training's pushes under `--as-trained`"
+            );
+        }
+        Ok(changed)
+    }
 }
 
 /// The task a checkpoint was trained on, as `gait train` records it
@@ -404,7 +442,7 @@ pub fn evaluate_terrain(
     };
     let k = envs_per_course.max(1);
     let n = COURSES.len() * k;
-    let mut cfg = eval_config(changes.apply(task.nominal())?, n, seed);
+    let mut cfg = eval_config(changes.apply_held(task.nominal())?, n, seed);
     cfg.ground.kind = gait_env::config::GroundKind::Terrain;
     cfg.ground.curriculum = false;
     cfg.ground.spawn_jitter = 0.0;
@@ -521,7 +559,7 @@ pub fn evaluate(
         Some(task) => task,
         None => EnvConfig::preset("seed")?,
     };
-    let env_cfg = changes.apply(env_cfg.nominal())?;
+    let env_cfg = changes.apply_held(env_cfg.nominal())?;
     let nominal = env_cfg.robot.nominal_height;
     let (listed, skipped) = trained_scenarios(env_cfg.robot.height_range, &env_cfg.commands);
     let dt = env_cfg.sim.dt;
@@ -1338,6 +1376,26 @@ mod tests {
     use super::*;
     use gait_learner::{Ppo, PpoConfig};
     use std::collections::BTreeMap;
+
+    /// A `--set` that the evaluation would overwrite (pushes, random jumps)
+    /// is an error naming the key; a randomisation it keeps is not.
+    #[test]
+    fn an_eval_refuses_a_change_it_would_drop() {
+        let task = EnvConfig::preset("seed").unwrap().nominal();
+        let set = |o: &str| TaskChanges {
+            file: None,
+            overrides: vec![o.to_string()],
+        };
+        for key in ["randomization.pushes=true", "commands.jump_rate=0.37"] {
+            let err = set(key).apply_held(task.clone()).unwrap_err().to_string();
+            assert!(err.starts_with(key.split('=').next().unwrap()), "{err}");
+        }
+        let kept = set("randomization.friction.enabled=true")
+            .apply_held(task.clone())
+            .unwrap();
+        assert!(kept.randomization.friction.enabled);
+        assert!(set("randomization.pushes=false").apply_held(task).is_ok());
+    }
 
     /// `gait play --checkpoint` runs the task the checkpoint records (the
     /// `cpu` preset's armature 0.01, not the seed's 0.1).

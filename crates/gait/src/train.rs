@@ -363,29 +363,7 @@ impl TrainConfig {
             },
             &c.env,
         ));
-        match damping {
-            // Menagerie's damping slows a leg Kp 20 drives (its time
-            // constant (2 + 0.5) / 20 = 0.125 s, against a 0.25 s trot
-            // half-period), so its range widens in two steps.
-            Damping::Widened => {
-                c.run.stages.push(Stage::new(
-                    "damping to 1.5, pushes",
-                    300,
-                    "randomization.damping.range = [0.0, 1.5]\n\
-                     randomization.pushes = true",
-                ));
-                c.run.stages.push(Stage::new(
-                    "damping to 2.5",
-                    400,
-                    "randomization.damping.range = [0.0, 2.5]",
-                ));
-            }
-            Damping::Throughout => {
-                c.run
-                    .stages
-                    .push(Stage::new("pushes", 300, "randomization.pushes = true"))
-            }
-        }
+        c.run.stages.extend(damping.later_stages());
         c.run.stages.sort_by_key(|s| s.from_iteration);
     }
 
@@ -749,6 +727,30 @@ impl Damping {
                 r.damping.range = [1.5, 2.5];
                 r.frictionloss.range = [0.1, 0.3];
             }
+        }
+    }
+
+    /// The stages after the first randomisation: the pushes, and on free
+    /// joints the damping's range widened to Menagerie's and past it.
+    fn later_stages(self) -> Vec<Stage> {
+        match self {
+            // Menagerie's damping slows a leg Kp 20 drives (its time
+            // constant (2 + 0.5) / 20 = 0.125 s, against a 0.25 s trot
+            // half-period), so its range widens in two steps.
+            Damping::Widened => vec![
+                Stage::new(
+                    "damping to 1.5, pushes",
+                    300,
+                    "randomization.damping.range = [0.0, 1.5]\n\
+                     randomization.pushes = true",
+                ),
+                Stage::new(
+                    "damping to 2.5",
+                    400,
+                    "randomization.damping.range = [0.0, 2.5]",
+                ),
+            ],
+            Damping::Throughout => vec![Stage::new("pushes", 300, "randomization.pushes = true")],
         }
     }
 }
