@@ -1064,11 +1064,16 @@ impl LocomotionEnv {
                         let base_at = [qw[0] as f64, qw[1] as f64, qw[2] as f64];
                         let height = |x: f64, y: f64| terrain.map_or(0.0, |t| t.field.height(x, y));
                         scan_cfg.scan_with(height, base_at, yaw, &mut e.scan);
-                        for v in e.scan.iter_mut() {
-                            *v = (*v + noise(cfg.noise_height_scan)) * cfg.height_scan_scale;
-                        }
-                        for (out, v) in actor_out.iter_mut().zip(&e.scan) {
-                            *out = *v as f32;
+                        // The policy reads the scan as a sensor gives it,
+                        // with noise per point; the privileged critic reads
+                        // the ground as it is (below), as it reads the rest
+                        // of the state. A draw per point either way, so the
+                        // noise stream does not depend on who reads the scan.
+                        for (k, v) in e.scan.iter().enumerate() {
+                            let sensed = (v + noise(cfg.noise_height_scan)) * cfg.height_scan_scale;
+                            if let Some(out) = actor_out.get_mut(k) {
+                                *out = sensed as f32;
+                            }
                         }
                     }
                     if privileged {
@@ -1077,7 +1082,7 @@ impl LocomotionEnv {
                         let height = qw[2] as f64 - ground;
                         write_privileged(pr, e, vw, height - nominal_height, sim, contact);
                         for (out, v) in critic_out.iter_mut().zip(&e.scan) {
-                            *out = *v as f32;
+                            *out = (v * cfg.height_scan_scale) as f32;
                         }
                     }
                 });

@@ -136,6 +136,41 @@ fn a_scan_for_the_critic_needs_the_privileged_observation() {
     assert_eq!(env.privileged_dim(), 20 + 187);
 }
 
+/// With observation noise on, the policy's scan carries ±0.1 m per point and
+/// the privileged critic's reads the ground as it is: on flat ground with the
+/// base 0.35 m up, every critic point is (0.35 − 0 − 0.5) × 5 = −0.75.
+#[test]
+fn the_critic_reads_the_scan_without_the_sensor_noise() {
+    let go2 = gait_model::builtin::go2();
+    let mut cfg = config(1);
+    cfg.observation.height_scan = ScanUse::Both;
+    cfg.observation.privileged = true;
+    cfg.observation.noise = true;
+    cfg.ground.spawn_jitter = 0.0;
+    let terrain = Terrain::courses(&[Course::Flat], 0.1, 1);
+    let origin = terrain.tile(0, 0).origin;
+    let mut env = LocomotionEnv::with_terrain(&go2, cfg.clone(), Some(terrain)).unwrap();
+    let (mut q, v) = (env.state(0).0.to_vec(), vec![0.0f32; 18]);
+    q[0] = (origin[0] + 0.5) as f32;
+    q[1] = origin[1] as f32;
+    q[2] = 0.35;
+    q[3..7].copy_from_slice(&[0.0, 0.0, 0.0, 1.0]);
+    env.set_state(0, &q, &v);
+    env.refresh_observations();
+    let n = cfg.observation.scan.len();
+    let critic = &env.privileged()[env.privileged_dim() - n..];
+    let actor = &env.observations()[env.obs_dim() - n..];
+    for (k, (&c, &a)) in critic.iter().zip(actor).enumerate() {
+        assert!((c + 0.75).abs() < 1e-5, "critic point {k}: {c}");
+        assert!((a + 0.75).abs() <= 0.5 + 1e-5, "policy point {k}: {a}");
+    }
+    // The policy's points are noisy: spread over most of ±0.5.
+    let (lo, hi) = actor
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(lo, hi), &a| (lo.min(a), hi.max(a)));
+    assert!(hi - lo > 0.6, "policy scan spread {lo}..{hi}");
+}
+
 #[test]
 fn the_base_height_is_measured_from_the_ground_under_it() {
     // On a 10 cm landing (stairs down start there) the height term sees
