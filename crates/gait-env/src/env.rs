@@ -527,6 +527,19 @@ impl LocomotionEnv {
     pub fn privileged_dim(&self) -> usize {
         self.privileged_dim
     }
+    /// How many of the observation's leading numbers a privileged critic
+    /// reads: all but the height scan when the privileged observation
+    /// holds the scan too (`height_scan = "both"`). That copy is the ground
+    /// as it is, the policy's the sensor's, noise and all; the critic reads
+    /// the clean one alone (as Isaac Lab's critic group reads its own
+    /// terms), which also spares it 187 inputs.
+    pub fn critic_obs_dim(&self) -> usize {
+        if self.actor_scan > 0 && self.critic_scan > 0 {
+            self.obs_dim - self.actor_scan
+        } else {
+            self.obs_dim
+        }
+    }
     /// The robot file resolved against the model: joints, gains, feet and
     /// contact bodies.
     pub fn robot(&self) -> &Robot {

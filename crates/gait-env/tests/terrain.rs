@@ -169,6 +169,22 @@ fn the_critic_reads_the_scan_without_the_sensor_noise() {
         .iter()
         .fold((f32::MAX, f32::MIN), |(lo, hi), &a| (lo.min(a), hi.max(a)));
     assert!(hi - lo > 0.6, "policy scan spread {lo}..{hi}");
+    // The critic then reads the policy's observation up to its scan (48
+    // numbers for the Go2 here) and the clean scan at the privileged end.
+    assert_eq!(env.obs_dim(), 48 + n);
+    assert_eq!(env.critic_obs_dim(), 48);
+    // With the scan on one side only, the critic reads the whole observation.
+    for (scan, obs) in [(ScanUse::Actor, 48 + n), (ScanUse::Critic, 48)] {
+        let mut one = cfg.clone();
+        one.observation.height_scan = scan;
+        let terrain = Terrain::courses(&[Course::Flat], 0.1, 1);
+        let env = LocomotionEnv::with_terrain(&go2, one, Some(terrain)).unwrap();
+        assert_eq!(
+            (env.obs_dim(), env.critic_obs_dim()),
+            (obs, obs),
+            "{scan:?}"
+        );
+    }
 }
 
 #[test]

@@ -9,7 +9,8 @@
 //! normaliser (`normalizer.mean`, `normalizer.var`, f64). The header's
 //! metadata holds the rest as text: the PPO config (JSON), the observation
 //! and action sizes (and `critic_extra_dim`, the privileged inputs of an
-//! asymmetric critic, when there are any), the iteration, the
+//! asymmetric critic, when there are any, and `critic_obs_dim`, the
+//! observation numbers it reads, when fewer than all), the iteration, the
 //! learning rate, Adam's step, the random stream, and whatever strings the
 //! caller adds under `extra.` (the trainer stores its environment config).
 //!
@@ -26,7 +27,7 @@ use safetensors::{Dtype, SafeTensors};
 use crate::adam::Adam;
 use crate::nn::Mlp;
 use crate::normalizer::Normalizer;
-use crate::ppo::{ActorCritic, Ppo, PpoConfig, Rng, StdType};
+use crate::ppo::{ActorCritic, CriticInputs, Ppo, PpoConfig, Rng, StdType};
 
 const FORMAT: &str = "gait-checkpoint-1";
 
@@ -174,6 +175,9 @@ impl Ppo {
         if ac.critic_extra() > 0 {
             meta.insert("critic_extra_dim".into(), ac.critic_extra().to_string());
         }
+        if ac.critic_obs() < ac.num_obs() {
+            meta.insert("critic_obs_dim".into(), ac.critic_obs().to_string());
+        }
         meta.insert("iteration".into(), iteration.to_string());
         // `{:?}` prints the shortest text that parses back to the same f64.
         meta.insert("learning_rate".into(), format!("{:?}", self.learning_rate));
@@ -212,7 +216,7 @@ impl Ppo {
         let file = CheckpointFile::read(path)?;
         let cfg: PpoConfig = file.json("ppo_config")?;
         let (obs, actions) = (file.number("obs_dim")?, file.number("action_dim")?);
-        let mut ppo = Ppo::asymmetric(obs, file.critic_extra()?, actions, envs, cfg);
+        let mut ppo = Ppo::with_critic(obs, file.critic_inputs(obs)?, actions, envs, cfg);
         file.fill_actor_critic(&mut ppo.ac)?;
         let p = ppo.ac.params.len();
         ppo.adam = Adam {
@@ -233,8 +237,8 @@ impl ActorCritic {
         let file = CheckpointFile::read(path)?;
         let cfg: PpoConfig = file.json("ppo_config")?;
         let (obs, actions) = (file.number("obs_dim")?, file.number("action_dim")?);
-        let extra = file.critic_extra()?;
-        let mut ac = ActorCritic::asymmetric(obs, extra, actions, &cfg, &mut Rng::new(0));
+        let critic = file.critic_inputs(obs)?;
+        let mut ac = ActorCritic::with_critic(obs, critic, actions, &cfg, &mut Rng::new(0));
         file.fill_actor_critic(&mut ac)?;
         Ok((ac, file.info()?))
     }
@@ -294,12 +298,27 @@ impl CheckpointFile {
             .map_err(|e| self.error(format!("metadata entry `{key}` = {text:?}: {e}")))
     }
 
-    /// The critic's privileged inputs; files without the entry are symmetric.
-    fn critic_extra(&self) -> Result<usize, CheckpointError> {
-        match self.meta.contains_key("critic_extra_dim") {
-            true => self.number("critic_extra_dim"),
-            false => Ok(0),
+    /// What the critic reads: files without `critic_extra_dim` have a
+    /// symmetric critic, files without `critic_obs_dim` one that reads the
+    /// whole observation.
+    fn critic_inputs(&self, obs: usize) -> Result<CriticInputs, CheckpointError> {
+        let extra = match self.meta.contains_key("critic_extra_dim") {
+            true => self.number("critic_extra_dim")?,
+            false => 0,
+        };
+        let critic_obs = match self.meta.contains_key("critic_obs_dim") {
+            true => self.number("critic_obs_dim")?,
+            false => obs,
+        };
+        if critic_obs > obs {
+            return Err(self.error(format!(
+                "metadata entry `critic_obs_dim` = {critic_obs} is more than `obs_dim` = {obs}"
+            )));
         }
+        Ok(CriticInputs {
+            obs: critic_obs,
+            extra,
+        })
     }
 
     fn json<T: serde::de::DeserializeOwned>(&self, key: &str) -> Result<T, CheckpointError> {

@@ -20,5 +20,5 @@ pub mod tensorboard;
 
 pub use checkpoint::{CheckpointError, CheckpointInfo};
 pub use logging::{IterationRecord, TrainingLog};
-pub use ppo::{ActorCritic, Ppo, PpoConfig, UpdateStats};
+pub use ppo::{ActorCritic, CriticInputs, Ppo, PpoConfig, UpdateStats};
 pub use symmetry::{SignedPermutation, Symmetry, SymmetryError};

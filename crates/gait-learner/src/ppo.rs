@@ -216,11 +216,11 @@ impl Rng {
 /// with one flat parameter vector: actor | critic | std.
 ///
 /// The critic may see more than the actor (an asymmetric actor-critic): its
-/// input is the actor's observation followed by `critic_extra()` privileged
-/// numbers that only the simulator knows (true velocity, contacts, the
-/// episode's physics). The value function then need not guess what the
-/// policy cannot observe; the policy, which is what gets deployed, still
-/// reads the observation alone.
+/// input is the actor's observation (or its first `critic_obs()` numbers)
+/// followed by `critic_extra()` privileged numbers that only the simulator
+/// knows (true velocity, contacts, the episode's physics). The value
+/// function then need not guess what the policy cannot observe; the
+/// policy, which is what gets deployed, still reads the observation alone.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActorCritic {
     pub actor: Mlp,
@@ -228,6 +228,19 @@ pub struct ActorCritic {
     pub std_type: StdType,
     pub params: Vec<f32>,
     pub normalizer: Option<Normalizer>,
+    /// How many of the observation's leading numbers the critic reads.
+    critic_obs: usize,
+}
+
+/// What an asymmetric critic reads: the observation's first `obs`
+/// numbers, then `extra` privileged ones. A task whose privileged numbers
+/// hold a clean copy of the observation's tail (a height scan without its
+/// sensor noise, say) drops that tail from the critic's copy, so the
+/// critic reads each quantity once.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CriticInputs {
+    pub obs: usize,
+    pub extra: usize,
 }
 
 impl ActorCritic {
@@ -243,6 +256,25 @@ impl ActorCritic {
         cfg: &PpoConfig,
         rng: &mut Rng,
     ) -> Self {
+        let critic = CriticInputs {
+            obs,
+            extra: critic_extra,
+        };
+        Self::with_critic(obs, critic, actions, cfg, rng)
+    }
+
+    /// An actor on `obs` numbers and a critic on what `critic` names.
+    pub fn with_critic(
+        obs: usize,
+        critic: CriticInputs,
+        actions: usize,
+        cfg: &PpoConfig,
+        rng: &mut Rng,
+    ) -> Self {
+        assert!(
+            critic.obs <= obs,
+            "the critic reads at most the {obs} observation numbers"
+        );
         let sizes = |inputs: usize, hidden: &[usize], out: usize| {
             std::iter::once(inputs)
                 .chain(hidden.iter().copied())
@@ -250,8 +282,9 @@ impl ActorCritic {
                 .collect()
         };
         let actor = Mlp::new(sizes(obs, &cfg.actor_hidden, actions), cfg.activation);
+        let critic_obs = critic.obs;
         let critic = Mlp::new(
-            sizes(obs + critic_extra, &cfg.critic_hidden, 1),
+            sizes(critic.obs + critic.extra, &cfg.critic_hidden, 1),
             cfg.activation,
         );
         let (na, nc) = (actor.parameter_count(), critic.parameter_count());
@@ -272,6 +305,7 @@ impl ActorCritic {
             std_type: cfg.std_type,
             params,
             normalizer,
+            critic_obs,
         }
     }
 
@@ -283,7 +317,18 @@ impl ActorCritic {
     }
     /// Privileged numbers the critic reads after the observation (0: symmetric).
     pub fn critic_extra(&self) -> usize {
-        self.critic.inputs() - self.actor.inputs()
+        self.critic.inputs() - self.critic_obs
+    }
+    /// Leading observation numbers the critic reads (all of them unless a
+    /// [`CriticInputs`] said fewer).
+    pub fn critic_obs(&self) -> usize {
+        self.critic_obs
+    }
+    pub fn critic_inputs(&self) -> CriticInputs {
+        CriticInputs {
+            obs: self.critic_obs,
+            extra: self.critic_extra(),
+        }
     }
     fn split(&self) -> (usize, usize) {
         let na = self.actor.parameter_count();
@@ -494,8 +539,24 @@ impl Ppo {
         envs: usize,
         cfg: PpoConfig,
     ) -> Self {
+        let critic = CriticInputs {
+            obs,
+            extra: critic_extra,
+        };
+        Self::with_critic(obs, critic, actions, envs, cfg)
+    }
+
+    /// A learner whose critic reads what `critic` names.
+    pub fn with_critic(
+        obs: usize,
+        critic: CriticInputs,
+        actions: usize,
+        envs: usize,
+        cfg: PpoConfig,
+    ) -> Self {
         let mut rng = Rng::new(cfg.seed);
-        let ac = ActorCritic::asymmetric(obs, critic_extra, actions, &cfg, &mut rng);
+        let ac = ActorCritic::with_critic(obs, critic, actions, &cfg, &mut rng);
+        let critic_extra = critic.extra;
         let n = cfg.steps_per_env * envs;
         let threads = if cfg.threads == 0 {
             rayon::current_num_threads()
@@ -633,7 +694,8 @@ impl Ppo {
             norm.apply(stored);
         }
         self.critic_extra[base * ce..(base + n) * ce].copy_from_slice(privileged);
-        let critic_input = critic_rows(stored, privileged, n, &mut self.critic_input);
+        let critic_obs = self.ac.critic_obs;
+        let critic_input = critic_rows(stored, critic_obs, privileged, n, &mut self.critic_input);
         self.ac.sigma_into(&mut self.sigma);
         let sigma = &self.sigma;
         self.ac.forward(
@@ -704,7 +766,7 @@ impl Ppo {
             _ => MiniBatch::new(
                 mb_size,
                 self.ac.num_obs(),
-                self.ac.critic_extra(),
+                self.ac.critic_inputs(),
                 self.ac.num_actions(),
             ),
         };
@@ -739,7 +801,14 @@ impl Ppo {
         if let Some(norm) = &self.ac.normalizer {
             norm.apply(&mut last);
         }
-        let last = critic_rows(&last, last_privileged, self.envs, &mut self.critic_input);
+        let critic_obs = self.ac.critic_obs;
+        let last = critic_rows(
+            &last,
+            critic_obs,
+            last_privileged,
+            self.envs,
+            &mut self.critic_input,
+        );
         let (a_end, c_end) = self.ac.split();
         self.ac.critic.forward(
             &self.ac.params[a_end..c_end],
@@ -1025,7 +1094,7 @@ impl Ppo {
     #[cfg(test)]
     fn loss_of_stored(&mut self, indices: &[usize]) -> f64 {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
-        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_extra(), na);
+        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na);
         mb.gather(self, indices);
         let sigma = self.ac.sigma();
         self.ac.forward(
@@ -1058,7 +1127,7 @@ impl Ppo {
     #[cfg(test)]
     fn gradient_of_stored(&mut self, indices: &[usize]) -> Vec<f32> {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
-        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_extra(), na);
+        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na);
         mb.gather(self, indices);
         let saved = (
             self.ac.params.clone(),
@@ -1125,22 +1194,24 @@ impl StatsSum {
     }
 }
 
-/// The critic's input rows: each observation row followed by its
-/// privileged numbers; the observations themselves when there are none.
+/// The critic's input rows: the first `critic_obs` numbers of each
+/// observation row, then its privileged numbers; the observations
+/// themselves when the critic reads them whole and nothing else.
 fn critic_rows<'a>(
     obs: &'a [f32],
+    critic_obs: usize,
     privileged: &[f32],
     rows: usize,
     out: &'a mut Vec<f32>,
 ) -> &'a [f32] {
-    if privileged.is_empty() {
+    let (no, ce) = (obs.len() / rows, privileged.len() / rows);
+    if ce == 0 && critic_obs == no {
         return obs;
     }
-    let (no, ce) = (obs.len() / rows, privileged.len() / rows);
     out.clear();
-    for (o, p) in obs.chunks_exact(no).zip(privileged.chunks_exact(ce)) {
-        out.extend_from_slice(o);
-        out.extend_from_slice(p);
+    for (k, o) in obs.chunks_exact(no).enumerate() {
+        out.extend_from_slice(&o[..critic_obs]);
+        out.extend_from_slice(&privileged[k * ce..(k + 1) * ce]);
     }
     out
 }
@@ -1227,7 +1298,7 @@ fn shard_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard
 fn block_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard) {
     let (ac, cfg, mb, sigma) = (inp.ac, inp.cfg, inp.mb, inp.sigma);
     let (no, na) = (ac.num_obs(), ac.num_actions());
-    let ci = ac.num_obs() + ac.critic_extra();
+    let ci = ac.critic.inputs();
     let (a_end, c_end) = ac.split();
     let n = rows.len();
     let obs = &mb.obs[rows.start * no..rows.end * no];
@@ -1357,7 +1428,7 @@ struct MiniBatch {
     size: usize,
     capacity: usize,
     obs: Vec<f32>,
-    /// The critic's rows when it reads privileged numbers (else empty).
+    /// The critic's rows when they differ from the observations (else empty).
     critic_obs: Vec<f32>,
     actions: Vec<f32>,
     log_probs: Vec<f32>,
@@ -1369,12 +1440,20 @@ struct MiniBatch {
 }
 
 impl MiniBatch {
-    fn new(size: usize, no: usize, ce: usize, na: usize) -> Self {
+    fn new(size: usize, no: usize, critic: CriticInputs, na: usize) -> Self {
+        let own_rows = critic.extra > 0 || critic.obs < no;
         Self {
             size,
             capacity: size,
             obs: vec![0.0; size * no],
-            critic_obs: vec![0.0; if ce > 0 { size * (no + ce) } else { 0 }],
+            critic_obs: vec![
+                0.0;
+                if own_rows {
+                    size * (critic.obs + critic.extra)
+                } else {
+                    0
+                }
+            ],
             actions: vec![0.0; size * na],
             log_probs: vec![0.0; size],
             values: vec![0.0; size],
@@ -1397,6 +1476,7 @@ impl MiniBatch {
     fn gather(&mut self, p: &Ppo, indices: &[usize]) {
         use rayon::prelude::*;
         let (no, na, ce) = (p.ac.num_obs(), p.ac.num_actions(), p.ac.critic_extra());
+        let (co, ci) = (p.ac.critic_obs, p.ac.critic.inputs());
         self.size = indices.len();
         // The observation rows, the bulk of the copying, on the learner's
         // threads (a copy: the same numbers whatever the split).
@@ -1404,12 +1484,13 @@ impl MiniBatch {
             row.copy_from_slice(&p.obs[i * no..(i + 1) * no]);
         };
         let critic_row = |(row, &i): (&mut [f32], &usize)| {
-            row[..no].copy_from_slice(&p.obs[i * no..(i + 1) * no]);
-            row[no..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
+            row[..co].copy_from_slice(&p.obs[i * no..i * no + co]);
+            row[co..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
         };
+        let own_rows = !self.critic_obs.is_empty();
         let (obs, critic) = (
             &mut self.obs[..indices.len() * no],
-            &mut self.critic_obs[..if ce > 0 { indices.len() * (no + ce) } else { 0 }],
+            &mut self.critic_obs[..if own_rows { indices.len() * ci } else { 0 }],
         );
         if p.threads > 1 {
             obs.par_chunks_mut(no)
@@ -1417,13 +1498,13 @@ impl MiniBatch {
                 .with_min_len(256)
                 .for_each(obs_row);
             critic
-                .par_chunks_mut(no + ce)
+                .par_chunks_mut(ci)
                 .zip(indices.par_iter())
                 .with_min_len(256)
                 .for_each(critic_row);
         } else {
             obs.chunks_mut(no).zip(indices).for_each(obs_row);
-            critic.chunks_mut(no + ce).zip(indices).for_each(critic_row);
+            critic.chunks_mut(ci).zip(indices).for_each(critic_row);
         }
         for (k, &i) in indices.iter().enumerate() {
             self.actions[k * na..(k + 1) * na].copy_from_slice(&p.actions[i * na..(i + 1) * na]);
@@ -1481,13 +1562,15 @@ mod tests {
 
     /// The hand-written gradient of the whole PPO loss (actor, critic,
     /// standard deviation) against central finite differences, with a
-    /// symmetric critic and one that reads two privileged numbers.
+    /// symmetric critic, one that reads two privileged numbers, and one that
+    /// reads the observation's first two numbers and two privileged ones.
     #[test]
     fn the_ppo_gradient_matches_finite_differences() {
-        for (std_type, ce) in [
-            (StdType::Scalar, 0),
-            (StdType::Log, 0),
-            (StdType::Scalar, 2),
+        for (std_type, co, ce) in [
+            (StdType::Scalar, 3, 0),
+            (StdType::Log, 3, 0),
+            (StdType::Scalar, 3, 2),
+            (StdType::Scalar, 2, 2),
         ] {
             let cfg = PpoConfig {
                 actor_hidden: vec![8, 6],
@@ -1499,7 +1582,8 @@ mod tests {
                 ..PpoConfig::default()
             };
             let (no, na, b) = (3, 2, 6);
-            let mut ppo = Ppo::asymmetric(no, ce, na, b, cfg);
+            let critic = CriticInputs { obs: co, extra: ce };
+            let mut ppo = Ppo::with_critic(no, critic, na, b, cfg);
             let mut rng = Rng::new(5);
             let obs: Vec<f32> = (0..b * no).map(|_| rng.normal() as f32).collect();
             let privileged: Vec<f32> = (0..b * ce).map(|_| rng.normal() as f32).collect();
@@ -1529,9 +1613,53 @@ mod tests {
             }
             assert!(
                 worst < 2e-2,
-                "{std_type:?}, {ce} privileged: worst relative gradient error {worst:e}"
+                "{std_type:?}, critic on {co} + {ce}: worst relative gradient error {worst:e}"
             );
         }
+    }
+
+    /// A critic on the observation's first two numbers and three privileged
+    /// ones: its values are its network on rows built by hand from those,
+    /// at acting and at bootstrapping, so changing the other observation
+    /// numbers moves the actor's means and not the values.
+    #[test]
+    fn a_critic_on_the_observations_first_numbers_reads_only_those() {
+        let cfg = PpoConfig {
+            actor_hidden: vec![8],
+            critic_hidden: vec![7],
+            steps_per_env: 1,
+            threads: 1,
+            ..PpoConfig::default()
+        };
+        let (no, na, b) = (5, 2, 4);
+        let critic = CriticInputs { obs: 2, extra: 3 };
+        let mut rng = Rng::new(9);
+        let obs: Vec<f32> = (0..b * no).map(|_| rng.normal() as f32).collect();
+        let privileged: Vec<f32> = (0..b * 3).map(|_| rng.normal() as f32).collect();
+        let mut other = obs.clone();
+        for (k, x) in other.iter_mut().enumerate() {
+            if k % no >= 2 {
+                *x += 1.0;
+            }
+        }
+        let mut rows = Vec::new();
+        for e in 0..b {
+            rows.extend_from_slice(&obs[e * no..e * no + 2]);
+            rows.extend_from_slice(&privileged[e * 3..(e + 1) * 3]);
+        }
+        let mut one = Ppo::with_critic(no, critic, na, b, cfg.clone());
+        let mut two = Ppo::with_critic(no, critic, na, b, cfg);
+        one.act_asymmetric(&obs, &privileged);
+        two.act_asymmetric(&other, &privileged);
+        let (a_end, c_end) = one.ac.split();
+        let mut tape = Tape::default();
+        one.ac
+            .critic
+            .forward(&one.ac.params[a_end..c_end], &rows, b, &mut tape, 1);
+        assert_eq!(&one.values[..b], tape.output());
+        assert_eq!(one.values, two.values);
+        assert_ne!(one.mus, two.mus);
+        assert_eq!(one.bootstrap_values(&other, &privileged), tape.output());
     }
 
     /// A one-step task whose reward is a number only the critic is shown:

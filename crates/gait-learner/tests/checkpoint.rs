@@ -175,3 +175,31 @@ fn bad_checkpoints_are_refused_with_the_file_and_entry_named() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A critic that reads only the observation's first numbers (then the
+/// privileged ones) keeps that shape through its checkpoint.
+#[test]
+fn a_critic_on_part_of_the_observation_survives_its_checkpoint() {
+    use gait_learner::CriticInputs;
+    let dir = scratch("critic-prefix");
+    let path = dir.join("prefix.safetensors");
+    let (n, no, extra) = (8, 5, 3);
+    let critic = CriticInputs { obs: 2, extra };
+    let mut ppo = Ppo::with_critic(no, critic, 2, n, config());
+    assert_eq!(ppo.ac.critic.sizes[0], 2 + extra);
+    let obs: Vec<f32> = (0..n * no).map(|i| (i as f32 * 0.37).sin()).collect();
+    let privileged: Vec<f32> = (0..n * extra).map(|i| (i as f32 * 0.11).cos()).collect();
+    for _ in 0..config().steps_per_env {
+        ppo.act_asymmetric(&obs, &privileged);
+        ppo.process_step(&vec![1.0; n], &vec![false; n], &vec![false; n]);
+    }
+    ppo.update_asymmetric(&obs, &privileged);
+    ppo.save_checkpoint(&path, 1, &BTreeMap::new()).unwrap();
+    let (resumed, _) = Ppo::load_checkpoint(&path, n).unwrap();
+    assert_eq!(resumed.ac.critic_inputs(), critic);
+    assert_eq!(resumed.ac.params, ppo.ac.params);
+    let (ac, _) = ActorCritic::load(&path).unwrap();
+    assert_eq!((ac.critic_obs(), ac.critic_extra()), (2, extra));
+
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -138,9 +138,16 @@ fn describe_observation(s: &mut String, cfg: &EnvConfig) {
     let _ = writeln!(s, "  noise: {}", o.noise);
     if o.privileged {
         let critic_scan = if o.height_scan.critic() { scan } else { 0 };
+        // With the scan in both, the critic's copy of the policy's
+        // observation stops before the scan (`LocomotionEnv::critic_obs_dim`).
+        let after = if o.height_scan.actor() && critic_scan > 0 {
+            "after the policy's without its scan"
+        } else {
+            "after the policy's"
+        };
         let _ = writeln!(
             s,
-            "privileged observation (the critic's, after the policy's; {} numbers):",
+            "privileged observation (the critic's, {after}; {} numbers):",
             gait_env::privileged_len(robot.feet.len()) + critic_scan
         );
         for (name, unit) in gait_env::privileged_layout(&robot.feet) {

@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use gait_env::robot::CommandRanges;
 use gait_env::{EnvConfig, LocomotionEnv, RobotConfig, TERMS};
-use gait_learner::{IterationRecord, Ppo, PpoConfig, TrainingLog};
+use gait_learner::{CriticInputs, IterationRecord, Ppo, PpoConfig, TrainingLog};
 use gait_model::Model;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
@@ -827,14 +827,20 @@ impl Trainer {
         let env = LocomotionEnv::new(model, cfg.env.clone())?;
         // `observation.privileged`: an asymmetric critic that also reads the
         // episode's physics, which the policy has to infer from what it sees.
-        let privileged = if cfg.env.observation.privileged {
-            env.privileged_dim()
+        let critic = if cfg.env.observation.privileged {
+            CriticInputs {
+                obs: env.critic_obs_dim(),
+                extra: env.privileged_dim(),
+            }
         } else {
-            0
+            CriticInputs {
+                obs: env.obs_dim(),
+                extra: 0,
+            }
         };
-        let ppo = Ppo::asymmetric(
+        let ppo = Ppo::with_critic(
             env.obs_dim(),
-            privileged,
+            critic,
             env.num_actions(),
             env.num_envs(),
             cfg.ppo.clone(),
@@ -869,6 +875,27 @@ impl Trainer {
             .load_model(package_paths)
             .with_context(|| format!("the robot of {}", config_path.display()))?;
         let env = LocomotionEnv::new(&model, cfg.env.clone())?;
+        // A checkpoint keeps the critic it was made with (one from before
+        // the critic dropped its noisy copy of the scan reads the whole
+        // observation); its sizes must still be the task's.
+        let critic = ppo.ac.critic_inputs();
+        let privileged = if cfg.env.observation.privileged {
+            env.privileged_dim()
+        } else {
+            0
+        };
+        if ppo.ac.num_obs() != env.obs_dim() || critic.extra != privileged {
+            bail!(
+                "{} has a policy on {} observation numbers and a critic on {} privileged ones; \
+                 {} describes {} and {}",
+                checkpoint.display(),
+                ppo.ac.num_obs(),
+                critic.extra,
+                config_path.display(),
+                env.obs_dim(),
+                privileged
+            );
+        }
         tracing::info!(
             "resuming {} from {} (iteration {})",
             run_dir.display(),
