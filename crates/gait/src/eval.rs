@@ -218,43 +218,63 @@ impl TaskChanges {
         let file = self.file.as_ref().map(|(o, t)| (o.as_str(), t.as_str()));
         Ok(gait_env::config::layered(&task, file, &self.overrides)?)
     }
+}
 
-    /// As [`apply`](Self::apply), for an evaluation that drives the task
-    /// from outside ([`EnvConfig::held_commands`]): a change to a setting
-    /// that this overwrites would be dropped without a word, so it is an
-    /// error that names the setting.
-    pub fn apply_held(&self, task: EnvConfig) -> Result<EnvConfig> {
-        let changed = self.apply(task.clone())?;
-        let (t, c) = (&task, &changed);
-        let overwritten = [
-            ("commands.held", t.commands.held != c.commands.held),
-            (
-                "commands.jump_rate",
-                t.commands.jump_rate != c.commands.jump_rate,
-            ),
-            (
-                "commands.curriculum",
-                t.commands.curriculum != c.commands.curriculum,
-            ),
-            (
-                "ground.curriculum",
-                t.ground.curriculum != c.ground.curriculum,
-            ),
-            (
-                "randomization.pushes",
-                t.randomization.pushes != c.randomization.pushes,
-            ),
-            ("episode.length_s", t.episode.length_s != c.episode.length_s),
-        ];
-        if let Some((key, _)) = overwritten.iter().find(|(_, differs)| *differs) {
-            anyhow::bail!(
-                "{key}: an evaluation sets this itself (commands held as set, no random jumps, \
-                 pushes or curriculum, no time-outs; the flat scenarios push and jump as timed \
-                 events), so a change to it would be dropped; `gait eval --levels` runs the \
-                 curriculum, with the training's pushes under `--as-trained`"
-            );
+/// Refuses a change that the evaluation would drop: a setting that
+/// `changed` sets (its value differs from `task`'s) and that `run`, the
+/// task the evaluation runs, holds at another value (the evaluation holds
+/// the commands, turns random jumps, pushes, curricula and time-outs off,
+/// keeps a little start noise and a tilt limit of at least 45°, and runs
+/// its own courses). The error names the setting and both values.
+pub fn refuse_dropped_changes(
+    task: &EnvConfig,
+    changed: &EnvConfig,
+    run: &EnvConfig,
+) -> Result<()> {
+    let value = |c: &EnvConfig| toml::Value::try_from(c).expect("task configs serialise");
+    let (task, changed, run) = (value(task), value(changed), value(run));
+    let (mut set, mut replaced) = (Vec::new(), Vec::new());
+    differing_keys(&task, &changed, "", &mut set);
+    differing_keys(&changed, &run, "", &mut replaced);
+    if let Some(key) = set.iter().find(|k| replaced.contains(k)) {
+        let at = |v: &toml::Value| {
+            key.split('.')
+                .try_fold(v, |v, k| v.get(k))
+                .map_or("nothing".to_string(), |v| v.to_string())
+        };
+        anyhow::bail!(
+            "{key}: the evaluation runs it at {}, not at the {} set (it holds the commands as \
+             set, with no random jumps, pushes, curriculum or time-outs, a start noise of at \
+             least 0.1 rad and 0.2 m/s, a tilt limit of at least 45° and, on terrain, its own \
+             courses; the flat scenarios push and jump as timed events), so the change would be \
+             dropped; `gait eval --levels` runs the curriculum, with the training's pushes under \
+             `--as-trained`",
+            at(&run),
+            at(&changed)
+        );
+    }
+    Ok(())
+}
+
+/// The dotted keys under `path` whose values differ between `a` and `b`:
+/// tables walked key by key, anything else compared whole.
+fn differing_keys(a: &toml::Value, b: &toml::Value, path: &str, out: &mut Vec<String>) {
+    let join = |k: &str| match path {
+        "" => k.to_string(),
+        _ => format!("{path}.{k}"),
+    };
+    match (a, b) {
+        (toml::Value::Table(x), toml::Value::Table(y)) => {
+            for (k, v) in x {
+                match y.get(k) {
+                    Some(w) => differing_keys(v, w, &join(k), out),
+                    None => out.push(join(k)),
+                }
+            }
+            out.extend(y.keys().filter(|k| !x.contains_key(*k)).map(|k| join(k)));
         }
-        Ok(changed)
+        _ if a != b => out.push(path.to_string()),
+        _ => {}
     }
 }
 
@@ -442,12 +462,17 @@ pub fn evaluate_terrain(
     };
     let k = envs_per_course.max(1);
     let n = COURSES.len() * k;
-    let mut cfg = eval_config(changes.apply_held(task.nominal())?, n, seed);
+    let task = task.nominal();
+    let changed = changes.apply(task.clone())?;
+    let mut cfg = eval_config(changed.clone(), n, seed);
     cfg.ground.kind = gait_env::config::GroundKind::Terrain;
     cfg.ground.curriculum = false;
     cfg.ground.spawn_jitter = 0.0;
     let courses: Vec<Course> = COURSES.iter().map(|(_, c)| *c).collect();
     let terrain = Terrain::courses(&courses, 0.1, seed);
+    // The courses are their own ground: the generator's settings are not read.
+    cfg.ground.terrain = terrain.config.clone();
+    refuse_dropped_changes(&task, &changed, &cfg)?;
     let nominal = cfg.robot.nominal_height;
     let dt = cfg.sim.dt;
     let mut env = LocomotionEnv::with_terrain(model, cfg, Some(terrain))?;
@@ -559,7 +584,8 @@ pub fn evaluate(
         Some(task) => task,
         None => EnvConfig::preset("seed")?,
     };
-    let env_cfg = changes.apply_held(env_cfg.nominal())?;
+    let task = env_cfg.nominal();
+    let env_cfg = changes.apply(task.clone())?;
     let nominal = env_cfg.robot.nominal_height;
     let (listed, skipped) = trained_scenarios(env_cfg.robot.height_range, &env_cfg.commands);
     let dt = env_cfg.sim.dt;
@@ -574,8 +600,9 @@ pub fn evaluate(
     };
     let n = run.list.len() * run.k;
     // The flat scenarios run on the plane, for a policy trained on terrain too.
-    let mut flat = eval_config(env_cfg, n, seed);
+    let mut flat = eval_config(env_cfg.clone(), n, seed);
     flat.ground.kind = gait_env::config::GroundKind::Plane;
+    refuse_dropped_changes(&task, &env_cfg, &flat)?;
     let mut env = LocomotionEnv::new(model, flat)?;
     if policy.num_obs() != env.obs_dim() {
         anyhow::bail!(
@@ -1377,24 +1404,44 @@ mod tests {
     use gait_learner::{Ppo, PpoConfig};
     use std::collections::BTreeMap;
 
-    /// A `--set` that the evaluation would overwrite (pushes, random jumps)
-    /// is an error naming the key; a randomisation it keeps is not.
+    /// A `--set` that the evaluation would overwrite (pushes, random jumps,
+    /// a start noise or tilt limit below its own, the environment count)
+    /// is an error naming the key and both values; a randomisation it
+    /// keeps, a value above its floor or a no-op is not.
     #[test]
     fn an_eval_refuses_a_change_it_would_drop() {
         let task = EnvConfig::preset("seed").unwrap().nominal();
-        let set = |o: &str| TaskChanges {
-            file: None,
-            overrides: vec![o.to_string()],
+        assert!(!task.randomization.pushes && task.episode.init_joint_noise < 0.1);
+        let check = |o: &str| {
+            let changes = TaskChanges {
+                file: None,
+                overrides: vec![o.to_string()],
+            };
+            let changed = changes.apply(task.clone()).unwrap();
+            let run = eval_config(changed.clone(), 8, 1);
+            refuse_dropped_changes(&task, &changed, &run).map(|()| changed)
         };
-        for key in ["randomization.pushes=true", "commands.jump_rate=0.37"] {
-            let err = set(key).apply_held(task.clone()).unwrap_err().to_string();
-            assert!(err.starts_with(key.split('=').next().unwrap()), "{err}");
+        for (set, values) in [
+            ("randomization.pushes=true", "at false, not at the true set"),
+            ("commands.jump_rate=0.37", "at 0.0, not at the 0.37 set"),
+            (
+                "episode.init_joint_noise=0.05",
+                "at 0.1, not at the 0.05 set",
+            ),
+            ("episode.max_tilt_deg=30", "at 45.0, not at the 30.0 set"),
+            ("num_envs=3", "at 8, not at the 3 set"),
+        ] {
+            let err = check(set).unwrap_err().to_string();
+            let key = set.split('=').next().unwrap();
+            assert!(
+                err.starts_with(&format!("{key}: the evaluation runs it {values}")),
+                "{err}"
+            );
         }
-        let kept = set("randomization.friction.enabled=true")
-            .apply_held(task.clone())
-            .unwrap();
+        let kept = check("randomization.friction.enabled=true").unwrap();
         assert!(kept.randomization.friction.enabled);
-        assert!(set("randomization.pushes=false").apply_held(task).is_ok());
+        assert!(check("episode.init_joint_noise=0.3").is_ok());
+        assert!(check("randomization.pushes=false").is_ok());
     }
 
     /// `gait play --checkpoint` runs the task the checkpoint records (the
