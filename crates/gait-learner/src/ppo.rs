@@ -243,6 +243,13 @@ pub struct CriticInputs {
     pub extra: usize,
 }
 
+impl CriticInputs {
+    /// The whole observation of `obs` numbers, then `extra` privileged ones.
+    pub fn whole(obs: usize, extra: usize) -> Self {
+        Self { obs, extra }
+    }
+}
+
 impl ActorCritic {
     pub fn new(obs: usize, actions: usize, cfg: &PpoConfig, rng: &mut Rng) -> Self {
         Self::asymmetric(obs, 0, actions, cfg, rng)
@@ -256,11 +263,13 @@ impl ActorCritic {
         cfg: &PpoConfig,
         rng: &mut Rng,
     ) -> Self {
-        let critic = CriticInputs {
+        Self::with_critic(
             obs,
-            extra: critic_extra,
-        };
-        Self::with_critic(obs, critic, actions, cfg, rng)
+            CriticInputs::whole(obs, critic_extra),
+            actions,
+            cfg,
+            rng,
+        )
     }
 
     /// An actor on `obs` numbers and a critic on what `critic` names.
@@ -539,11 +548,13 @@ impl Ppo {
         envs: usize,
         cfg: PpoConfig,
     ) -> Self {
-        let critic = CriticInputs {
+        Self::with_critic(
             obs,
-            extra: critic_extra,
-        };
-        Self::with_critic(obs, critic, actions, envs, cfg)
+            CriticInputs::whole(obs, critic_extra),
+            actions,
+            envs,
+            cfg,
+        )
     }
 
     /// A learner whose critic reads what `critic` names.

@@ -110,6 +110,24 @@ fn a_policy_loads_with_rsl_rl_names_and_acts_as_saved() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A rollout of fixed observations and privileged numbers for `n`
+/// environments, then an update; returns the two.
+fn one_rollout_and_update(
+    ppo: &mut Ppo,
+    n: usize,
+    no: usize,
+    extra: usize,
+) -> (Vec<f32>, Vec<f32>) {
+    let obs: Vec<f32> = (0..n * no).map(|i| (i as f32 * 0.37).sin()).collect();
+    let privileged: Vec<f32> = (0..n * extra).map(|i| (i as f32 * 0.11).cos()).collect();
+    for _ in 0..config().steps_per_env {
+        ppo.act_asymmetric(&obs, &privileged);
+        ppo.process_step(&vec![1.0; n], &vec![false; n], &vec![false; n]);
+    }
+    ppo.update_asymmetric(&obs, &privileged);
+    (obs, privileged)
+}
+
 /// An asymmetric learner (its critic reads privileged numbers) comes back
 /// from its checkpoint with the same shapes, weights and values.
 #[test]
@@ -118,13 +136,7 @@ fn an_asymmetric_critic_survives_its_checkpoint() {
     let path = dir.join("asymmetric.safetensors");
     let (n, extra) = (16, 3);
     let mut ppo = Ppo::asymmetric(4, extra, 2, n, config());
-    let obs: Vec<f32> = (0..n * 4).map(|i| (i as f32 * 0.37).sin()).collect();
-    let privileged: Vec<f32> = (0..n * extra).map(|i| (i as f32 * 0.11).cos()).collect();
-    for _ in 0..config().steps_per_env {
-        ppo.act_asymmetric(&obs, &privileged);
-        ppo.process_step(&vec![1.0; n], &vec![false; n], &vec![false; n]);
-    }
-    ppo.update_asymmetric(&obs, &privileged);
+    let (obs, privileged) = one_rollout_and_update(&mut ppo, n, 4, extra);
     ppo.save_checkpoint(&path, 1, &BTreeMap::new()).unwrap();
     let (mut resumed, _) = Ppo::load_checkpoint(&path, n).unwrap();
     assert_eq!(resumed.ac.critic_extra(), extra);
@@ -187,13 +199,7 @@ fn a_critic_on_part_of_the_observation_survives_its_checkpoint() {
     let critic = CriticInputs { obs: 2, extra };
     let mut ppo = Ppo::with_critic(no, critic, 2, n, config());
     assert_eq!(ppo.ac.critic.sizes[0], 2 + extra);
-    let obs: Vec<f32> = (0..n * no).map(|i| (i as f32 * 0.37).sin()).collect();
-    let privileged: Vec<f32> = (0..n * extra).map(|i| (i as f32 * 0.11).cos()).collect();
-    for _ in 0..config().steps_per_env {
-        ppo.act_asymmetric(&obs, &privileged);
-        ppo.process_step(&vec![1.0; n], &vec![false; n], &vec![false; n]);
-    }
-    ppo.update_asymmetric(&obs, &privileged);
+    one_rollout_and_update(&mut ppo, n, no, extra);
     ppo.save_checkpoint(&path, 1, &BTreeMap::new()).unwrap();
     let (resumed, _) = Ppo::load_checkpoint(&path, n).unwrap();
     assert_eq!(resumed.ac.critic_inputs(), critic);

@@ -833,10 +833,7 @@ impl Trainer {
                 extra: env.privileged_dim(),
             }
         } else {
-            CriticInputs {
-                obs: env.obs_dim(),
-                extra: 0,
-            }
+            CriticInputs::whole(env.obs_dim(), 0)
         };
         let ppo = Ppo::with_critic(
             env.obs_dim(),
