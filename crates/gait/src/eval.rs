@@ -243,12 +243,11 @@ pub fn refuse_dropped_changes(
                 .map_or("nothing".to_string(), |v| v.to_string())
         };
         anyhow::bail!(
-            "{key}: the evaluation runs it at {}, not at the {} set (it holds the commands as \
-             set, with no random jumps, pushes, curriculum or time-outs, a start noise of at \
-             least 0.1 rad and 0.2 m/s, a tilt limit of at least 45° and, on terrain, its own \
-             courses; the flat scenarios push and jump as timed events), so the change would be \
-             dropped; `gait eval --levels` runs the curriculum, with the training's pushes under \
-             `--as-trained`",
+            "{key}: the evaluation runs it at {}, not at the {} set, so the change would be \
+             dropped (an evaluation sets its commands, random jumps, pushes, curricula, episode \
+             length, start noise, tilt limit and environment count itself, and on terrain runs \
+             its own courses; the flat scenarios push and jump as timed events); `gait eval \
+             --levels` runs the curriculum, with the training's pushes under `--as-trained`",
             at(&run),
             at(&changed)
         );

@@ -672,6 +672,20 @@ pub struct Trainer {
     logged_terms: Vec<usize>,
 }
 
+/// What a new learner's critic reads of the task: with
+/// `observation.privileged`, the observation up to what the privileged
+/// observation holds a clean copy of, then that; else the observation.
+fn task_critic(env: &LocomotionEnv) -> CriticInputs {
+    if env.config().observation.privileged {
+        CriticInputs {
+            obs: env.critic_obs_dim(),
+            extra: env.privileged_dim(),
+        }
+    } else {
+        CriticInputs::whole(env.obs_dim(), 0)
+    }
+}
+
 /// The privileged numbers the learner's critic reads (none when it reads
 /// the observation alone).
 fn critic_inputs(env: &LocomotionEnv, asymmetric: bool) -> &[f32] {
@@ -827,17 +841,9 @@ impl Trainer {
         let env = LocomotionEnv::new(model, cfg.env.clone())?;
         // `observation.privileged`: an asymmetric critic that also reads the
         // episode's physics, which the policy has to infer from what it sees.
-        let critic = if cfg.env.observation.privileged {
-            CriticInputs {
-                obs: env.critic_obs_dim(),
-                extra: env.privileged_dim(),
-            }
-        } else {
-            CriticInputs::whole(env.obs_dim(), 0)
-        };
         let ppo = Ppo::with_critic(
             env.obs_dim(),
-            critic,
+            task_critic(&env),
             env.num_actions(),
             env.num_envs(),
             cfg.ppo.clone(),
@@ -875,12 +881,7 @@ impl Trainer {
         // A checkpoint keeps the critic it was made with (one from before
         // the critic dropped its noisy copy of the scan reads the whole
         // observation); its sizes must still be the task's.
-        let critic = ppo.ac.critic_inputs();
-        let privileged = if cfg.env.observation.privileged {
-            env.privileged_dim()
-        } else {
-            0
-        };
+        let (critic, privileged) = (ppo.ac.critic_inputs(), task_critic(&env).extra);
         if ppo.ac.num_obs() != env.obs_dim() || critic.extra != privileged {
             bail!(
                 "{} has a policy on {} observation numbers and a critic on {} privileged ones; \
