@@ -194,6 +194,33 @@ fn eval_config(cfg: EnvConfig, envs: usize, seed: u64) -> EnvConfig {
     cfg
 }
 
+/// The task the flat scenarios run: on the plane, for a policy trained on
+/// terrain too. The plane reads none of the ground's other settings, so
+/// they stay the trained `task`'s, and a change to one is refused as
+/// dropped.
+fn flat_config(task: &EnvConfig, changed: EnvConfig, envs: usize, seed: u64) -> EnvConfig {
+    let mut cfg = eval_config(changed, envs, seed);
+    cfg.ground = gait_env::config::GroundConfig {
+        kind: gait_env::config::GroundKind::Plane,
+        ..task.ground.clone()
+    };
+    cfg
+}
+
+/// The task the courses run, and their ground: `COURSES` side by side, each
+/// robot on its course's start, no curriculum. The courses are their own
+/// ground, so the generator's settings are the courses' and not the task's.
+fn course_config(changed: EnvConfig, envs: usize, seed: u64) -> (EnvConfig, Terrain) {
+    let mut cfg = eval_config(changed, envs, seed);
+    cfg.ground.kind = gait_env::config::GroundKind::Terrain;
+    cfg.ground.curriculum = false;
+    cfg.ground.spawn_jitter = 0.0;
+    let courses: Vec<Course> = COURSES.iter().map(|(_, c)| *c).collect();
+    let terrain = Terrain::courses(&courses, 0.1, seed);
+    cfg.ground.terrain = terrain.config.clone();
+    (cfg, terrain)
+}
+
 fn tilt_deg(q: &[f32]) -> f64 {
     // The angle between the base's z axis and the world's: cos = R_zz.
     let (x, y) = (q[3] as f64, q[4] as f64);
@@ -245,8 +272,9 @@ pub fn refuse_dropped_changes(
         anyhow::bail!(
             "{key}: the evaluation runs it at {}, not at the {} set, so the change would be \
              dropped (an evaluation sets its commands, random jumps, pushes, curricula, episode \
-             length, start noise, tilt limit and environment count itself, and on terrain runs \
-             its own courses; the flat scenarios push and jump as timed events); `gait eval \
+             length, start noise, tilt limit and environment count itself; the flat scenarios \
+             run on the plane, which reads no terrain settings, and push and jump as timed \
+             events; the courses are their own terrain); `gait eval \
              --levels` runs the curriculum, with the training's pushes under `--as-trained`",
             at(&run),
             at(&changed)
@@ -463,14 +491,7 @@ pub fn evaluate_terrain(
     let n = COURSES.len() * k;
     let task = task.nominal();
     let changed = changes.apply(task.clone())?;
-    let mut cfg = eval_config(changed.clone(), n, seed);
-    cfg.ground.kind = gait_env::config::GroundKind::Terrain;
-    cfg.ground.curriculum = false;
-    cfg.ground.spawn_jitter = 0.0;
-    let courses: Vec<Course> = COURSES.iter().map(|(_, c)| *c).collect();
-    let terrain = Terrain::courses(&courses, 0.1, seed);
-    // The courses are their own ground: the generator's settings are not read.
-    cfg.ground.terrain = terrain.config.clone();
+    let (cfg, terrain) = course_config(changed.clone(), n, seed);
     refuse_dropped_changes(&task, &changed, &cfg)?;
     let nominal = cfg.robot.nominal_height;
     let dt = cfg.sim.dt;
@@ -598,9 +619,7 @@ pub fn evaluate(
         settle_steps: (SETTLE_S / dt).round() as usize,
     };
     let n = run.list.len() * run.k;
-    // The flat scenarios run on the plane, for a policy trained on terrain too.
-    let mut flat = eval_config(env_cfg.clone(), n, seed);
-    flat.ground.kind = gait_env::config::GroundKind::Plane;
+    let flat = flat_config(&task, env_cfg.clone(), n, seed);
     refuse_dropped_changes(&task, &env_cfg, &flat)?;
     let mut env = LocomotionEnv::new(model, flat)?;
     if policy.num_obs() != env.obs_dim() {
@@ -1441,6 +1460,70 @@ mod tests {
         assert!(kept.randomization.friction.enabled);
         assert!(check("episode.init_joint_noise=0.3").is_ok());
         assert!(check("randomization.pushes=false").is_ok());
+    }
+
+    /// On the plane and on the courses, a change to the ground the
+    /// evaluation does not read is refused (the plane reads no terrain
+    /// settings; the courses are their own terrain, without the curriculum
+    /// or the spawn jitter), and a randomisation both keep is run.
+    #[test]
+    fn an_eval_refuses_a_ground_setting_it_does_not_read() {
+        let task = crate::train::TrainConfig::preset("rough")
+            .unwrap()
+            .env
+            .nominal();
+        assert_eq!(task.ground.kind, gait_env::config::GroundKind::Terrain);
+        assert!(task.ground.spawn_jitter > 0.0);
+        let changed = |o: &str| {
+            let changes = TaskChanges {
+                file: None,
+                overrides: vec![o.to_string()],
+            };
+            changes.apply(task.clone()).unwrap()
+        };
+        let on_plane = |o: &str| {
+            let changed = changed(o);
+            let run = flat_config(&task, changed.clone(), 8, 1);
+            refuse_dropped_changes(&task, &changed, &run)
+        };
+        let on_courses = |o: &str| {
+            let changed = changed(o);
+            let (run, _) = course_config(changed.clone(), 8, 1);
+            refuse_dropped_changes(&task, &changed, &run)
+        };
+        let step_width = task.ground.terrain.step_width;
+        let set = format!("ground.terrain.step_width={}", step_width + 0.1);
+        for (path, err) in [("plane", on_plane(&set)), ("courses", on_courses(&set))] {
+            let err = err.expect_err(path).to_string();
+            assert!(
+                err.starts_with("ground.terrain.step_width: the evaluation runs it at"),
+                "{path}: {err}"
+            );
+        }
+        let err = on_courses("ground.spawn_jitter=0.5")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with(
+                "ground.spawn_jitter: the evaluation runs it at 0.0, not at the 0.5 set"
+            ),
+            "{err}"
+        );
+        // The flat scenarios run on the plane anyway; the courses never do.
+        assert!(on_plane("ground.kind=\"plane\"").is_ok());
+        let err = on_courses("ground.kind=\"plane\"").unwrap_err().to_string();
+        assert!(err.contains("ground.kind"), "{err}");
+        // Unchanged ground: nothing to refuse on either.
+        assert!(on_plane("randomization.friction.enabled=true").is_ok());
+        assert!(on_courses("randomization.friction.enabled=true").is_ok());
+        // The plane keeps the trained terrain settings; the courses their own.
+        let (courses, terrain) = course_config(task.clone(), 8, 1);
+        assert_eq!(courses.ground.terrain, terrain.config);
+        assert!(!courses.ground.curriculum && courses.ground.spawn_jitter == 0.0);
+        assert_eq!(
+            flat_config(&task, task.clone(), 8, 1).ground.terrain,
+            task.ground.terrain
+        );
     }
 
     /// `gait play --checkpoint` runs the task the checkpoint records (the
