@@ -31,8 +31,10 @@ pub struct IterationRecord {
     /// before any episode has finished.
     pub mean_reward: Option<f64>,
     pub mean_episode_length: Option<f64>,
-    /// Per-episode means of named quantities (reward terms), logged under `Episode/`.
-    pub episode_terms: Vec<(String, f64)>,
+    /// Per-episode means of named quantities (reward terms), logged under
+    /// `Episode/`; None (an empty CSV cell, no TensorBoard point) before
+    /// any episode has finished, as for the mean reward.
+    pub episode_terms: Vec<(String, Option<f64>)>,
 }
 
 impl IterationRecord {
@@ -88,7 +90,9 @@ impl IterationRecord {
             line("Mean episode length:", format!("{l:.2}"));
         }
         for (name, value) in &self.episode_terms {
-            line(&format!("Mean episode {name}:"), format!("{value:.4}"));
+            if let Some(value) = value {
+                line(&format!("Mean episode {name}:"), format!("{value:.4}"));
+            }
         }
         let _ = writeln!(s, "{}", "-".repeat(WIDTH));
         let mut line = |key: &str, value: String| {
@@ -182,7 +186,9 @@ impl TrainingLog {
         let u = &r.update;
         let w = &mut self.events;
         for (name, value) in &r.episode_terms {
-            w.add_scalar(&format!("Episode/{name}"), *value, it)?;
+            if let Some(value) = value {
+                w.add_scalar(&format!("Episode/{name}"), *value, it)?;
+            }
         }
         w.add_scalar("Loss/value_function", u.value_loss, it)?;
         w.add_scalar("Loss/surrogate", u.surrogate_loss, it)?;
@@ -245,7 +251,7 @@ impl TrainingLog {
             opt(r.mean_episode_length),
             opt(u.symmetry_loss),
         ];
-        let terms = r.episode_terms.iter().map(|(_, v)| format!("{v}"));
+        let terms = r.episode_terms.iter().map(|&(_, v)| opt(v));
         row.push_str(
             &values
                 .into_iter()

@@ -28,7 +28,17 @@ fn record(iteration: u64) -> IterationRecord {
         },
         mean_reward: Some(iteration as f64 * 2.0),
         mean_episode_length: Some(100.0),
-        episode_terms: vec![("tracking_lin_vel".into(), 0.5 + iteration as f64)],
+        episode_terms: vec![("tracking_lin_vel".into(), Some(0.5 + iteration as f64))],
+    }
+}
+
+/// Iteration 1 of a run in which no episode has finished yet: no means.
+fn before_any_episode_ends() -> IterationRecord {
+    IterationRecord {
+        mean_reward: None,
+        mean_episode_length: None,
+        episode_terms: vec![("tracking_lin_vel".into(), None)],
+        ..record(1)
     }
 }
 
@@ -47,7 +57,8 @@ fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iter
     let _ = std::fs::remove_dir_all(&dir);
     {
         let mut log = TrainingLog::open(&dir).unwrap();
-        for it in 1..=3 {
+        log.record(&before_any_episode_ends()).unwrap();
+        for it in 2..=3 {
             log.record(&record(it)).unwrap();
         }
     }
@@ -63,6 +74,10 @@ fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iter
     assert!(lines[0].ends_with(",episode_tracking_lin_vel"));
     assert!(lines[4].starts_with("4,4000,3.000,1333.3,"), "{}", lines[4]);
     assert!(lines[4].ends_with(",8,100,0.0625,4.5"), "{}", lines[4]);
+    // Before an episode ends the means are empty cells, not NaN.
+    assert!(lines[1].ends_with(",,,0.0625,"), "{}", lines[1]);
+    let first = before_any_episode_ends().console_block();
+    assert!(!first.contains("Mean episode"), "{first}");
 
     let block = record(2).console_block();
     for text in [
@@ -115,6 +130,20 @@ fn tensorboard_reads_the_events_under_rsl_rl_tags_and_the_csv_has_a_row_per_iter
         .map(|p| (p[0].as_i64().unwrap(), p[1].as_f64().unwrap()))
         .collect();
     assert_eq!(values, [(1, 0.125), (2, 0.25), (3, 0.375), (4, 0.5)]);
+    // The episode means begin at the first iteration that has them.
+    for tag in ["Episode/tracking_lin_vel", "Train/mean_reward"] {
+        let steps: Vec<i64> = scalars[tag]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p[0].as_i64().unwrap())
+            .collect();
+        assert_eq!(steps, [2, 3, 4], "{tag}");
+    }
+    assert_eq!(
+        scalars["Episode/tracking_lin_vel"][0][1].as_f64(),
+        Some(2.5)
+    );
     let fps = scalars["Perf/total_fps"][0][1].as_f64().unwrap();
     assert!((fps - 1000.0 / 0.75).abs() < 1e-3, "{fps}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -1060,28 +1060,25 @@ impl Trainer {
             self.nonfinite_reported = nonfinite;
         }
         // Per-episode sums of each reward term, averaged over the same window
-        // as the reward (so every row has every column; NaN before the first
-        // episode ends).
+        // as the reward (so every row has every column; empty before the
+        // first episode ends).
         let window = &self.episodes.terms;
-        let mut episode_terms: Vec<(String, f64)> = self
+        let mut episode_terms: Vec<(String, Option<f64>)> = self
             .logged_terms
             .iter()
             .map(|&k| {
-                let mean = if window.is_empty() {
-                    f64::NAN
-                } else {
-                    window.iter().map(|t| t[k]).sum::<f64>() / window.len() as f64
-                };
+                let mean = (!window.is_empty())
+                    .then(|| window.iter().map(|t| t[k]).sum::<f64>() / window.len() as f64);
                 (TERMS[k].to_string(), mean)
             })
             .collect();
-        episode_terms.push(("command_scale".into(), self.env.command_scale()));
-        episode_terms.push(("nonfinite_resets".into(), nonfinite as f64));
+        episode_terms.push(("command_scale".into(), Some(self.env.command_scale())));
+        episode_terms.push(("nonfinite_resets".into(), Some(nonfinite as f64)));
         if let Some(level) = self.env.mean_terrain_level() {
             // On terrain only (flat runs keep their columns).
-            episode_terms.push(("terrain_level".into(), level));
+            episode_terms.push(("terrain_level".into(), Some(level)));
             for (kind, level) in self.env.mean_terrain_level_by_kind() {
-                episode_terms.push((format!("terrain_level_{}", kind.name()), level));
+                episode_terms.push((format!("terrain_level_{}", kind.name()), Some(level)));
             }
         }
         let record = IterationRecord {
