@@ -1,19 +1,27 @@
-//! Matrix products in bfloat16 with f32 accumulation on AMX tiles (Intel
-//! Sapphire Rapids and later): the mixed precision of PyTorch's autocast.
-//! The inputs are rounded to bf16 (to nearest, ties to even) as they are
-//! packed into tiles, every product is accumulated in f32, and the result is
-//! f32; weights, biases, activations, gradients and Adam stay f32.
+//! Matrix products in bfloat16 with f32 accumulation: the mixed precision
+//! of PyTorch's autocast, on AMX tiles (Intel Sapphire Rapids and later) or,
+//! without them, on AVX512-BF16's `vdpbf16ps` (AMD Zen 4 and 5, Intel
+//! Cooper Lake), chosen at run time ([`unit`]). The inputs are rounded to
+//! bf16 (to nearest, ties to even) as they are packed, every product is
+//! accumulated in f32, and the result is f32; weights, biases,
+//! activations, gradients and Adam stay f32.
 //!
-//! Written by hand because no Rust crate offers AMX (the `gemm` crate has
-//! f32, f64 and f16 kernels only), and the AMX intrinsics are not stable in Rust, so
-//! the tile instructions (`ldtilecfg`, `tilezero`, `tileloadd`,
-//! `tdpbf16ps`, `tilestored`, `tilerelease`) are inline assembly.
+//! Written by hand because no Rust crate offers AMX or AVX512-BF16 products
+//! (the `gemm` crate has f32, f64 and f16 kernels only), and the AMX
+//! intrinsics are not stable in Rust, so the tile instructions
+//! (`ldtilecfg`, `tilezero`, `tileloadd`, `tdpbf16ps`, `tilestored`,
+//! `tilerelease`) are inline assembly; AVX512-BF16's are stable intrinsics.
 //!
-//! The kernel computes a 32 × 32 block of the product in four 16 × 16 f32
-//! tiles from two 16 × 32 bf16 tiles of the left factor and two of the
-//! right one per 32 of the inner dimension. The left factor is packed 32
-//! rows at a time, the right one `KC` of the inner dimension at a time (in
-//! AMX's pair-interleaved layout), both zero-padded to whole tiles.
+//! Both kernels compute a 32 × 32 block of the product from the same packs:
+//! the left factor 32 rows at a time, the right one `KC` of the inner
+//! dimension at a time, both in AMX's pair-interleaved layout (two
+//! neighbouring values of the inner dimension in one 32-bit word, which is
+//! also what one lane of `vdpbf16ps` multiplies), zero-padded to whole
+//! tiles. AMX takes the block as four 16 × 16 f32 tiles from two 16 × 32
+//! bf16 tiles of each factor per 32 of the inner dimension; AVX512-BF16 as
+//! four passes of 8 rows, each row's pair broadcast against the right
+//! factor's 32 columns in two registers. The two units round their dot
+//! products differently, so their results differ in the last bits.
 
 use crate::matmul::Shared;
 pub use crate::matmul::{Epilogue, View};
@@ -26,11 +34,53 @@ const KC: usize = 512;
 /// Bytes of one tile (16 rows × 64 bytes) and its bf16 count.
 const TILE_U16: usize = 512;
 
+/// What multiplies bf16 here.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unit {
+    /// AMX-BF16 tiles: 1024 flops per cycle per core.
+    Amx,
+    /// AVX512-BF16's `vdpbf16ps`: 32 products and sums per instruction,
+    /// twice an f32 FMA's.
+    Avx512Bf16,
+}
+
+/// The unit bf16 products run on: AMX where the CPU and OS have it, else
+/// AVX512-BF16, else none (the learner then runs f32).
+pub fn unit() -> Option<Unit> {
+    static UNIT: OnceLock<Option<Unit>> = OnceLock::new();
+    *UNIT.get_or_init(|| {
+        if amx_available() {
+            Some(Unit::Amx)
+        } else if avx512_bf16_available() {
+            Some(Unit::Avx512Bf16)
+        } else {
+            None
+        }
+    })
+}
+
+/// Whether bf16 products run here (on either unit).
+pub fn available() -> bool {
+    unit().is_some()
+}
+
 /// Whether this CPU and OS run AMX-BF16: cpuid says so and Linux grants the
 /// process its tile-data state (asked once per process).
 pub fn amx_available() -> bool {
     static AVAILABLE: OnceLock<bool> = OnceLock::new();
     *AVAILABLE.get_or_init(detect)
+}
+
+/// Whether this CPU runs AVX512-BF16 (and the AVX-512 it builds on).
+pub fn avx512_bf16_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512bf16")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
@@ -161,7 +211,7 @@ impl PackedB {
 /// `epilogue` ([`Epilogue`]).
 ///
 /// # Panics
-/// If AMX is not available ([`amx_available`]) or a view is too short.
+/// If neither unit is available ([`available`]) or a view is too short.
 #[allow(clippy::too_many_arguments)]
 pub fn matmul(
     m: usize,
@@ -193,7 +243,8 @@ pub fn matmul_packed(
     epilogue: Option<Epilogue<'_>>,
     threads: usize,
 ) {
-    assert!(amx_available(), "AMX-BF16 is not available");
+    let unit = unit().expect("neither AMX-BF16 nor AVX512-BF16 is available");
+    let amx = unit == Unit::Amx;
     let (n, k) = (rhs.n, rhs.k);
     if m == 0 || n == 0 {
         return;
@@ -224,12 +275,21 @@ pub fn matmul_packed(
         let panel = |p: usize, a: &mut [u16; A_PACK]| {
             pack_a(a, lhs, p * 32, m, k0, kc);
             let mut c = CBlock([0.0; 1024]);
-            // SAFETY: AMX is available (asserted on entry).
-            unsafe { configure_tiles() };
+            if amx {
+                // SAFETY: AMX is available (the unit).
+                unsafe { configure_tiles() };
+            }
             for jb in 0..col_blocks {
                 let bp = &b[jb * kb * 2 * TILE_U16..(jb + 1) * kb * 2 * TILE_U16];
-                // SAFETY: both packs hold kb pairs of whole tiles.
-                unsafe { kernel(a.as_ptr(), bp.as_ptr(), kb, &mut c) };
+                // SAFETY: both packs hold kb pairs of whole tiles; the unit
+                // is available (and AMX's tiles configured above).
+                unsafe {
+                    if amx {
+                        kernel(a.as_ptr(), bp.as_ptr(), kb, &mut c);
+                    } else {
+                        kernel_avx512(a.as_ptr(), bp.as_ptr(), kb, &mut c);
+                    }
+                }
                 let (rows, cols) = ((m - p * 32).min(32), (n - jb * 32).min(32));
                 for r in 0..rows {
                     let at = (p * 32 + r) * dst_rs + jb * 32;
@@ -248,8 +308,10 @@ pub fn matmul_packed(
                     }
                 }
             }
-            // SAFETY: configured above.
-            unsafe { release_tiles() };
+            if amx {
+                // SAFETY: configured above.
+                unsafe { release_tiles() };
+            }
         };
         // Panels in one contiguous group per thread, each with its pack on
         // the stack (the numbers do not depend on the grouping).
@@ -485,6 +547,53 @@ unsafe fn kernel(a: *const u16, b: *const u16, kb: usize, c: &mut CBlock) {
     );
 }
 
+/// [`kernel`] on AVX512-BF16: `c = Σ_t A_t · B_t` from the same packs, in
+/// four passes of 8 rows. Per pair of the inner dimension, the right
+/// factor's 32 columns are two registers (row p of its two tiles), each of
+/// the 8 rows' pair is broadcast, and `vdpbf16ps` adds both products of
+/// every lane to its accumulator: 16 accumulators, two operands and a
+/// broadcast in 32 registers.
+///
+/// # Safety
+/// AVX512-BF16 must be available; `a` and `b` must hold `kb · 2` tiles each.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bf16")]
+unsafe fn kernel_avx512(a: *const u16, b: *const u16, kb: usize, c: &mut CBlock) {
+    use std::arch::x86_64::*;
+    // Words: a pair of bf16, the first in the low half.
+    let (a, b) = (a as *const u32, b as *const u32);
+    const TILE_WORDS: usize = TILE_U16 / 2;
+    for g in 0..4 {
+        let mut acc = [[_mm512_setzero_ps(); 2]; 8];
+        for t in 0..kb {
+            // Tile pair t: A's rows g·8.. (16 words a row), B's two tiles.
+            let at = a.add(t * 2 * TILE_WORDS + g * 8 * 16);
+            let bt = b.add(t * 2 * TILE_WORDS);
+            for p in 0..16 {
+                let b0: __m512bh = std::mem::transmute(_mm512_loadu_si512(bt.add(p * 16).cast()));
+                let b1: __m512bh =
+                    std::mem::transmute(_mm512_loadu_si512(bt.add(TILE_WORDS + p * 16).cast()));
+                for (r, acc) in acc.iter_mut().enumerate() {
+                    let x: __m512bh =
+                        std::mem::transmute(_mm512_set1_epi32(*at.add(r * 16 + p) as i32));
+                    acc[0] = _mm512_dpbf16_ps(acc[0], x, b0);
+                    acc[1] = _mm512_dpbf16_ps(acc[1], x, b1);
+                }
+            }
+        }
+        for (r, acc) in acc.iter().enumerate() {
+            let row = c.0.as_mut_ptr().add((g * 8 + r) * 32);
+            _mm512_storeu_ps(row, acc[0]);
+            _mm512_storeu_ps(row.add(16), acc[1]);
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+unsafe fn kernel_avx512(_: *const u16, _: *const u16, _: usize, _: &mut CBlock) {
+    unreachable!("AVX512-BF16 is x86_64 only")
+}
+
 #[cfg(not(target_arch = "x86_64"))]
 unsafe fn configure_tiles() {}
 #[cfg(not(target_arch = "x86_64"))]
@@ -525,10 +634,11 @@ mod tests {
     /// inputs rounded to bf16, which AMX multiplies exactly.
     #[test]
     fn products_match_f64_of_the_rounded_inputs() {
-        if !amx_available() {
-            eprintln!("no AMX-BF16 here: skipped");
+        let Some(unit) = unit() else {
+            eprintln!("neither AMX-BF16 nor AVX512-BF16 here: skipped");
             return;
-        }
+        };
+        eprintln!("bf16 products on {unit:?}");
         let mut seed = 11u64;
         for &(m, n, k, transposed, accumulate, threads) in &[
             (1, 1, 1, false, false, 1),

@@ -123,7 +123,8 @@ pub enum Precision {
     /// f32 throughout ([`crate::matmul`]).
     #[default]
     F32,
-    /// bf16 inputs with f32 accumulation on AMX ([`crate::bf16`]), where a
+    /// bf16 inputs with f32 accumulation on AMX or AVX512-BF16
+    /// ([`crate::bf16`]), where a
     /// product fills whole tiles (at least 32 rows, 16 columns and 32 of
     /// the inner dimension); f32 for the small ones (the output layers).
     Bf16,
@@ -167,7 +168,7 @@ fn view(data: &[f32], cols: usize, transposed: bool) -> View<'_> {
     View { data, rs, cs }
 }
 
-/// Whether an m × n × k product goes to AMX in bf16: it fills whole tiles.
+/// Whether an m × n × k product goes to bf16: it fills whole tiles.
 fn fills_tiles(m: usize, n: usize, k: usize) -> bool {
     m >= 32 && n >= 16 && k >= 32
 }
@@ -547,13 +548,13 @@ mod tests {
     }
 
     /// Mixed precision against f32 on a network and batch of a real
-    /// update's shape (every hidden product on AMX): outputs within 1 % and
+    /// update's shape (every hidden product in bf16): outputs within 1 % and
     /// each layer's weight and bias gradients within 2 % (relative norms),
     /// where bf16's 8-bit mantissa rounds each input by up to 0.4 %.
     #[test]
     fn bf16_products_agree_with_f32_in_outputs_and_gradients() {
-        if !crate::bf16::amx_available() {
-            eprintln!("no AMX-BF16 here: skipped");
+        if !crate::bf16::available() {
+            eprintln!("neither AMX-BF16 nor AVX512-BF16 here: skipped");
             return;
         }
         let mlp = Mlp::new(vec![48, 256, 128, 12], Activation::Elu);

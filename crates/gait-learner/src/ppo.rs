@@ -76,9 +76,9 @@ pub struct PpoConfig {
     /// mini-batch now and then than on a few rows of each.
     pub symmetry_share: f64,
     /// The update's and the rollout's matrix products: `f32`, or `bf16`
-    /// (bf16 inputs, f32 accumulation on AMX, as PyTorch's autocast; f32
-    /// weights, Adam and everything else) where the CPU has AMX-BF16, f32
-    /// where it has not ([`Ppo::precision`] says which ran). Evaluation,
+    /// (bf16 inputs, f32 accumulation on AMX or AVX512-BF16, as PyTorch's
+    /// autocast; f32 weights, Adam and everything else) where the CPU has
+    /// either, f32 where it has neither ([`Ppo::precision`] says which ran). Evaluation,
     /// play and export always run f32.
     pub precision: Precision,
 }
@@ -575,7 +575,7 @@ impl Ppo {
             cfg.threads
         };
         let precision = match cfg.precision {
-            Precision::Bf16 if !crate::bf16::amx_available() => Precision::F32,
+            Precision::Bf16 if !crate::bf16::available() => Precision::F32,
             p => p,
         };
         Self {

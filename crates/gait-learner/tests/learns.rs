@@ -46,14 +46,14 @@ fn ppo_drives_point_masses_to_the_goal() {
     );
 }
 
-/// Mixed precision (bf16 products on AMX) learns the task as well as f32:
+/// Mixed precision (bf16 products on AMX or AVX512-BF16) learns the task as well as f32:
 /// the same 40 iterations from the same seed end within 1.0 of each
 /// other's mean return, and both below −10 (the f32 run's figure, a
 /// tolerance of about 15 % of the 20 they gain).
 #[test]
 fn bf16_learns_the_point_masses_as_well_as_f32() {
-    if !gait_learner::bf16::amx_available() {
-        eprintln!("no AMX-BF16 here: skipped");
+    if !gait_learner::bf16::available() {
+        eprintln!("neither AMX-BF16 nor AVX512-BF16 here: skipped");
         return;
     }
     let n = 1024;

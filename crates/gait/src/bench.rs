@@ -717,7 +717,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
 struct LearnRow {
     network: String,
     threads: usize,
-    /// gait's matrix products: `f32` or `bf16` (AMX, f32 accumulation).
+    /// gait's matrix products: `f32` or `bf16` (AMX or AVX512-BF16, f32 accumulation).
     precision: &'static str,
     samples: usize,
     epochs: usize,
@@ -737,7 +737,7 @@ struct LearnRow {
     gflop_per_s: f64,
     torch_gflop_per_s: Option<f64>,
     /// `gflop_per_s` over the peak of `threads` cores in this row's
-    /// precision (f32 FMA units, or AMX tiles for bf16).
+    /// precision (f32 FMA units; for bf16 the unit it runs on).
     peak_fraction: Option<f64>,
 }
 
@@ -757,8 +757,12 @@ pub struct CpuPeak {
     pub ghz: Option<f64>,
     /// f32 flops per cycle: 2 FMA ports × lanes × 2 (AVX-512: 64; AVX2: 32).
     pub f32_flop_per_cycle: f64,
-    /// bf16 flops per cycle with AMX tiles (1024), when present.
-    pub amx_bf16_flop_per_cycle: Option<f64>,
+    /// bf16 flops per cycle of the unit gait's bf16 products run on: AMX
+    /// tiles (1024), else AVX512-BF16 (2 ports × 16 lanes × 2 products ×
+    /// 2: 128), when present.
+    pub bf16_flop_per_cycle: Option<f64>,
+    /// That unit's name.
+    pub bf16_unit: Option<&'static str>,
     /// Whether the CPU multiplies bf16 itself (AVX512-BF16 or AMX-BF16);
     /// elsewhere libraries emulate it, far slower than f32.
     pub native_bf16: bool,
@@ -789,7 +793,20 @@ impl CpuPeak {
         Self {
             ghz,
             f32_flop_per_cycle,
-            amx_bf16_flop_per_cycle: has("amx_bf16").then_some(1024.0),
+            bf16_flop_per_cycle: if has("amx_bf16") {
+                Some(1024.0)
+            } else if has("avx512_bf16") {
+                Some(128.0)
+            } else {
+                None
+            },
+            bf16_unit: if has("amx_bf16") {
+                Some("AMX-BF16")
+            } else if has("avx512_bf16") {
+                Some("AVX512-BF16")
+            } else {
+                None
+            },
             native_bf16: has("amx_bf16") || has("avx512_bf16"),
         }
     }
@@ -797,9 +814,9 @@ impl CpuPeak {
     pub fn f32_gflops(&self) -> Option<f64> {
         self.ghz.map(|g| g * self.f32_flop_per_cycle)
     }
-    /// bf16 GFLOP/s of one core's AMX tiles.
-    pub fn amx_gflops(&self) -> Option<f64> {
-        Some(self.ghz? * self.amx_bf16_flop_per_cycle?)
+    /// bf16 GFLOP/s of one core's bf16 unit.
+    pub fn bf16_gflops(&self) -> Option<f64> {
+        Some(self.ghz? * self.bf16_flop_per_cycle?)
     }
     pub fn describe(&self) -> String {
         match self.ghz {
@@ -814,8 +831,8 @@ impl CpuPeak {
                     s.push_str(": AVX-512, 2 FMA ports");
                 }
                 s.push(')');
-                if let Some(b) = self.amx_bf16_flop_per_cycle {
-                    s.push_str(&format!("; AMX-BF16 peak {:.0} GFLOP/s per core", g * b));
+                if let (Some(b), Some(unit)) = (self.bf16_flop_per_cycle, self.bf16_unit) {
+                    s.push_str(&format!("; {unit} peak {:.0} GFLOP/s per core", g * b));
                 }
                 s
             }
@@ -852,7 +869,7 @@ fn run_torch(args: &[String]) -> std::result::Result<serde_json::Value, String> 
 
 /// The learner's PPO iteration and rollout inference against PyTorch's
 /// (f32, and bf16 autocast), for two networks at 1 and 2 threads, in f32
-/// and, where the CPU has AMX, in bf16: one learning iteration of the seed's
+/// and, where the CPU has AMX or AVX512-BF16, in bf16: one learning iteration of the seed's
 /// PPO settings (or, with `quick`, one 51,200-sample mini-batch step) on
 /// synthetic rollouts of 48 observations and 12 actions.
 pub fn learn(quick: bool, json: bool) -> Result<String> {
@@ -868,7 +885,7 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
     // With `quick` one epoch of 4 mini-batches is timed and a single
     // mini-batch's share reported.
     let per = if quick { minibatches as f64 } else { 1.0 };
-    let precisions: Vec<Precision> = if gait_learner::bf16::amx_available() {
+    let precisions: Vec<Precision> = if gait_learner::bf16::available() {
         vec![Precision::F32, Precision::Bf16]
     } else {
         vec![Precision::F32]
@@ -932,7 +949,7 @@ pub fn learn(quick: bool, json: bool) -> Result<String> {
                 let gflop = 6.0 * (weights * row_samples * epochs) as f64 / 1e9;
                 let peak = match precision {
                     Precision::F32 => cpu.f32_gflops(),
-                    Precision::Bf16 => cpu.amx_gflops(),
+                    Precision::Bf16 => cpu.bf16_gflops(),
                 };
                 rows.push(LearnRow {
                     network: name.to_string(),
@@ -1077,7 +1094,7 @@ fn learn_table(report: &LearnReport) -> Result<String> {
     writeln!(
         s,
         "GFLOP/s: the matrix products' flops (6 per weight per sample per epoch) over the time; \
-         % peak: of the threads' cores in the row's precision (f32: FMA units; bf16: AMX tiles); \
+         % peak: of the threads' cores in the row's precision (f32: FMA units; bf16: its unit, AMX or AVX512-BF16); \
          × torch, × bf16: PyTorch's time in f32 and under bf16 autocast over gait's"
     )?;
     if let Some(why) = &report.torch_not_measured {
@@ -1132,9 +1149,9 @@ pub fn train(
     let model = gait_model::builtin::go2();
     let mut rows: Vec<TrainRow> = Vec::new();
     use gait_learner::nn::Precision;
-    // Each preset as it is (f32), and with bf16 products where AMX is.
+    // Each preset as it is (f32), and with bf16 products where AMX or AVX512-BF16 is.
     let mut precisions = vec![Precision::F32];
-    if gait_learner::bf16::amx_available() {
+    if gait_learner::bf16::available() {
         precisions.push(Precision::Bf16);
     }
     // Every name checked before any is timed.
@@ -1253,7 +1270,7 @@ pub fn train(
     writeln!(
         s,
         "scaling: steps/s over the preset's (in the same precision) at {} thread(s), the rollout and the learner \
-         both on the threads given; prec: the learner's matrix products (bf16: on AMX, f32 accumulation).",
+         both on the threads given; prec: the learner's matrix products (bf16: on AMX or AVX512-BF16, f32 accumulation).",
         threads.first().copied().unwrap_or(1)
     )?;
     writeln!(
@@ -1293,7 +1310,8 @@ mod tests {
         let cpu = CpuPeak {
             ghz: Some(2.6),
             f32_flop_per_cycle: 64.0,
-            amx_bf16_flop_per_cycle: Some(1024.0),
+            bf16_flop_per_cycle: Some(1024.0),
+            bf16_unit: Some("AMX-BF16"),
             native_bf16: true,
         };
         assert!((cpu.f32_gflops().unwrap() - 166.4).abs() < 1e-9);

@@ -974,7 +974,7 @@ impl Trainer {
         }
         if ppo.precision() != cfg.ppo.precision {
             tracing::warn!(
-                "ppo.precision = {:?}, but this CPU has no AMX-BF16: the learner runs {:?}",
+                "ppo.precision = {:?}, but this CPU has neither AMX-BF16 nor AVX512-BF16: the learner runs {:?}",
                 cfg.ppo.precision,
                 ppo.precision()
             );
