@@ -21,6 +21,10 @@ function check(ok, what) {
 }
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+// A wait for something the simulation does (a key's effect, a push): generous,
+// because on a loaded machine (CI beside a training run) the viewer steps its
+// robots slower than real time; a 5 s wait once timed out there on a push.
+const SIM_WAIT = { timeout: 30000 };
 
 async function startGait(extra = []) {
   const child = spawn(gaitBin, ["play", "--port", "0", ...extra], { stdio: ["ignore", "pipe", "inherit"] });
@@ -125,18 +129,18 @@ try {
     p.some((x, k) => Math.abs(x - before.envs[0].bodies[b][k]) > 1e-4),
   );
   check(moved, "the robot's poses changed between frames");
-  await page.waitForFunction(() => window.gait.frame.envs[0].command[0] === 0, null, { timeout: 5000 });
+  await page.waitForFunction(() => window.gait.frame.envs[0].command[0] === 0, null, SIM_WAIT);
   console.log("ok: releasing W returned the command to 0");
 
   // J: the jump state machine leaves idle.
   await page.keyboard.press("KeyJ");
-  await page.waitForFunction(() => window.gait.frame.envs[0].jump !== "idle", null, { timeout: 5000 });
+  await page.waitForFunction(() => window.gait.frame.envs[0].jump !== "idle", null, SIM_WAIT);
   check(true, `J started a jump (${(await state()).envs[0].jump})`);
 
   // P: a sideways push moves the base.
   const y0 = (await state()).envs[0].actual[1];
   await page.keyboard.press("KeyP");
-  await page.waitForFunction((v) => Math.abs(window.gait.frame.envs[0].actual[1] - v) > 0.3, y0, { timeout: 5000 });
+  await page.waitForFunction((v) => Math.abs(window.gait.frame.envs[0].actual[1] - v) > 0.3, y0, SIM_WAIT);
   check(true, "P pushed the robot sideways");
 
   // Malformed messages are rejected; the page keeps working.
@@ -148,7 +152,7 @@ try {
     s.send(JSON.stringify({ type: "command", vx: "fast", vy: 0, wz: 0 }));
     s.send("x".repeat(10000));
   });
-  await page.waitForFunction((d) => window.gait.frame.dropped >= d + 4, dropped0, { timeout: 5000 });
+  await page.waitForFunction((d) => window.gait.frame.dropped >= d + 4, dropped0, SIM_WAIT);
   check((await page.evaluate(() => window.gait.rejected)) >= 4, "the server rejected 4 malformed messages");
   await page.keyboard.down("KeyS");
   await sleep(800);
@@ -202,7 +206,7 @@ try {
         return s && s.filter((_, i) => i % 3 === 2).every((z) => Math.abs(z - low) < 1e-3);
       },
       low,
-      { timeout: 5000 },
+      SIM_WAIT,
     )
     .catch(() => {});
   const on = await state();
@@ -217,7 +221,7 @@ try {
   );
   check(await page.evaluate(() => window.gait.scanVisible), "the scan is shown (?scan=1)");
   await page.keyboard.press("Space");
-  await page.waitForFunction(() => window.gait.frame.paused, null, { timeout: 5000 });
+  await page.waitForFunction(() => window.gait.frame.paused, null, SIM_WAIT);
   await sleep(400);
   const withScan = await page.screenshot();
   await page.keyboard.press("KeyG");
@@ -227,12 +231,12 @@ try {
   const scanStats = await pixels(page, [withScan, withoutScan]);
   check(scanStats.differ > 0.001, `the scan points show: ${(scanStats.differ * 100).toFixed(2)} % of pixels differ`);
   await page.keyboard.press("Space");
-  await page.waitForFunction(() => !window.gait.frame.paused, null, { timeout: 5000 });
+  await page.waitForFunction(() => !window.gait.frame.paused, null, SIM_WAIT);
 
   // Teleoperation on terrain: W walks the robot off its platform.
   const x0 = (await state()).envs[0].bodies[0][0];
   await page.keyboard.down("KeyW");
-  await page.waitForFunction((x) => window.gait.frame.envs[0].bodies[0][0] > x + 0.5, x0, { timeout: 15000 });
+  await page.waitForFunction((x) => window.gait.frame.envs[0].bodies[0][0] > x + 0.5, x0, SIM_WAIT);
   const walked = await state();
   await page.keyboard.up("KeyW");
   const dx = walked.envs[0].bodies[0][0] - x0;
