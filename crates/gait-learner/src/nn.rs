@@ -124,9 +124,9 @@ pub enum Precision {
     #[default]
     F32,
     /// bf16 inputs with f32 accumulation on AMX or AVX512-BF16
-    /// ([`crate::bf16`]), where a
-    /// product fills whole tiles (at least 32 rows, 16 columns and 32 of
-    /// the inner dimension); f32 for the small ones (the output layers).
+    /// ([`crate::bf16`]), where a product fills whole tiles (at least 32
+    /// rows, 16 columns and 32 of the inner dimension); f32 for the small
+    /// ones (the output layers).
     Bf16,
 }
 

@@ -78,8 +78,8 @@ pub struct PpoConfig {
     /// The update's and the rollout's matrix products: `f32`, or `bf16`
     /// (bf16 inputs, f32 accumulation on AMX or AVX512-BF16, as PyTorch's
     /// autocast; f32 weights, Adam and everything else) where the CPU has
-    /// either, f32 where it has neither ([`Ppo::precision`] says which ran). Evaluation,
-    /// play and export always run f32.
+    /// either, f32 where it has neither ([`Ppo::precision`] says which
+    /// ran). Evaluation, play and export always run f32.
     pub precision: Precision,
 }
 

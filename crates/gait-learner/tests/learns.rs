@@ -46,9 +46,9 @@ fn ppo_drives_point_masses_to_the_goal() {
     );
 }
 
-/// Mixed precision (bf16 products on AMX or AVX512-BF16) learns the task as well as f32:
-/// the same 40 iterations from the same seed end within 1.0 of each
-/// other's mean return, and both below −10 (the f32 run's figure, a
+/// Mixed precision (bf16 products on AMX or AVX512-BF16) learns the task
+/// as well as f32: the same 40 iterations from the same seed end within 1.0
+/// of each other's mean return, and both below −10 (the f32 run's figure, a
 /// tolerance of about 15 % of the 20 they gain).
 #[test]
 fn bf16_learns_the_point_masses_as_well_as_f32() {

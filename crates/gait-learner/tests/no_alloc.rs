@@ -33,8 +33,8 @@ fn a_rollout_step_allocates_nothing() {
     // be counted against the rollout.
     rayon::broadcast(|_| ());
     let (obs, actions, envs, extra) = (10, 3, 64, 4);
-    // bf16 where AMX or AVX512-BF16 is (its 32 → 16 layer multiplies in bf16, from packs
-    // kept per thread).
+    // bf16 where AMX or AVX512-BF16 is (its 32 → 16 layer multiplies in
+    // bf16, from packs kept per thread).
     let mut precisions = vec![Precision::F32];
     if gait_learner::bf16::available() {
         precisions.push(Precision::Bf16);

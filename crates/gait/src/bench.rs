@@ -757,9 +757,9 @@ pub struct CpuPeak {
     pub ghz: Option<f64>,
     /// f32 flops per cycle: 2 FMA ports × lanes × 2 (AVX-512: 64; AVX2: 32).
     pub f32_flop_per_cycle: f64,
-    /// bf16 flops per cycle of the unit gait's bf16 products run on: AMX
-    /// tiles (1024), else AVX512-BF16 (2 ports × 16 lanes × 2 products ×
-    /// 2: 128), when present.
+    /// bf16 flops per cycle of the unit gait's bf16 products run on
+    /// (`gait_learner::bf16::unit`): AMX tiles (1024), else AVX512-BF16
+    /// (2 ports × 16 lanes × 2 products × 2: 128), when present.
     pub bf16_flop_per_cycle: Option<f64>,
     /// That unit's name.
     pub bf16_unit: Option<&'static str>,
@@ -790,23 +790,19 @@ impl CpuPeak {
         } else {
             8.0
         };
+        // The unit gait's bf16 products run on (AMX needs the OS's tile
+        // permission too, which the flags do not show).
+        use gait_learner::bf16::Unit;
+        let (bf16_flop_per_cycle, bf16_unit) = match gait_learner::bf16::unit() {
+            Some(Unit::Amx) => (Some(1024.0), Some("AMX-BF16")),
+            Some(Unit::Avx512Bf16) => (Some(128.0), Some("AVX512-BF16")),
+            None => (None, None),
+        };
         Self {
             ghz,
             f32_flop_per_cycle,
-            bf16_flop_per_cycle: if has("amx_bf16") {
-                Some(1024.0)
-            } else if has("avx512_bf16") {
-                Some(128.0)
-            } else {
-                None
-            },
-            bf16_unit: if has("amx_bf16") {
-                Some("AMX-BF16")
-            } else if has("avx512_bf16") {
-                Some("AVX512-BF16")
-            } else {
-                None
-            },
+            bf16_flop_per_cycle,
+            bf16_unit,
             native_bf16: has("amx_bf16") || has("avx512_bf16"),
         }
     }
