@@ -8,8 +8,11 @@
 //! plane, or a [`HeightField`] that every world shares (each world's robot
 //! stands on its own part of it).
 //!
-//! On a height field, worlds stand on different cells, so each lane is
-//! collided on its own (in `f64`), and every contact carries its normal:
+//! On a height field, where the ground under a world's robot is level or
+//! lies on one plane (a platform, a tread, a ramp), its geoms take the
+//! plane's code, packed, at that plane. Elsewhere worlds stand on
+//! different cells, so each lane is collided on its own (in `f64`), and
+//! every contact carries its normal:
 //! - a sphere, and each end of a capsule, touches the surface at the point
 //!   nearest its centre (exact on the union of triangles);
 //! - a box's corners and a cylinder's rim points are collided with the
@@ -86,13 +89,13 @@ pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain)
                 .any_positive()
         }
         Terrain::HeightField(field) => {
-            lanes_near_field(geom, body, field, &RobotBounds::none()).near == 0
+            lanes_near_field(geom, body, field, &RobotBounds::<T>::none()).near == 0
         }
     }
 }
 
 /// Which lanes of a geom may touch a height field, and where the ground
-/// under it is level ([`lanes_near_field`]).
+/// under it is level or planar ([`lanes_near_field`]).
 #[derive(Clone, Copy, Debug)]
 pub struct FieldLanes {
     /// Bit i: lane i's bounding sphere may reach the ground.
@@ -103,15 +106,20 @@ pub struct FieldLanes {
     /// Per lane, the level ground's height, or elsewhere an upper bound of
     /// the field under the geom (m).
     pub height: [f64; MAX_LANES],
+    /// Bit i: the ground under lane i's robot lies on a tilted plane (its
+    /// [`RobotBounds`]'s), where the plane's collision is exact too; set
+    /// whether or not the lane is near.
+    pub planar: u32,
 }
 
 impl FieldLanes {
-    /// Every lane near, none known level.
+    /// Every lane near, none known level or planar.
     pub fn all() -> Self {
         Self {
             near: u32::MAX,
             level: 0,
             height: [0.0; MAX_LANES],
+            planar: 0,
         }
     }
 }
@@ -119,31 +127,37 @@ impl FieldLanes {
 /// The lanes where a geom may touch a height field, given the bounds of
 /// the field under each lane's whole robot ([`robot_bounds`]): a geom above
 /// the robot's top is clear without a look at the field under the geom
-/// itself, and where the field under the whole robot is level, so is it
-/// under each geom (its samples are among the robot's), at that height.
+/// itself, and where the field under the whole robot is level or planar,
+/// so is it under each geom (its samples are among the robot's).
 #[inline(always)]
 pub fn lanes_near_field<T: Real>(
     geom: &Geom,
     body: &Xform<T>,
     field: &HeightField,
-    robot: &RobotBounds,
+    robot: &RobotBounds<T>,
 ) -> FieldLanes {
     let centre = body.rot.mul_vec(V3::splat_from(geom.pos)) + body.pos;
-    let mut lanes = FieldLanes {
-        near: 0,
-        level: 0,
-        height: robot.top,
+    // Packed: the lanes where the geom reaches below the robot's top, and
+    // on planar ground those where it reaches the plane (its centre no
+    // further above it, along its normal, than the geom reaches).
+    let bound = T::from_f64(geom.bound);
+    let under_top = lane_bits::<T>(centre.0[2] - bound - robot.top_packed);
+    let near_plane = if robot.planar & under_top != 0 {
+        let above = (centre.0[2] - robot.plane_under(centre)) * robot.normal.0[2];
+        lane_bits::<T>(above - bound)
+    } else {
+        0
     };
-    for i in 0..T::LANES {
+    let mut lanes = FieldLanes {
+        near: under_top & (robot.level | (robot.planar & near_plane)),
+        level: under_top & robot.level,
+        height: robot.top,
+        planar: under_top & robot.planar,
+    };
+    // Elsewhere each lane looks at the field under its geom.
+    let rest = under_top & !robot.level & !robot.planar;
+    for i in (0..T::LANES).filter(|&i| rest & (1 << i) != 0) {
         let bottom = centre.0[2].lane(i).to_f64() - geom.bound;
-        if bottom > robot.top[i] {
-            continue;
-        }
-        if robot.level & (1 << i) != 0 {
-            lanes.near |= 1 << i;
-            lanes.level |= 1 << i;
-            continue;
-        }
         let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
         let (top, low) = field.bounds_near(x, y, geom.bound);
         lanes.height[i] = top;
@@ -157,31 +171,65 @@ pub fn lanes_near_field<T: Real>(
     lanes
 }
 
+/// Bit i: lane i of `x` is at most zero.
+#[inline(always)]
+fn lane_bits<T: Real>(x: T) -> u32 {
+    let mut bits = 0;
+    for i in 0..T::LANES {
+        bits |= u32::from(x.lane(i).to_f64() <= 0.0) << i;
+    }
+    bits
+}
+
 /// Per lane, bounds of the field under a disc of `reach` around a robot's
 /// root body: under every geom of a robot whose geoms all lie within
 /// `reach` of its root ([`reach_from_root`]).
 #[derive(Clone, Copy, Debug)]
-pub struct RobotBounds {
+pub struct RobotBounds<T> {
     /// An upper bound of the field there (m).
     pub top: [f64; MAX_LANES],
+    /// The same, packed.
+    pub top_packed: T,
     /// Bit i: the field under lane i's robot is level, at `top[i]` (on a
     /// platform, a flat tile, flat ground).
     pub level: u32,
+    /// Bit i: the field under lane i's robot, not level, lies on one
+    /// plane (a ramp, a slope): the one below.
+    pub planar: u32,
+    /// Packed, per lane: that plane where planar, else the level one at
+    /// `top`; its upward unit normal, its slope, and its point under the
+    /// root body (near every geom: `f32` keeps its precision there).
+    pub normal: V3<T>,
+    pub slope: [T; 2],
+    pub anchor: V3<T>,
 }
 
-impl RobotBounds {
+impl<T: Real> RobotBounds<T> {
     /// No bound: every geom is looked at on its own.
     pub fn none() -> Self {
         Self {
             top: [f64::INFINITY; MAX_LANES],
+            top_packed: T::from_f64(f64::INFINITY),
             level: 0,
+            planar: 0,
+            normal: V3::splat_from([0.0, 0.0, 1.0]),
+            slope: [T::zero(); 2],
+            anchor: V3::zero(),
         }
+    }
+
+    /// The height of each lane's plane under `p` (m).
+    #[inline(always)]
+    fn plane_under(&self, p: V3<T>) -> T {
+        let a = &self.anchor.0;
+        self.slope[1].mul_add(p.0[1] - a[1], self.slope[0].mul_add(p.0[0] - a[0], a[2]))
     }
 }
 
 /// [`RobotBounds`] of each lane's robot, its root body at `root`.
-pub fn robot_bounds<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> RobotBounds {
+pub fn robot_bounds<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> RobotBounds<T> {
     let mut bounds = RobotBounds::none();
+    bounds.anchor = root.pos;
     for i in 0..T::LANES {
         let (x, y) = (
             root.pos.0[0].lane(i).to_f64(),
@@ -189,9 +237,21 @@ pub fn robot_bounds<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -
         );
         let (top, low) = field.bounds_near(x, y, reach);
         bounds.top[i] = top;
+        bounds.top_packed.set_lane(i, T::Scalar::of(top));
+        let mut z = top;
         if top == low {
             bounds.level |= 1 << i;
+        } else if let Some(plane) = field.planar_near(x, y, reach) {
+            bounds.planar |= 1 << i;
+            for k in 0..3 {
+                bounds.normal.0[k].set_lane(i, T::Scalar::of(plane.normal[k]));
+            }
+            for k in 0..2 {
+                bounds.slope[k].set_lane(i, T::Scalar::of(plane.slope[k]));
+            }
+            z = plane.at(x, y);
         }
+        bounds.anchor.0[2].set_lane(i, T::Scalar::of(z));
     }
     bounds
 }
@@ -289,26 +349,100 @@ pub fn candidates<T: Real>(geom: &Geom, g: &Xform<T>, terrain: &Terrain, out: &m
     match terrain {
         // The ridge slots (after the shape's own) stay as built, inactive:
         // a plane has no ridges.
-        Terrain::Plane { height } => plane_candidates(geom, g, T::from_f64(*height), out),
-        Terrain::HeightField(field) => field_candidates(geom, g, field, &FieldLanes::all(), out),
+        Terrain::Plane { height } => plane_candidates(geom, g, &Level(T::from_f64(*height)), out),
+        Terrain::HeightField(field) => field_candidates(
+            geom,
+            g,
+            field,
+            &FieldLanes::all(),
+            &RobotBounds::none(),
+            out,
+        ),
     }
 }
 
-/// The candidates of `geom` (world pose `g`) against a horizontal plane at
-/// height `h` in each lane, in its own slots.
-fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candidate<T>]) {
+/// The ground's plane under a geom in every lane, for the plane's code
+/// ([`plane_candidates`]): level, or tilted (a slope).
+trait LanePlane<T: Real> {
+    /// A point's signed distance above the plane.
+    fn dist(&self, p: V3<T>) -> T;
+    /// A vector's component along the plane's upward normal.
+    fn along(&self, v: V3<T>) -> T;
+    /// `p` moved `t` down the normal.
+    fn below(&self, p: V3<T>, t: T) -> V3<T>;
+    /// The upward unit normal.
+    fn normal(&self) -> V3<T>;
+}
+
+/// The plane z = h (per lane): distances are heights.
+struct Level<T>(T);
+
+impl<T: Real> LanePlane<T> for Level<T> {
+    #[inline(always)]
+    fn dist(&self, p: V3<T>) -> T {
+        p.0[2] - self.0
+    }
+    #[inline(always)]
+    fn along(&self, v: V3<T>) -> T {
+        v.0[2]
+    }
+    #[inline(always)]
+    fn below(&self, mut p: V3<T>, t: T) -> V3<T> {
+        p.0[2] -= t;
+        p
+    }
+    #[inline(always)]
+    fn normal(&self) -> V3<T> {
+        V3::splat_from([0.0, 0.0, 1.0])
+    }
+}
+
+/// A plane through `anchor` with upward unit `normal` (per lane). The
+/// anchor lies near the geom, so that in `f32` a distance is no less
+/// precise far from the world's origin than on level ground. Where the
+/// normal is +z this gives [`Level`]'s numbers bit for bit.
+struct Tilted<T> {
+    normal: V3<T>,
+    anchor: V3<T>,
+}
+
+impl<T: Real> LanePlane<T> for Tilted<T> {
+    #[inline(always)]
+    fn dist(&self, p: V3<T>) -> T {
+        self.normal.dot(p - self.anchor)
+    }
+    #[inline(always)]
+    fn along(&self, v: V3<T>) -> T {
+        self.normal.dot(v)
+    }
+    #[inline(always)]
+    fn below(&self, p: V3<T>, t: T) -> V3<T> {
+        p - self.normal.scale(t)
+    }
+    #[inline(always)]
+    fn normal(&self) -> V3<T> {
+        self.normal
+    }
+}
+
+/// The candidates of `geom` (world pose `g`) against a plane in each
+/// lane, in its own slots: MuJoCo's plane collisions, in the plane's frame.
+fn plane_candidates<T: Real>(
+    geom: &Geom,
+    g: &Xform<T>,
+    plane: &impl LanePlane<T>,
+    out: &mut [Candidate<T>],
+) {
     let half = T::from_f64(0.5);
-    let z = |p: V3<T>| p.0[2] - h;
-    // The plane's normal is +z: a point's distance is its height, and the
-    // contact point sits dist/2 below the geom's deepest point.
+    let normal = plane.normal();
+    // A point's distance is its height over the plane, and the contact
+    // point sits dist/2 below the geom's deepest point.
     let at = |deepest: V3<T>, dist: T| -> Candidate<T> {
-        let mut pos = deepest;
-        pos.0[2] -= dist * half;
         Candidate {
-            pos,
+            pos: plane.below(deepest, dist * half),
             dist,
             active: dist.negative_mask(),
-            normal: V3::splat_from([0.0, 0.0, 1.0]),
+            normal,
         }
     };
     let axis = |k: usize| V3([g.rot.0[0][k], g.rot.0[1][k], g.rot.0[2][k]]);
@@ -316,15 +450,15 @@ fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candida
         Shape::Sphere { radius } => {
             let r = T::from_f64(radius);
             let c = g.pos;
-            let dist = z(c) - r;
-            out[0] = at(V3([c.0[0], c.0[1], c.0[2] - r]), dist);
+            let dist = plane.dist(c) - r;
+            out[0] = at(plane.below(c, r), dist);
         }
         Shape::Capsule { radius, length } => {
             let r = T::from_f64(radius);
             let a = axis(2).scale(T::from_f64(length * 0.5));
             for (k, end) in [g.pos + a, g.pos - a].into_iter().enumerate() {
-                let dist = z(end) - r;
-                out[k] = at(V3([end.0[0], end.0[1], end.0[2] - r]), dist);
+                let dist = plane.dist(end) - r;
+                out[k] = at(plane.below(end, r), dist);
             }
         }
         Shape::Box { size } => {
@@ -337,11 +471,12 @@ fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candida
                     pos: V3::zero(),
                     dist: T::zero(),
                     active: T::zero(),
-                    normal: V3::splat_from([0.0, 0.0, 1.0]),
+                    normal,
                 };
             }
             let four = T::from_f64(4.0);
             let one = T::from_f64(1.0);
+            let centre = plane.dist(g.pos);
             for corner in 0..8 {
                 let s = |bit: usize, k: usize| {
                     if corner & bit != 0 {
@@ -352,10 +487,11 @@ fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candida
                 };
                 let local = V3::splat_from([s(1, 0), s(2, 1), s(4, 2)]);
                 let c = g.rot.mul_vec(local);
-                let dist = z(g.pos) + c.0[2];
+                let ldist = plane.along(c);
+                let dist = centre + ldist;
                 // Skip the upper half (ldist > 0) and non-penetrating corners.
                 let take = dist.negative_mask()
-                    * c.0[2].negative_mask()
+                    * ldist.negative_mask()
                     * (count - four + half).negative_mask();
                 let cand = at(g.pos + c, dist);
                 // Write into the slot `count` (only lanes that take the corner).
@@ -380,13 +516,12 @@ fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candida
             // Axis pointing towards the plane.
             let mut a = axis(2);
             // flip = −1 where a·n > 0.
-            let flip = one - T::from_f64(2.0) * (-a.0[2]).negative_mask();
+            let flip = one - T::from_f64(2.0) * (-plane.along(a)).negative_mask();
             a = a.scale(flip);
-            let pa = a.0[2];
-            let dist0 = z(g.pos);
+            let pa = plane.along(a);
+            let dist0 = plane.dist(g.pos);
             // vec = pa·a − n, orthogonal to a, scaled to r (fallback: geom x).
-            let mut vec = a.scale(pa);
-            vec.0[2] -= one;
+            let vec = plane.below(a.scale(pa), one);
             let len = vec.dot(vec).sqrt();
             let tiny = (len - T::from_f64(1e-15)).negative_mask();
             let safe = len + tiny; // avoid 0/0; replaced below where tiny
@@ -397,7 +532,7 @@ fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candida
                 T::select(tiny, fallback.0[1], scaled.0[1]),
                 T::select(tiny, fallback.0[2], scaled.0[2]),
             ]);
-            let pv = vec.0[2];
+            let pv = plane.along(vec);
             let big_a = a.scale(hl);
             let pa = pa * hl;
             let d1 = dist0 + pa + pv;
@@ -425,15 +560,16 @@ fn plane_candidates<T: Real>(geom: &Geom, g: &Xform<T>, h: T, out: &mut [Candida
     }
 }
 
-/// [`candidates`] on a height field, for the lanes `lanes` finds near: where
-/// the ground is level, the plane's code for all of them at once; elsewhere
-/// lane by lane, as each world stands on its own cells. Lanes not near get
-/// inactive slots unsearched.
+/// [`candidates`] on a height field, for the lanes `lanes` finds near:
+/// where the ground is level or planar, the plane's code for all of them
+/// at once; elsewhere lane by lane, as each world stands on its own cells.
+/// Lanes not near get inactive slots unsearched.
 pub fn field_candidates<T: Real>(
     geom: &Geom,
     g: &Xform<T>,
     field: &HeightField,
     lanes: &FieldLanes,
+    robot: &RobotBounds<T>,
     out: &mut [Candidate<T>],
 ) {
     let n = slots_of(&geom.shape);
@@ -444,21 +580,24 @@ pub fn field_candidates<T: Real>(
         active: T::zero(),
         normal: V3::zero(),
     };
-    if lanes.near & lanes.level != 0 {
-        // Every lane against the plane at its height: exact where the
-        // ground is level, inactive where the geom is clear of the
-        // field's bound, and rewritten below in the other lanes.
+    // Every lane against a plane: exact where the ground is level or
+    // planar, inactive where the geom is clear of the field's bound (a
+    // level plane there), and rewritten below in the other lanes.
+    if lanes.near & lanes.planar != 0 {
+        plane_candidates(geom, g, &tilted_planes(g, lanes, robot), &mut out[..own]);
+        out[own..n].fill(zero);
+    } else if lanes.near & lanes.level != 0 {
         let mut h = T::zero();
         for (i, &height) in lanes.height.iter().enumerate().take(T::LANES) {
             h.set_lane(i, T::Scalar::of(height));
         }
-        plane_candidates(geom, g, h, &mut out[..own]);
+        plane_candidates(geom, g, &Level(h), &mut out[..own]);
         out[own..n].fill(zero);
     } else {
         out[..n].fill(zero);
     }
     let mut lane_out = [Candidate::<f64>::default(); 4 + RIDGE_SLOTS];
-    let scalar = lanes.near & !lanes.level;
+    let scalar = lanes.near & !lanes.level & !lanes.planar;
     for i in (0..T::LANES).filter(|&i| scalar & (1 << i) != 0) {
         let pose = Xform {
             rot: M3(g.rot.0.map(|row| row.map(|x| x.lane(i).to_f64()))),
@@ -475,6 +614,22 @@ pub fn field_candidates<T: Real>(
             set(&mut slot.active, c.active);
         }
     }
+}
+
+/// Each lane's plane for a geom at `g`: the robot's (tilted where its
+/// ground is planar, else level at its top), anchored under the geom's
+/// centre; level at `lanes.height` where the geom alone found its ground
+/// level.
+fn tilted_planes<T: Real>(g: &Xform<T>, lanes: &FieldLanes, robot: &RobotBounds<T>) -> Tilted<T> {
+    let mut planes = Tilted {
+        normal: robot.normal,
+        anchor: V3([g.pos.0[0], g.pos.0[1], robot.plane_under(g.pos)]),
+    };
+    let own_level = lanes.level & !robot.level;
+    for i in (0..T::LANES).filter(|&i| own_level & (1 << i) != 0) {
+        planes.anchor.0[2].set_lane(i, T::Scalar::of(lanes.height[i]));
+    }
+    planes
 }
 
 /// One world's candidates on a height field: the shape's own, then its

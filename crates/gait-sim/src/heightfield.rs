@@ -57,6 +57,13 @@ pub struct HeightField {
     block_inv: f64,
     /// Whether any sample of a block starts a ridge edge (as `block_top`).
     block_ridged: Vec<bool>,
+    /// Per block, the planar region it belongs to (an index into
+    /// `planes`), or [`NOT_PLANAR`]: its samples, and those of the row
+    /// and column after it (the far corners of its cells), lie on the
+    /// region's plane ([`planar_tol`]): a ramp, a slope, a tread.
+    block_region: Vec<u32>,
+    /// Each planar region's plane.
+    planes: Vec<Plane>,
     /// 1 / spacing: the lookups multiply, as a division costs ten times more.
     inv_spacing: f64,
 }
@@ -64,10 +71,50 @@ pub struct HeightField {
 /// Samples on a side of a block of [`HeightField`]'s `block_top`.
 const BLOCK: usize = 4;
 
+/// A block in no planar region.
+const NOT_PLANAR: u32 = u32::MAX;
+
 /// How far (m) a triangle's far vertex must lie below its neighbour's
 /// plane for their shared edge to be a ridge: stair and obstacle edges and
 /// bumps, not the float rounding of a plane.
 pub const RIDGE_FOLD: f64 = 1e-4;
+
+/// How far (m) a sample at height `h` may lie from a plane and count as
+/// on it: a micrometre, and the few `f32` roundings a plane's heights and
+/// the plane fitted to them carry (12 µm at 12 m). Below [`RIDGE_FOLD`],
+/// so planar ground has no ridges.
+pub fn planar_tol(h: f64) -> f64 {
+    (1e-6 + 8.0 * f64::from(f32::EPSILON) * h.abs()).min(0.5 * RIDGE_FOLD)
+}
+
+/// A plane z = `height` + `slope` · (x, y) in the world frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Plane {
+    /// Its height over the world's origin (m).
+    pub height: f64,
+    /// (∂z/∂x, ∂z/∂y).
+    pub slope: [f64; 2],
+    /// Its upward unit normal (kept: the collision reads it per geom).
+    pub normal: [f64; 3],
+}
+
+impl Plane {
+    pub fn new(height: f64, slope: [f64; 2]) -> Self {
+        let [gx, gy] = slope;
+        let inv = 1.0 / (1.0 + gx * gx + gy * gy).sqrt();
+        Self {
+            height,
+            slope,
+            normal: [-gx * inv, -gy * inv, inv],
+        }
+    }
+
+    /// Its height over (x, y) (m).
+    #[inline]
+    pub fn at(&self, x: f64, y: f64) -> f64 {
+        self.height + self.slope[0] * x + self.slope[1] * y
+    }
+}
 
 /// Where a point falls on the grid: its cell, the position inside it
 /// (0 ≤ u, v ≤ 1 along x and y), and the triangle.
@@ -123,6 +170,8 @@ impl HeightField {
             block_cols: cols.div_ceil(BLOCK),
             block_inv: 1.0 / (spacing * BLOCK as f64),
             block_ridged: Vec::new(),
+            block_region: Vec::new(),
+            planes: Vec::new(),
             inv_spacing: 1.0 / spacing,
         };
         field.ridges = field.find_ridges();
@@ -132,7 +181,93 @@ impl HeightField {
             let (r, c) = (k / cols, k % cols);
             field.block_ridged[(r / BLOCK) * field.block_cols + c / BLOCK] |= flags != 0;
         }
+        (field.block_region, field.planes) = field.find_planar_regions();
         Ok(field)
+    }
+
+    /// The samples of block (br, bc) with the row and column after it:
+    /// rows, then columns (first, last).
+    fn block_samples(&self, br: usize, bc: usize) -> ([usize; 2], [usize; 2]) {
+        let (r0, c0) = (br * BLOCK, bc * BLOCK);
+        let (r1, c1) = (
+            (r0 + BLOCK).min(self.rows - 1),
+            (c0 + BLOCK).min(self.cols - 1),
+        );
+        ([r0, r1], [c0, c1])
+    }
+
+    /// Whether every sample of block (br, bc) (with the row and column
+    /// after it) lies on `plane`.
+    fn block_on(&self, br: usize, bc: usize, plane: &Plane) -> bool {
+        let ([r0, r1], [c0, c1]) = self.block_samples(br, bc);
+        let s = self.spacing;
+        (r0..=r1).all(|r| {
+            (c0..=c1).all(|c| {
+                let h = f64::from(self.heights[r * self.cols + c]);
+                let (x, y) = (self.origin[0] + c as f64 * s, self.origin[1] + r as f64 * s);
+                (h - plane.at(x, y)).abs() <= planar_tol(h)
+            })
+        })
+    }
+
+    /// The planar regions (see `block_region`): from each block not yet
+    /// in one that is planar, the plane through three of its corners,
+    /// grown over the neighbouring blocks that lie on that same plane.
+    /// Each block is checked against its region's first plane, so that
+    /// no tolerance adds up across a region.
+    fn find_planar_regions(&self) -> (Vec<u32>, Vec<Plane>) {
+        let (rows, cols) = (self.block_rows, self.block_cols);
+        let mut region = vec![NOT_PLANAR; rows * cols];
+        let mut planes = Vec::new();
+        let mut tried = vec![false; rows * cols];
+        let mut todo = Vec::new();
+        for start in 0..rows * cols {
+            if tried[start] {
+                continue;
+            }
+            tried[start] = true;
+            let (br, bc) = (start / cols, start % cols);
+            let ([r0, r1], [c0, c1]) = self.block_samples(br, bc);
+            // A block of one row or column (the last, on some grids) has
+            // no cells of its own to span a plane.
+            if r1 == r0 || c1 == c0 {
+                continue;
+            }
+            let (s, h) = (self.spacing, |r: usize, c: usize| {
+                f64::from(self.heights[r * self.cols + c])
+            });
+            let gx = (h(r0, c1) - h(r0, c0)) / ((c1 - c0) as f64 * s);
+            let gy = (h(r1, c0) - h(r0, c0)) / ((r1 - r0) as f64 * s);
+            let (x0, y0) = (
+                self.origin[0] + c0 as f64 * s,
+                self.origin[1] + r0 as f64 * s,
+            );
+            let plane = Plane::new(h(r0, c0) - gx * x0 - gy * y0, [gx, gy]);
+            if !self.block_on(br, bc, &plane) {
+                continue;
+            }
+            let id = planes.len() as u32;
+            planes.push(plane);
+            region[start] = id;
+            todo.push(start);
+            while let Some(k) = todo.pop() {
+                let (br, bc) = (k / cols, k % cols);
+                let next = [
+                    (br > 0).then(|| k - cols),
+                    (br + 1 < rows).then(|| k + cols),
+                    (bc > 0).then(|| k - 1),
+                    (bc + 1 < cols).then(|| k + 1),
+                ];
+                for n in next.into_iter().flatten() {
+                    if region[n] == NOT_PLANAR && self.block_on(n / cols, n % cols, &plane) {
+                        region[n] = id;
+                        tried[n] = true;
+                        todo.push(n);
+                    }
+                }
+            }
+        }
+        (region, planes)
     }
 
     /// Each block's highest and lowest sample (see `block_top`).
@@ -527,11 +662,47 @@ impl HeightField {
                 .iter()
                 .zip(&self.block_low[row][cols.clone()])
             {
-                top = top.max(t);
-                low = low.min(l);
+                // Comparisons, not `f32::max`, as in `sample_bounds`.
+                top = if t > top { t } else { top };
+                low = if l < low { l } else { low };
             }
         }
         (f64::from(top), f64::from(low))
+    }
+
+    /// The plane the surface under a disc of `radius` around (x, y) lies
+    /// on, if it lies on one (every sample of the cells under it within
+    /// [`planar_tol`] of it, inside the grid): there a plane's collision
+    /// is exact. As [`HeightField::bounds_near`], it looks at the blocks
+    /// under the disc, so it may miss a plane that only the disc's own
+    /// cells lie on, and one that two planar regions share.
+    pub fn planar_near(&self, x: f64, y: f64, radius: f64) -> Option<Plane> {
+        let reach = radius + self.spacing;
+        let [x1, y1] = self.extent();
+        // Beyond the grid the surface keeps its edge's height, not the plane.
+        let inside = x - reach >= self.origin[0]
+            && x + reach <= x1
+            && y - reach >= self.origin[1]
+            && y + reach <= y1;
+        if !inside {
+            return None;
+        }
+        let inv = self.block_inv;
+        let span = |p: f64, o: f64, n: usize| {
+            let at = |p: f64| (((p - o) * inv).max(0.0) as usize).min(n - 1);
+            at(p - reach)..=at(p + reach)
+        };
+        let cols = span(x, self.origin[0], self.block_cols);
+        let mut found = NOT_PLANAR;
+        for br in span(y, self.origin[1], self.block_rows) {
+            for &id in &self.block_region[br * self.block_cols..][cols.clone()] {
+                if id == NOT_PLANAR || (found != NOT_PLANAR && id != found) {
+                    return None;
+                }
+                found = id;
+            }
+        }
+        self.planes.get(found as usize).copied()
     }
 }
 
@@ -612,6 +783,56 @@ mod tests {
             }
         }
         HeightField::new(rows, cols, s, o, h).unwrap()
+    }
+
+    #[test]
+    fn a_plane_is_found_where_every_sample_lies_on_it_and_only_there() {
+        // z = 0.5 + 0.3 x − 0.2 y on 41 × 41 samples 0.1 m apart from (−2, −2).
+        let (n, s, o) = (41, 0.1, [-2.0, -2.0]);
+        let z = |x: f64, y: f64| 0.5 + 0.3 * x - 0.2 * y;
+        let heights = |bump: f32| {
+            (0..n * n)
+                .map(|k| {
+                    let (r, c) = (k / n, k % n);
+                    let h = z(o[0] + s * c as f64, o[1] + s * r as f64) as f32;
+                    // One sample (x = 1, y = 1) lifted by `bump`.
+                    if (r, c) == (30, 30) {
+                        h + bump
+                    } else {
+                        h
+                    }
+                })
+                .collect::<Vec<f32>>()
+        };
+        let field = HeightField::new(n, n, s, o, heights(0.0)).unwrap();
+        let p = field.planar_near(-0.3, 0.4, 0.5).expect("planar");
+        assert!((p.slope[0] - 0.3).abs() < 1e-6 && (p.slope[1] + 0.2).abs() < 1e-6);
+        assert!((p.at(-0.3, 0.4) - z(-0.3, 0.4)).abs() < 1e-6);
+        let [nx, ny, nz] = p.normal;
+        let l = (1.0f64 + 0.09 + 0.04).sqrt();
+        assert!(
+            (nx + 0.3 / l).abs() < 1e-6
+                && (ny - 0.2 / l).abs() < 1e-6
+                && (nz - 1.0 / l).abs() < 1e-6
+        );
+        // Within reach (and a sample) of the grid's edge, where the surface
+        // stops following the plane: none.
+        assert!(field.planar_near(-1.55, 0.0, 0.4).is_none());
+        assert!(field.planar_near(-1.45, 0.0, 0.4).is_some());
+        assert!(field.planar_near(0.0, 1.55, 0.4).is_none());
+        // A sample 0.1 mm off the plane (a bump that is not a ridge yet):
+        // none over it, the plane away from it.
+        let bumped = HeightField::new(n, n, s, o, heights(1e-4)).unwrap();
+        assert!(bumped.planar_near(0.8, 0.8, 0.3).is_none());
+        assert!(bumped.planar_near(-1.0, -1.0, 0.3).is_some());
+        // A fold: two planes meeting along x = 0.
+        let folded: Vec<f32> = (0..n * n)
+            .map(|k| (0.2 * (o[0] + s * (k % n) as f64).abs()) as f32)
+            .collect();
+        let folded = HeightField::new(n, n, s, o, folded).unwrap();
+        assert!(folded.planar_near(0.05, 0.0, 0.3).is_none());
+        let right = folded.planar_near(1.0, 0.0, 0.3).expect("x > 0 is planar");
+        assert!((right.slope[0] - 0.2).abs() < 1e-6 && right.slope[1].abs() < 1e-6);
     }
 
     #[test]

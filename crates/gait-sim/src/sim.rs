@@ -1230,7 +1230,7 @@ fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
                     continue;
                 }
                 let pose = collision::geom_pose(g, body);
-                collision::field_candidates(g, &pose, field, &lanes, out);
+                collision::field_candidates(g, &pose, field, &lanes, &robot, out);
             }
             Terrain::Plane { .. } => {
                 if collision::clear_of_ground(g, body, &c.terrain) {

@@ -242,3 +242,138 @@ fn every_geom_stays_within_its_reach_from_the_root() {
     }
     assert!(farthest > 0.85 * reach, "{farthest} of {reach}");
 }
+
+/// On a planar slope every geom takes the plane's packed code, with the
+/// slope's normal, in `f32`: it finds the contacts the per-world search
+/// finds in `f64` (nearest points for spheres and capsule ends, tangent
+/// planes under box corners and cylinder centres), in every shape and in
+/// poses from clear to sunk.
+#[test]
+fn on_a_planar_slope_the_packed_plane_finds_what_the_search_finds() {
+    use gait_sim::collision::{field_candidates, lanes_near_field, robot_bounds};
+    use gait_sim::heightfield::HeightField;
+    use gait_sim::{F32x8, Real};
+    use std::sync::Arc;
+    // z = 0.3 + tan 15° x − 0.1 y, 6 m square, far from the world's origin.
+    let (n, s, o) = (61, 0.1, [40.0, -23.0]);
+    let (gx, gy) = (15f64.to_radians().tan(), -0.1);
+    let z = |x: f64, y: f64| 0.3 + gx * x + gy * y;
+    let heights = (0..n * n)
+        .map(|k| z(o[0] + s * (k % n) as f64, o[1] + s * (k / n) as f64) as f32)
+        .collect();
+    let field = Arc::new(HeightField::new(n, n, s, o, heights).unwrap());
+    let terrain = Terrain::HeightField(field.clone());
+    let normal = DVec3::new(-gx, -gy, 1.0).normalize();
+    let shapes = [
+        Shape::Sphere { radius: 0.05 },
+        Shape::Capsule {
+            radius: 0.03,
+            length: 0.2,
+        },
+        Shape::Box {
+            size: DVec3::new(0.3, 0.1, 0.05),
+        },
+        Shape::Cylinder {
+            radius: 0.04,
+            length: 0.1,
+        },
+    ];
+    // A small LCG: poses the same on every run.
+    let mut state = 12345u64;
+    let mut uniform = move |lo: f64, hi: f64| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let (mut compared, mut active) = (0, 0);
+    for shape in shapes {
+        let g = geom(shape);
+        for _round in 0..20 {
+            let mut body = Xform::<F32x8> {
+                rot: M3::splat_from([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+                pos: V3::zero(),
+            };
+            let mut poses = Vec::new();
+            for i in 0..F32x8::LANES {
+                let (x, y) = (o[0] + uniform(1.5, 4.5), o[1] + uniform(1.5, 4.5));
+                // From clear of the slope to sunk by half the bound, along its normal.
+                let height = uniform(-0.5, 1.2) * g.bound;
+                let rot = DMat3::from_euler(
+                    glam::EulerRot::ZYX,
+                    uniform(-3.1, 3.1),
+                    uniform(-1.5, 1.5),
+                    uniform(-3.1, 3.1),
+                );
+                let p = DVec3::new(x, y, z(x, y)) + normal * height;
+                // Through f32 first, so that both paths see the same pose.
+                let f = |v: f64| v as f32 as f64;
+                let rot = DMat3::from_cols_array(&rot.to_cols_array().map(f));
+                let p = DVec3::new(f(p.x), f(p.y), f(p.z));
+                for (k, v) in p.to_array().into_iter().enumerate() {
+                    body.pos.0[k].set_lane(i, v as f32);
+                }
+                for r in 0..3 {
+                    for c in 0..3 {
+                        body.rot.0[r][c].set_lane(i, rot.col(c)[r] as f32);
+                    }
+                }
+                poses.push(Xform {
+                    rot: M3([0, 1, 2].map(|r| [0, 1, 2].map(|c| rot.col(c)[r]))),
+                    pos: V3(p.to_array()),
+                });
+            }
+            let robot = robot_bounds(&field, &body, 0.5);
+            assert_eq!(robot.planar, 0xff, "the slope is planar under every robot");
+            let lanes = lanes_near_field(&g, &body, &field, &robot);
+            assert_eq!(lanes.planar, 0xff, "every lane is planar");
+            let slots = slots_of(&shape);
+            let mut packed = vec![Candidate::<F32x8>::default(); slots];
+            field_candidates(
+                &g,
+                &geom_pose(&g, &body),
+                &field,
+                &lanes,
+                &robot,
+                &mut packed,
+            );
+            for (i, pose) in poses.iter().enumerate() {
+                let mut exact = vec![Candidate::<f64>::default(); slots];
+                candidates(&g, pose, &terrain, &mut exact);
+                for (k, (p, e)) in packed.iter().zip(&exact).enumerate() {
+                    let dist = f64::from(p.dist.lane(i));
+                    compared += 1;
+                    // A point within float rounding of the surface may fall either way.
+                    if e.dist.abs() < 1e-5 {
+                        continue;
+                    }
+                    let what = format!("{shape:?}, lane {i}, slot {k}: {e:?}, packed {dist}");
+                    assert_eq!(f64::from(p.active.lane(i)), e.active, "{what}");
+                    if e.active == 0.0 {
+                        continue;
+                    }
+                    active += 1;
+                    // The search's normal is a triangle's, whose 0.1 m
+                    // sides carry its heights' f32 rounding at 14 m (a
+                    // micrometre): slopes off by 1e-5, and the depth of a
+                    // box corner 7 cm in by a micrometre or two; the
+                    // plane's is fitted over 0.4 m.
+                    assert!((dist - e.dist).abs() < 1e-5, "{what}: dist {dist}");
+                    for c in 0..3 {
+                        let (pos, nor) = (p.pos.0[c].lane(i), p.normal.0[c].lane(i));
+                        assert!((f64::from(pos) - e.pos.0[c]).abs() < 2e-5, "{what}: pos");
+                        assert!(
+                            (f64::from(nor) - e.normal.0[c]).abs() < 5e-5,
+                            "{what}: normal"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    // Most slots were compared, and a good share of them touch.
+    assert!(
+        compared > 1000 && active > 200,
+        "{compared} compared, {active} active"
+    );
+}

@@ -294,6 +294,36 @@ struct HeightFieldCost {
     rounds: Vec<FieldRound>,
     /// Collision's share of the substep on the field.
     collision_share: f64,
+    /// Where the time goes on each ground (one timed run each).
+    plane: GroundStages,
+    field: GroundStages,
+    slope: GroundStages,
+}
+
+/// What a ground costs in the collision, and beyond it: the contacts to
+/// solve (a robot on a slope might have more than on the plane).
+#[derive(Serialize)]
+struct GroundStages {
+    collision_us: f64,
+    /// The constraint rows and their solve.
+    constraint_us: f64,
+    /// The mean number of contacts a world has.
+    contacts: f64,
+}
+
+fn ground_stages(model: &Model, config: &SimConfig) -> Result<GroundStages> {
+    let (rows, contacts) = stage_times_and_contacts(model, config, 4096)?;
+    let us = |stages: &[&str]| -> f64 {
+        rows.iter()
+            .filter(|r| stages.contains(&r.stage))
+            .map(|r| r.us_per_world_substep)
+            .sum()
+    };
+    Ok(GroundStages {
+        collision_us: us(&["collision"]),
+        constraint_us: us(&["constraint rows", "constraint solve"]),
+        contacts,
+    })
 }
 
 #[derive(Serialize)]
@@ -406,13 +436,25 @@ fn bench_sim_one<T: Real<Scalar = f32>>(
 /// Where a substep's time goes: each stage's core time per world-substep
 /// (µs; medians over 15 timed steps on one thread, after 5 untimed).
 fn stage_times(model: &Model, config: &SimConfig, worlds: usize) -> Result<Vec<StageRow>> {
+    Ok(stage_times_and_contacts(model, config, worlds)?.0)
+}
+
+/// [`stage_times`], and the mean number of contacts a world has after
+/// each timed step.
+fn stage_times_and_contacts(
+    model: &Model,
+    config: &SimConfig,
+    worlds: usize,
+) -> Result<(Vec<StageRow>, f64)> {
     let (mut sim, target_sets) = bench_worlds::<TrainPack>(model, config, worlds, 1)?;
     let mut samples: Vec<[f64; gait_sim::STAGES.len()]> = Vec::new();
+    let mut contacts = 0usize;
     for n in 0..20 {
         sim.set_all_targets(&target_sets[n % target_sets.len()]);
         let t = sim.step_timed();
         if n >= 5 {
             samples.push(t);
+            contacts += (0..worlds).map(|w| sim.contact_count(w)).sum::<usize>();
         }
     }
     let per = 1e6 / (worlds * config.substeps) as f64;
@@ -423,7 +465,7 @@ fn stage_times(model: &Model, config: &SimConfig, worlds: usize) -> Result<Vec<S
         })
         .collect();
     let total: f64 = medians.iter().sum();
-    Ok(gait_sim::STAGES
+    let rows = gait_sim::STAGES
         .iter()
         .zip(medians)
         .map(|(name, us)| StageRow {
@@ -431,7 +473,8 @@ fn stage_times(model: &Model, config: &SimConfig, worlds: usize) -> Result<Vec<S
             us_per_world_substep: us,
             share: us / total,
         })
-        .collect())
+        .collect();
+    Ok((rows, contacts as f64 / (samples.len() * worlds) as f64))
 }
 
 #[derive(Serialize)]
@@ -444,8 +487,9 @@ struct StageRow {
 /// The same 4096 worlds on height fields against the plane: what the
 /// field's collision costs. On a flat field (the contacts the plane's, and
 /// its level ground taking the plane's code), and on a 10° slope (planar,
-/// not level: every contact found lane by lane on its triangles). In
-/// alternating rounds, as against MuJoCo: the machine's speed drifts.
+/// not level: the plane's code with the slope's normal). In alternating
+/// rounds, as against MuJoCo: the machine's speed drifts. Then each
+/// ground's collision and constraint stages and its contacts.
 fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCost> {
     use gait_sim::collision::Terrain;
     use gait_sim::heightfield::HeightField;
@@ -492,6 +536,9 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
             .find(|r| r.stage == "collision")
             .map(|r| r.share)
             .unwrap_or(f64::NAN),
+        plane: ground_stages(model, config)?,
+        field: ground_stages(model, &on_flat)?,
+        slope: ground_stages(model, &on_slope)?,
         rounds,
     })
 }
@@ -616,6 +663,17 @@ fn sim_table(report: &SimReport) -> Result<String> {
         100.0 * h.collision_share,
         100.0 * (h.slope_ratio - 1.0)
     )?;
+    for (name, g) in [
+        ("plane", &h.plane),
+        ("flat field", &h.field),
+        ("10° slope", &h.slope),
+    ] {
+        writeln!(
+            s,
+            "  {name:<12} collision {:.3} µs, constraint rows and solve {:.3} µs, {:.1} contacts a world",
+            g.collision_us, g.constraint_us, g.contacts
+        )?;
+    }
     match (&report.mujoco, &report.mujoco_not_measured) {
         (Some(m), _) => {
             writeln!(
