@@ -176,7 +176,7 @@ pub fn lanes_near_field<T: Real>(
 fn lane_bits<T: Real>(x: T) -> u32 {
     let mut bits = 0;
     for i in 0..T::LANES {
-        bits |= u32::from(x.lane(i).to_f64() <= 0.0) << i;
+        bits |= u32::from(x.lane(i) <= T::Scalar::ZERO) << i;
     }
     bits
 }
@@ -229,31 +229,107 @@ impl<T: Real> RobotBounds<T> {
 /// [`RobotBounds`] of each lane's robot, its root body at `root`.
 pub fn robot_bounds<T: Real>(field: &HeightField, root: &Xform<T>, reach: f64) -> RobotBounds<T> {
     let mut bounds = RobotBounds::none();
-    bounds.anchor = root.pos;
     for i in 0..T::LANES {
-        let (x, y) = (
-            root.pos.0[0].lane(i).to_f64(),
-            root.pos.0[1].lane(i).to_f64(),
-        );
-        let (top, low) = field.bounds_near(x, y, reach);
-        bounds.top[i] = top;
-        bounds.top_packed.set_lane(i, T::Scalar::of(top));
-        let mut z = top;
-        if top == low {
-            bounds.level |= 1 << i;
-        } else if let Some(plane) = field.planar_near(x, y, reach) {
-            bounds.planar |= 1 << i;
-            for k in 0..3 {
-                bounds.normal.0[k].set_lane(i, T::Scalar::of(plane.normal[k]));
-            }
-            for k in 0..2 {
-                bounds.slope[k].set_lane(i, T::Scalar::of(plane.slope[k]));
-            }
-            z = plane.at(x, y);
-        }
-        bounds.anchor.0[2].set_lane(i, T::Scalar::of(z));
+        let at = [0, 1].map(|k| root.pos.0[k].lane(i).to_f64());
+        set_robot_bounds(&mut bounds, i, field, at, reach);
     }
     bounds
+}
+
+/// Lane i of [`RobotBounds`], its root at (x, y) = `at`.
+fn set_robot_bounds<T: Real>(
+    bounds: &mut RobotBounds<T>,
+    i: usize,
+    field: &HeightField,
+    at: [f64; 2],
+    reach: f64,
+) {
+    let [x, y] = at;
+    let (top, low, plane) = if reach > field.spacing() {
+        field.bounds_and_plane_near(x, y, reach)
+    } else {
+        let (top, low) = field.bounds_near(x, y, reach);
+        (top, low, field.planar_near(x, y, reach))
+    };
+    let bit = 1 << i;
+    bounds.top[i] = top;
+    bounds.top_packed.set_lane(i, T::Scalar::of(top));
+    bounds.level &= !bit;
+    bounds.planar &= !bit;
+    let (mut normal, mut slope, mut z) = ([0.0, 0.0, 1.0], [0.0; 2], top);
+    if top == low {
+        bounds.level |= bit;
+    } else if let Some(plane) = plane {
+        bounds.planar |= bit;
+        (normal, slope, z) = (plane.normal, plane.slope, plane.at(x, y));
+    }
+    for k in 0..3 {
+        bounds.normal.0[k].set_lane(i, T::Scalar::of(normal[k]));
+    }
+    for k in 0..2 {
+        bounds.slope[k].set_lane(i, T::Scalar::of(slope[k]));
+        bounds.anchor.0[k].set_lane(i, T::Scalar::of(at[k]));
+    }
+    bounds.anchor.0[2].set_lane(i, T::Scalar::of(z));
+}
+
+/// How far (m) a robot's root may move before its [`GroundCache`] looks
+/// at the field again.
+pub const GROUND_SLACK: f64 = 0.1;
+
+/// [`RobotBounds`] kept from substep to substep. Found over a disc
+/// [`GROUND_SLACK`] wider than the robot's reach, each lane's bounds hold
+/// (an upper bound, and level or planar ground, over a disc that holds
+/// the robot's) until its root moves that far from where they were found:
+/// a robot walking at 1 m/s looks at the field every fifth policy step,
+/// not every substep.
+#[derive(Clone, Debug)]
+pub struct GroundCache<T> {
+    bounds: RobotBounds<T>,
+    /// Each lane's root (x, y) where its bounds were found (NaN: nowhere yet).
+    at: [T; 2],
+    /// Lanes looked at so far.
+    lookups: usize,
+}
+
+impl<T: Real> Default for GroundCache<T> {
+    fn default() -> Self {
+        Self {
+            bounds: RobotBounds::none(),
+            at: [T::from_f64(f64::NAN); 2],
+            lookups: 0,
+        }
+    }
+}
+
+impl<T: Real> GroundCache<T> {
+    /// The bounds of each lane's robot, its root body at `root`: found
+    /// again in the lanes whose root has moved [`GROUND_SLACK`] or more.
+    pub fn bounds(&mut self, field: &HeightField, root: &Xform<T>, reach: f64) -> &RobotBounds<T> {
+        let (dx, dy) = (root.pos.0[0] - self.at[0], root.pos.0[1] - self.at[1]);
+        let slack = T::from_f64(GROUND_SLACK * GROUND_SLACK);
+        // NaN (no bounds yet) counts as moved.
+        let stale = !lane_bits::<T>(dx.mul_add(dx, dy * dy) - slack) & lanes_mask::<T>();
+        for i in (0..T::LANES).filter(|&i| stale & (1 << i) != 0) {
+            let at = [0, 1].map(|k| root.pos.0[k].lane(i).to_f64());
+            set_robot_bounds(&mut self.bounds, i, field, at, reach + GROUND_SLACK);
+            self.lookups += 1;
+            for (k, &a) in at.iter().enumerate() {
+                self.at[k].set_lane(i, T::Scalar::of(a));
+            }
+        }
+        &self.bounds
+    }
+
+    /// How many times a lane's bounds were found.
+    pub fn lookups(&self) -> usize {
+        self.lookups
+    }
+}
+
+/// A bit for every lane of `T`.
+fn lanes_mask<T: Real>() -> u32 {
+    u32::MAX >> (32 - T::LANES)
 }
 
 /// How far from the root body's origin any point of any geom can be, in

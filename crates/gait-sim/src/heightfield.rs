@@ -670,6 +670,44 @@ impl HeightField {
         (f64::from(top), f64::from(low))
     }
 
+    /// [`HeightField::bounds_near`] and [`HeightField::planar_near`] of a
+    /// wide disc (beyond a cell's radius) in one pass over its blocks: the
+    /// broad phase's look at the ground under a whole robot.
+    pub fn bounds_and_plane_near(&self, x: f64, y: f64, radius: f64) -> (f64, f64, Option<Plane>) {
+        debug_assert!(radius > self.spacing);
+        let inv = self.block_inv;
+        let reach = radius + self.spacing;
+        let span = |p: f64, o: f64, n: usize| {
+            let at = |p: f64| (((p - o) * inv).max(0.0) as usize).min(n - 1);
+            at(p - reach)..=at(p + reach)
+        };
+        let cols = span(x, self.origin[0], self.block_cols);
+        let (mut top, mut low) = (f32::MIN, f32::MAX);
+        let first = self.block_region
+            [span(y, self.origin[1], self.block_rows).start() * self.block_cols + cols.start()];
+        let mut one_region = first != NOT_PLANAR;
+        for br in span(y, self.origin[1], self.block_rows) {
+            let row = br * self.block_cols..;
+            for ((&t, &l), &id) in self.block_top[row.clone()][cols.clone()]
+                .iter()
+                .zip(&self.block_low[row.clone()][cols.clone()])
+                .zip(&self.block_region[row][cols.clone()])
+            {
+                top = if t > top { t } else { top };
+                low = if l < low { l } else { low };
+                one_region &= id == first;
+            }
+        }
+        let [x1, y1] = self.extent();
+        // Beyond the grid the surface keeps its edge's height, not the plane.
+        let inside = x - reach >= self.origin[0]
+            && x + reach <= x1
+            && y - reach >= self.origin[1]
+            && y + reach <= y1;
+        let plane = (one_region && inside).then(|| self.planes[first as usize]);
+        (f64::from(top), f64::from(low), plane)
+    }
+
     /// The plane the surface under a disc of `radius` around (x, y) lies
     /// on, if it lies on one (every sample of the cells under it within
     /// [`planar_tol`] of it, inside the grid): there a plane's collision
@@ -833,6 +871,23 @@ mod tests {
         assert!(folded.planar_near(0.05, 0.0, 0.3).is_none());
         let right = folded.planar_near(1.0, 0.0, 0.3).expect("x > 0 is planar");
         assert!((right.slope[0] - 0.2).abs() < 1e-6 && right.slope[1].abs() < 1e-6);
+        // The broad phase's one pass finds what the two lookups find.
+        for f in [&field, &bumped, &folded] {
+            for (x, y) in [
+                (-0.3, 0.4),
+                (0.8, 0.8),
+                (0.05, 0.0),
+                (1.0, 0.0),
+                (-1.55, 0.0),
+                (1.2, -1.3),
+            ] {
+                let (top, low) = f.bounds_near(x, y, 0.3);
+                assert_eq!(
+                    f.bounds_and_plane_near(x, y, 0.3),
+                    (top, low, f.planar_near(x, y, 0.3))
+                );
+            }
+        }
     }
 
     #[test]

@@ -295,6 +295,8 @@ struct Pack<T: Real> {
     base_inertia: crate::spatial::BodyInertia<T>,
     /// Contact slots left out by the `max_contacts` cap, summed over substeps.
     dropped: usize,
+    /// On a height field, the ground under each world's robot.
+    ground: collision::GroundCache<T>,
 }
 
 /// N worlds of one robot on the ground.
@@ -967,6 +969,7 @@ impl<T: Real> Pack<T> {
             armature_delta: vec![T::zero(); nj],
             base_inertia: dynamics::body_inertia(&consts.tree, 0),
             dropped: 0,
+            ground: Default::default(),
         }
     }
 }
@@ -1051,6 +1054,7 @@ fn substep<T: Real>(
         armature_delta,
         base_inertia,
         dropped,
+        ground,
     } = pack;
     // Lanes whose new target has taken effect by this substep.
     let switched = (*switch - T::from_f64(index as f64 + 0.5)).negative_mask();
@@ -1077,7 +1081,7 @@ fn substep<T: Real>(
     clock.lap(2);
     smooth_acceleration(c, s);
     clock.lap(3);
-    find_contacts(c, s);
+    find_contacts(c, s, ground);
     clock.lap(4);
     s.rows.n = 0;
     *contacts = contact_rows(c, s, v, mu, body_contact);
@@ -1208,14 +1212,17 @@ fn smooth_acceleration<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
 
 /// Every geom's contact candidates against the ground, and the slots active
 /// in some lane (up to `max_contacts`; the rest are counted as dropped).
-fn find_contacts<T: Real>(c: &Consts<T::Scalar>, s: &mut Scratch<T>) {
+fn find_contacts<T: Real>(
+    c: &Consts<T::Scalar>,
+    s: &mut Scratch<T>,
+    ground: &mut collision::GroundCache<T>,
+) {
     // On a height field, bounds of the ground under each whole robot
-    // first: most geoms are above them, and then clear with one comparison;
-    // and where it is level, so is it under every geom.
+    // first (kept while it stays near where they were found): most geoms
+    // are above them, and then clear with one comparison; and where it is
+    // level or planar, so is it under every geom.
     let robot = match &c.terrain {
-        Terrain::HeightField(field) => {
-            collision::robot_bounds(field, &s.dynamics.world[0], c.geom_reach)
-        }
+        Terrain::HeightField(field) => *ground.bounds(field, &s.dynamics.world[0], c.geom_reach),
         Terrain::Plane { .. } => collision::RobotBounds::none(),
     };
     for g in &c.geoms {

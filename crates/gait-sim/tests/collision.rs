@@ -377,3 +377,74 @@ fn on_a_planar_slope_the_packed_plane_finds_what_the_search_finds() {
         "{compared} compared, {active} active"
     );
 }
+
+/// The ground under a robot is looked at again only once its root has
+/// moved [`GROUND_SLACK`] from where it was last looked at, and what is
+/// kept holds for the robot where it is now: an upper bound of the field
+/// over its reach, and level ground only where the field is level.
+#[test]
+fn the_ground_cache_holds_until_the_robot_moves_its_slack() {
+    use gait_sim::collision::{robot_bounds, GroundCache, GROUND_SLACK};
+    use gait_sim::heightfield::HeightField;
+    use gait_sim::{F32x8, Real};
+    // Level at 0 for x < 1, a 10 cm step up beyond.
+    let (n, s, o) = (61, 0.1, [-3.0, -3.0]);
+    let heights = (0..n * n)
+        .map(|k| {
+            if o[0] + s * (k % n) as f64 > 1.0 {
+                0.1
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let field = HeightField::new(n, n, s, o, heights).unwrap();
+    let reach = 0.4;
+    let mut cache = GroundCache::<F32x8>::default();
+    let mut root = Xform::<F32x8> {
+        rot: M3::splat_from([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        pos: V3::zero(),
+    };
+    // Lane i at x = −0.3 + 0.1 i: the step is within reach (and slack)
+    // of the last lanes.
+    let place = |root: &mut Xform<F32x8>, shift: f64| {
+        for i in 0..F32x8::LANES {
+            root.pos.0[0].set_lane(i, (-0.3 + 0.1 * i as f64 + shift) as f32);
+        }
+    };
+    place(&mut root, 0.0);
+    let first = *cache.bounds(&field, &root, reach);
+    // Looked at over the reach and the slack: level short of the step only.
+    let wide = robot_bounds(&field, &root, reach + GROUND_SLACK);
+    assert_eq!((first.level, first.top), (wide.level, wide.top));
+    assert!(
+        first.level & 1 != 0 && first.level & 0x80 == 0,
+        "{:b}",
+        first.level
+    );
+    // Moved less than the slack: nothing looked at again, and still a
+    // bound over the reach where each robot is now.
+    place(&mut root, 0.9 * GROUND_SLACK);
+    let kept = *cache.bounds(&field, &root, reach);
+    assert_eq!((kept.level, kept.top), (first.level, first.top));
+    assert_eq!(
+        cache.lookups(),
+        F32x8::LANES,
+        "looked at once, at the start"
+    );
+    for i in 0..F32x8::LANES {
+        let x = -0.3 + 0.1 * i as f64 + 0.9 * GROUND_SLACK;
+        let (top, low) = field.bounds_near(x, 0.0, reach);
+        assert!(kept.top[i] >= top, "lane {i}: a bound");
+        if kept.level & (1 << i) != 0 {
+            assert_eq!((top, low), (kept.top[i], kept.top[i]), "lane {i}: level");
+        }
+    }
+    // Moved past it: looked at again from there.
+    place(&mut root, 1.5 * GROUND_SLACK);
+    let fresh = *cache.bounds(&field, &root, reach);
+    let wide = robot_bounds(&field, &root, reach + GROUND_SLACK);
+    assert_eq!((fresh.level, fresh.top), (wide.level, wide.top));
+    assert_eq!(cache.lookups(), 2 * F32x8::LANES);
+    assert_ne!(fresh.level, first.level);
+}
