@@ -291,6 +291,9 @@ struct HeightFieldCost {
     /// The medians of the rounds' ratios (flat field, and 10° slope, over plane).
     ratio: f64,
     slope_ratio: f64,
+    /// The training grid's round medians and ratio over the plane.
+    grid_us: f64,
+    grid_ratio: f64,
     rounds: Vec<FieldRound>,
     /// Collision's share of the substep on the field.
     collision_share: f64,
@@ -298,6 +301,7 @@ struct HeightFieldCost {
     plane: GroundStages,
     field: GroundStages,
     slope: GroundStages,
+    grid: GroundStages,
 }
 
 /// What a ground costs in the collision, and beyond it: the contacts to
@@ -311,8 +315,8 @@ struct GroundStages {
     contacts: f64,
 }
 
-fn ground_stages(model: &Model, config: &SimConfig) -> Result<GroundStages> {
-    let (rows, contacts) = stage_times_and_contacts(model, config, 4096)?;
+fn ground_stages(model: &Model, config: &SimConfig, bases: &[[f64; 3]]) -> Result<GroundStages> {
+    let (rows, contacts) = stage_times_and_contacts(model, config, 4096, bases)?;
     let us = |stages: &[&str]| -> f64 {
         rows.iter()
             .filter(|r| stages.contains(&r.stage))
@@ -331,8 +335,10 @@ struct FieldRound {
     plane_us: f64,
     field_us: f64,
     slope_us: f64,
+    grid_us: f64,
     ratio: f64,
     slope_ratio: f64,
+    grid_ratio: f64,
 }
 
 #[derive(Serialize)]
@@ -378,14 +384,19 @@ fn bench_worlds<T: Real<Scalar = f32>>(
     config: &SimConfig,
     worlds: usize,
     threads: usize,
+    bases: &[[f64; 3]],
 ) -> Result<(Sim<T>, Vec<Vec<f32>>)> {
     let mut sim = Sim::<T>::new(model, config.clone(), worlds, threads)?;
     let stand: Vec<f64> = gait_model::builtin::go2_default_pose(model);
     let mut q = vec![0.0, 0.0, 0.42, 0.0, 0.0, 0.0, 1.0];
     q.extend(&stand);
-    let q: Vec<f32> = q.iter().map(|&x| x as f32).collect();
+    let mut q: Vec<f32> = q.iter().map(|&x| x as f32).collect();
     let zeros = vec![0.0f32; model.nv()];
     for w in 0..worlds {
+        // 0.42 m over the ground under each base, where `bases` has one.
+        if let Some(b) = bases.get(w) {
+            q[..3].copy_from_slice(&[b[0] as f32, b[1] as f32, (b[2] + 0.42) as f32]);
+        }
         sim.set_state(w, &q, &zeros);
     }
     let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
@@ -410,8 +421,9 @@ fn bench_sim_one<T: Real<Scalar = f32>>(
     config: &SimConfig,
     worlds: usize,
     threads: usize,
+    bases: &[[f64; 3]],
 ) -> Result<(SimRow, usize)> {
-    let (mut sim, target_sets) = bench_worlds::<T>(model, config, worlds, threads)?;
+    let (mut sim, target_sets) = bench_worlds::<T>(model, config, worlds, threads, bases)?;
     let mut n = 0usize;
     let per_step = median_call_time(|| {
         sim.set_all_targets(&target_sets[n % target_sets.len()]);
@@ -436,7 +448,7 @@ fn bench_sim_one<T: Real<Scalar = f32>>(
 /// Where a substep's time goes: each stage's core time per world-substep
 /// (µs; medians over 15 timed steps on one thread, after 5 untimed).
 fn stage_times(model: &Model, config: &SimConfig, worlds: usize) -> Result<Vec<StageRow>> {
-    Ok(stage_times_and_contacts(model, config, worlds)?.0)
+    Ok(stage_times_and_contacts(model, config, worlds, &[])?.0)
 }
 
 /// [`stage_times`], and the mean number of contacts a world has after
@@ -445,8 +457,9 @@ fn stage_times_and_contacts(
     model: &Model,
     config: &SimConfig,
     worlds: usize,
+    bases: &[[f64; 3]],
 ) -> Result<(Vec<StageRow>, f64)> {
-    let (mut sim, target_sets) = bench_worlds::<TrainPack>(model, config, worlds, 1)?;
+    let (mut sim, target_sets) = bench_worlds::<TrainPack>(model, config, worlds, 1, bases)?;
     let mut samples: Vec<[f64; gait_sim::STAGES.len()]> = Vec::new();
     let mut contacts = 0usize;
     for n in 0..20 {
@@ -487,9 +500,11 @@ struct StageRow {
 /// The same 4096 worlds on height fields against the plane: what the
 /// field's collision costs. On a flat field (the contacts the plane's, and
 /// its level ground taking the plane's code), and on a 10° slope (planar,
-/// not level: the plane's code with the slope's normal). In alternating
-/// rounds, as against MuJoCo: the machine's speed drifts. Then each
-/// ground's collision and constraint stages and its contacts.
+/// not level: the plane's code with the slope's normal), and on the
+/// `rough` preset's training grid, the robots spread over its tiles (what
+/// a rough run's simulator pays). In alternating rounds, as against
+/// MuJoCo: the machine's speed drifts. Then each ground's collision and
+/// constraint stages and its contacts.
 fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCost> {
     use gait_sim::collision::Terrain;
     use gait_sim::heightfield::HeightField;
@@ -505,20 +520,29 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
         ..config.clone()
     };
     let (on_flat, on_slope) = (on(flat), on(slope));
-    let time = |c: &SimConfig| -> Result<f64> {
-        Ok(bench_sim_one::<TrainPack>(model, c, 4096, 1)?
+    let (grid, bases) = training_grid(4096);
+    let on_grid = on(grid);
+    let time = |c: &SimConfig, bases: &[[f64; 3]]| -> Result<f64> {
+        Ok(bench_sim_one::<TrainPack>(model, c, 4096, 1, bases)?
             .0
             .us_per_world_substep_per_core)
     };
     let mut rounds = Vec::new();
     for _ in 0..FIELD_ROUNDS {
-        let (plane_us, field_us, slope_us) = (time(config)?, time(&on_flat)?, time(&on_slope)?);
+        let (plane_us, field_us, slope_us, grid_us) = (
+            time(config, &[])?,
+            time(&on_flat, &[])?,
+            time(&on_slope, &[])?,
+            time(&on_grid, &bases)?,
+        );
         rounds.push(FieldRound {
             plane_us,
             field_us,
             slope_us,
+            grid_us,
             ratio: field_us / plane_us,
             slope_ratio: slope_us / plane_us,
+            grid_ratio: grid_us / plane_us,
         });
     }
     let median_of = |f: fn(&FieldRound) -> f64| {
@@ -531,16 +555,45 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
         slope_us: median_of(|r| r.slope_us),
         ratio: median_of(|r| r.ratio),
         slope_ratio: median_of(|r| r.slope_ratio),
+        grid_us: median_of(|r| r.grid_us),
+        grid_ratio: median_of(|r| r.grid_ratio),
         collision_share: stage_times(model, &on_flat, 4096)?
             .iter()
             .find(|r| r.stage == "collision")
             .map(|r| r.share)
             .unwrap_or(f64::NAN),
-        plane: ground_stages(model, config)?,
-        field: ground_stages(model, &on_flat)?,
-        slope: ground_stages(model, &on_slope)?,
+        plane: ground_stages(model, config, &[])?,
+        field: ground_stages(model, &on_flat, &[])?,
+        slope: ground_stages(model, &on_slope, &[])?,
+        grid: ground_stages(model, &on_grid, &bases)?,
         rounds,
     })
+}
+
+/// The `rough` preset's terrain grid (legged_gym's mix: slopes, rough
+/// slopes, stairs up and down, obstacles; 10 levels × 20 columns of 8 m
+/// tiles), and `worlds` places on it: world w on tile w mod 200, up to 3 m
+/// from its platform's centre (a fixed scatter), on the ground there.
+fn training_grid(worlds: usize) -> (gait_sim::heightfield::HeightField, Vec<[f64; 3]>) {
+    let terrain = gait_env::terrain::Terrain::generate(&Default::default());
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut uniform = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let bases = (0..worlds)
+        .map(|w| {
+            let o = terrain.tiles[w % terrain.tiles.len()].origin;
+            let (x, y) = (
+                o[0] + 6.0 * (uniform() - 0.5),
+                o[1] + 6.0 * (uniform() - 0.5),
+            );
+            [x, y, terrain.field.height(x, y)]
+        })
+        .collect();
+    (terrain.field, bases)
 }
 
 /// gait (4096 worlds, 1 thread) and MuJoCo timed in alternation: the
@@ -558,8 +611,8 @@ fn mujoco_rounds(
     let mut mujoco = Err(String::new());
     for round in 0..MUJOCO_ROUNDS {
         progress.set_message(format!("MuJoCo, round {} of {MUJOCO_ROUNDS}", round + 1));
-        let (gait, _) = bench_sim_one::<TrainPack>(model, config, 4096, 1)?;
-        let (gait_8, _) = bench_sim_one::<F32x8>(model, config, 4096, 1)?;
+        let (gait, _) = bench_sim_one::<TrainPack>(model, config, 4096, 1, &[])?;
+        let (gait_8, _) = bench_sim_one::<F32x8>(model, config, 4096, 1, &[])?;
         mujoco = run_python(
             model,
             &[
@@ -658,19 +711,26 @@ fn sim_table(report: &SimReport) -> Result<String> {
     )?;
     writeln!(
         s,
-        "  over the plane (medians of the rounds): flat field {:+.0} % (collision {:.0} % of its substep), 10° slope {:+.0} %",
+        "  training grid µs:            {}",
+        per_round(|r| r.grid_us, 3)
+    )?;
+    writeln!(
+        s,
+        "  over the plane (medians of the rounds): flat field {:+.0} % (collision {:.0} % of its substep), 10° slope {:+.0} %, training grid {:+.0} %",
         100.0 * (h.ratio - 1.0),
         100.0 * h.collision_share,
-        100.0 * (h.slope_ratio - 1.0)
+        100.0 * (h.slope_ratio - 1.0),
+        100.0 * (h.grid_ratio - 1.0)
     )?;
     for (name, g) in [
         ("plane", &h.plane),
         ("flat field", &h.field),
         ("10° slope", &h.slope),
+        ("training grid", &h.grid),
     ] {
         writeln!(
             s,
-            "  {name:<12} collision {:.3} µs, constraint rows and solve {:.3} µs, {:.1} contacts a world",
+            "  {name:<13} collision {:.3} µs, constraint rows and solve {:.3} µs, {:.1} contacts a world",
             g.collision_us, g.constraint_us, g.contacts
         )?;
     }
@@ -733,7 +793,7 @@ pub fn sim(model: &Model, json: bool) -> Result<String> {
     let mut memory = 0;
     for (worlds, threads) in configs {
         progress.set_message(format!("{worlds} worlds {threads} threads"));
-        let (row, mem) = bench_sim_one::<TrainPack>(model, &config, worlds, threads)?;
+        let (row, mem) = bench_sim_one::<TrainPack>(model, &config, worlds, threads, &[])?;
         if worlds == 4096 {
             memory = mem;
         }
