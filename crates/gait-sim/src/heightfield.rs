@@ -9,6 +9,7 @@
 //!
 //! Queries outside the grid see the edge extended outwards.
 
+use std::ops::RangeInclusive;
 use thiserror::Error;
 
 #[derive(Debug, Error, PartialEq)]
@@ -645,18 +646,9 @@ impl HeightField {
         if radius <= self.spacing {
             return self.sample_bounds(x, y, radius);
         }
-        // The blocks under the disc's square, widened by a sample each way
-        // so that every corner of the cells it overlaps is in them.
-        let inv = self.block_inv;
-        let reach = radius + self.spacing;
-        // `as usize` floors the non-negative and sends NaN to 0.
-        let span = |p: f64, o: f64, n: usize| {
-            let at = |p: f64| (((p - o) * inv).max(0.0) as usize).min(n - 1);
-            at(p - reach)..=at(p + reach)
-        };
-        let cols = span(x, self.origin[0], self.block_cols);
+        let (rows, cols) = self.blocks_under(x, y, radius);
         let (mut top, mut low) = (f32::MIN, f32::MAX);
-        for br in span(y, self.origin[1], self.block_rows) {
+        for br in rows {
             let row = br * self.block_cols..;
             for (&t, &l) in self.block_top[row.clone()][cols.clone()]
                 .iter()
@@ -670,23 +662,38 @@ impl HeightField {
         (f64::from(top), f64::from(low))
     }
 
-    /// [`HeightField::bounds_near`] and [`HeightField::planar_near`] of a
-    /// wide disc (beyond a cell's radius) in one pass over its blocks: the
-    /// broad phase's look at the ground under a whole robot.
-    pub fn bounds_and_plane_near(&self, x: f64, y: f64, radius: f64) -> (f64, f64, Option<Plane>) {
-        debug_assert!(radius > self.spacing);
+    /// The blocks (rows, columns) under the square of half-side `radius`
+    /// around (x, y), widened by a sample each way so that every corner of
+    /// the cells it overlaps is in them.
+    #[inline(always)]
+    fn blocks_under(
+        &self,
+        x: f64,
+        y: f64,
+        radius: f64,
+    ) -> (RangeInclusive<usize>, RangeInclusive<usize>) {
         let inv = self.block_inv;
         let reach = radius + self.spacing;
+        // `as usize` floors the non-negative and sends NaN to 0.
         let span = |p: f64, o: f64, n: usize| {
             let at = |p: f64| (((p - o) * inv).max(0.0) as usize).min(n - 1);
             at(p - reach)..=at(p + reach)
         };
-        let cols = span(x, self.origin[0], self.block_cols);
+        (
+            span(y, self.origin[1], self.block_rows),
+            span(x, self.origin[0], self.block_cols),
+        )
+    }
+
+    /// [`HeightField::bounds_near`] by blocks (for a wide disc, the same)
+    /// and [`HeightField::planar_near`] in one pass over the blocks: the
+    /// broad phase's look at the ground under a whole robot.
+    pub fn bounds_and_plane_near(&self, x: f64, y: f64, radius: f64) -> (f64, f64, Option<Plane>) {
+        let (rows, cols) = self.blocks_under(x, y, radius);
+        let first = self.block_region[rows.start() * self.block_cols + cols.start()];
         let (mut top, mut low) = (f32::MIN, f32::MAX);
-        let first = self.block_region
-            [span(y, self.origin[1], self.block_rows).start() * self.block_cols + cols.start()];
         let mut one_region = first != NOT_PLANAR;
-        for br in span(y, self.origin[1], self.block_rows) {
+        for br in rows {
             let row = br * self.block_cols..;
             for ((&t, &l), &id) in self.block_top[row.clone()][cols.clone()]
                 .iter()
@@ -698,8 +705,9 @@ impl HeightField {
                 one_region &= id == first;
             }
         }
-        let [x1, y1] = self.extent();
         // Beyond the grid the surface keeps its edge's height, not the plane.
+        let reach = radius + self.spacing;
+        let [x1, y1] = self.extent();
         let inside = x - reach >= self.origin[0]
             && x + reach <= x1
             && y - reach >= self.origin[1]
@@ -715,32 +723,7 @@ impl HeightField {
     /// under the disc, so it may miss a plane that only the disc's own
     /// cells lie on, and one that two planar regions share.
     pub fn planar_near(&self, x: f64, y: f64, radius: f64) -> Option<Plane> {
-        let reach = radius + self.spacing;
-        let [x1, y1] = self.extent();
-        // Beyond the grid the surface keeps its edge's height, not the plane.
-        let inside = x - reach >= self.origin[0]
-            && x + reach <= x1
-            && y - reach >= self.origin[1]
-            && y + reach <= y1;
-        if !inside {
-            return None;
-        }
-        let inv = self.block_inv;
-        let span = |p: f64, o: f64, n: usize| {
-            let at = |p: f64| (((p - o) * inv).max(0.0) as usize).min(n - 1);
-            at(p - reach)..=at(p + reach)
-        };
-        let cols = span(x, self.origin[0], self.block_cols);
-        let mut found = NOT_PLANAR;
-        for br in span(y, self.origin[1], self.block_rows) {
-            for &id in &self.block_region[br * self.block_cols..][cols.clone()] {
-                if id == NOT_PLANAR || (found != NOT_PLANAR && id != found) {
-                    return None;
-                }
-                found = id;
-            }
-        }
-        self.planes.get(found as usize).copied()
+        self.bounds_and_plane_near(x, y, radius).2
     }
 }
 

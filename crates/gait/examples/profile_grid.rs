@@ -7,7 +7,9 @@ use gait_sim::{Sim, SimConfig, TrainPack};
 use std::sync::Arc;
 
 fn main() {
-    let steps: usize = std::env::args().nth(1).map_or(40, |s| s.parse().expect("steps"));
+    let steps: usize = std::env::args()
+        .nth(1)
+        .map_or(40, |s| s.parse().expect("steps"));
     let terrain = gait_env::terrain::Terrain::generate(&Default::default());
     let model = gait_model::builtin::go2();
     let config = SimConfig {
@@ -33,7 +35,10 @@ fn main() {
     };
     for w in 0..worlds {
         let o = terrain.tiles[w % terrain.tiles.len()].origin;
-        let (x, y) = (o[0] + 6.0 * (uniform() - 0.5), o[1] + 6.0 * (uniform() - 0.5));
+        let (x, y) = (
+            o[0] + 6.0 * (uniform() - 0.5),
+            o[1] + 6.0 * (uniform() - 0.5),
+        );
         let z = terrain.field.height(x, y) + 0.42;
         q[..3].copy_from_slice(&[x as f32, y as f32, z as f32]);
         sim.set_state(w, &q, &zeros);
@@ -47,6 +52,8 @@ fn main() {
         sim.step();
     }
     let us = start.elapsed().as_secs_f64() * 1e6 / (steps * worlds * config.substeps) as f64;
-    let sum: f64 = (0..worlds).map(|w| sim.q(w).iter().map(|&x| x as f64).sum::<f64>()).sum();
+    let sum: f64 = (0..worlds)
+        .map(|w| sim.q(w).iter().map(|&x| x as f64).sum::<f64>())
+        .sum();
     println!("training grid: {us:.3} µs per world-substep, checksum {sum:.9e}");
 }
