@@ -785,7 +785,13 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
     type Stretch = (f64, [[f64; 3]; 2], [f64; 3]);
     let mut deepest: [Stretch; RIDGE_SLOTS / 2] = [(0.0, [[0.0; 3]; 2], [0.0; 3]); RIDGE_SLOTS / 2];
     let half = half_extents(&geom.shape);
+    let floor = g.pos.0[2] - geom.bound;
     field.ridges_near(g.pos.0[0], g.pos.0[1], geom.bound, |a, b| {
+        // An edge below the bounding sphere's lowest point stays out of it
+        // (on stairs, the lower steps' edges: one comparison each).
+        if a[2].max(b[2]) < floor {
+            return;
+        }
         // An edge that stays out of the geom's bounding sphere cannot cut
         // into it (most ridges under a geom: the search below is costly).
         // In the world frame: no rotation for the edges it rules out.
