@@ -137,11 +137,20 @@ try {
   await page.waitForFunction(() => window.gait.frame.envs[0].jump !== "idle", null, SIM_WAIT);
   check(true, `J started a jump (${(await state()).envs[0].jump})`);
 
-  // P: a sideways push moves the base.
-  const y0 = (await state()).envs[0].actual[1];
-  await page.keyboard.press("KeyP");
-  await page.waitForFunction((v) => Math.abs(window.gait.frame.envs[0].actual[1] - v) > 0.3, y0, SIM_WAIT);
-  check(true, "P pushed the robot sideways");
+  // P: a sideways push (1 m/s) changes the base's sideways velocity. After
+  // the jump has landed, so that the push meets a robot on its feet; a
+  // frame can miss a kick that the feet damp within a few steps, so up to
+  // three presses, each given 10 s (a CI run once saw none of one press).
+  await page.waitForFunction(() => window.gait.frame.envs[0].jump === "idle", null, SIM_WAIT);
+  let pushed = 0;
+  for (let press = 1; press <= 3 && !pushed; press++) {
+    const vy0 = (await state()).envs[0].actual[1];
+    await page.keyboard.press("KeyP");
+    pushed = await page
+      .waitForFunction((v) => Math.abs(window.gait.frame.envs[0].actual[1] - v) > 0.3, vy0, { timeout: 10000 })
+      .then(() => press, () => 0);
+  }
+  check(pushed > 0, `P pushed the robot sideways (press ${pushed} of up to 3)`);
 
   // Malformed messages are rejected; the page keeps working.
   const dropped0 = (await state()).dropped;
