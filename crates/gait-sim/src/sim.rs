@@ -1221,9 +1221,13 @@ fn find_contacts<T: Real>(
     // first (kept while it stays near where they were found): most geoms
     // are above them, and then clear with one comparison; and where it is
     // level or planar, so is it under every geom.
+    let none;
     let robot = match &c.terrain {
-        Terrain::HeightField(field) => *ground.bounds(field, &s.dynamics.world[0], c.geom_reach),
-        Terrain::Plane { .. } => collision::RobotBounds::none(),
+        Terrain::HeightField(field) => ground.bounds(field, &s.dynamics.world[0], c.geom_reach),
+        Terrain::Plane { .. } => {
+            none = collision::RobotBounds::none();
+            &none
+        }
     };
     for g in &c.geoms {
         let body = &s.dynamics.world[g.body];
@@ -1231,13 +1235,13 @@ fn find_contacts<T: Real>(
         let out = &mut s.candidates[g.first_slot..g.first_slot + n];
         match &c.terrain {
             Terrain::HeightField(field) => {
-                let lanes = collision::lanes_near_field(g, body, field, &robot);
+                let lanes = collision::lanes_near_field(g, body, field, robot);
                 if lanes.near == 0 {
                     out.iter_mut().for_each(|slot| slot.active = T::zero());
                     continue;
                 }
                 let pose = collision::geom_pose(g, body);
-                collision::field_candidates(g, &pose, field, &lanes, &robot, out);
+                collision::field_candidates(g, &pose, field, &lanes, robot, out);
             }
             Terrain::Plane { .. } => {
                 if collision::clear_of_ground(g, body, &c.terrain) {

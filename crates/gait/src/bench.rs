@@ -399,17 +399,11 @@ fn bench_worlds<T: Real<Scalar = f32>>(
         }
         sim.set_state(w, &q, &zeros);
     }
-    let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut uniform = xorshift_uniform(0x9e37_79b9_7f4a_7c15);
     let target_sets: Vec<Vec<f32>> = (0..8)
         .map(|_| {
             (0..worlds * stand.len())
-                .map(|k| {
-                    seed ^= seed << 13;
-                    seed ^= seed >> 7;
-                    seed ^= seed << 17;
-                    let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
-                    (stand[k % stand.len()] + 0.6 * (u - 0.5)) as f32
-                })
+                .map(|k| (stand[k % stand.len()] + 0.6 * (uniform() - 0.5)) as f32)
                 .collect()
         })
         .collect();
@@ -570,19 +564,24 @@ fn height_field_cost(model: &Model, config: &SimConfig) -> Result<HeightFieldCos
     })
 }
 
+/// Uniform draws in [0, 1) from a xorshift64 stream: the bench's fixed
+/// targets and scatter, the same on every run.
+fn xorshift_uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// The `rough` preset's terrain grid (legged_gym's mix: slopes, rough
 /// slopes, stairs up and down, obstacles; 10 levels × 20 columns of 8 m
 /// tiles), and `worlds` places on it: world w on tile w mod 200, up to 3 m
 /// from its platform's centre (a fixed scatter), on the ground there.
 fn training_grid(worlds: usize) -> (gait_sim::heightfield::HeightField, Vec<[f64; 3]>) {
     let terrain = gait_env::terrain::Terrain::generate(&Default::default());
-    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-    let mut uniform = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = xorshift_uniform(0x2545_f491_4f6c_dd1d);
     let bases = (0..worlds)
         .map(|w| {
             let o = terrain.tiles[w % terrain.tiles.len()].origin;
