@@ -1,6 +1,7 @@
 //! Steps 4096 Go2s spread over the `rough` preset's training grid on one
 //! thread (as `gait bench sim`'s training-grid rounds place them), for
-//! `perf record`: `cargo run --release -p gait --example profile_grid -- 40`.
+//! `perf record`: `cargo run --release -p gait --example profile_grid -- 40`;
+//! `-- 40 stairs_up` puts them on that kind's tiles only (every level).
 //! Prints the time per world-substep and a checksum of the final states.
 use gait_sim::collision::Terrain;
 use gait_sim::{Sim, SimConfig, TrainPack};
@@ -10,7 +11,17 @@ fn main() {
     let steps: usize = std::env::args()
         .nth(1)
         .map_or(40, |s| s.parse().expect("steps"));
+    let kind = std::env::args().nth(2).map(|name| {
+        gait_env::terrain::TileKind::from_name(&name)
+            .unwrap_or_else(|| panic!("no tile kind '{name}'"))
+    });
     let terrain = gait_env::terrain::Terrain::generate(&Default::default());
+    let tiles: Vec<_> = terrain
+        .tiles
+        .iter()
+        .filter(|t| kind.is_none_or(|k| t.kind == k))
+        .collect();
+    assert!(!tiles.is_empty(), "the grid has no tile of that kind");
     let model = gait_model::builtin::go2();
     let config = SimConfig {
         armature: Some(0.1),
@@ -34,7 +45,7 @@ fn main() {
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
     for w in 0..worlds {
-        let o = terrain.tiles[w % terrain.tiles.len()].origin;
+        let o = tiles[w % tiles.len()].origin;
         let (x, y) = (
             o[0] + 6.0 * (uniform() - 0.5),
             o[1] + 6.0 * (uniform() - 0.5),
@@ -55,5 +66,8 @@ fn main() {
     let sum: f64 = (0..worlds)
         .map(|w| sim.q(w).iter().map(|&x| x as f64).sum::<f64>())
         .sum();
-    println!("training grid: {us:.3} µs per world-substep, checksum {sum:.9e}");
+    println!(
+        "training grid ({}): {us:.3} µs per world-substep, checksum {sum:.9e}",
+        kind.map_or("every tile", |k| k.name())
+    );
 }
