@@ -116,7 +116,10 @@ pub struct SimSettings {
     pub dt: f64,
     pub substeps: usize,
     pub friction: f64,
-    /// Joint armature (Genesis adds 0.1), damping and friction loss.
+    /// Joint armature (Genesis adds 0.1), damping and friction loss: of
+    /// every joint, or where the robot file gives the joints' own damping
+    /// and friction loss, of its most damped ones, each joint taking its
+    /// share (`robot::Actuator::damping`).
     pub armature: f64,
     pub damping: f64,
     pub frictionloss: f64,
@@ -741,6 +744,7 @@ fn migrate_go2_record(table: &mut toml::Table) -> RobotConfig {
                     kd: kd.unwrap_or(0.5),
                     effort: Some(effort),
                     velocity: None,
+                    ..robot.actuators[".*"]
                 },
             );
             robot

@@ -73,6 +73,13 @@ pub struct JointSpec {
     pub kp: f64,
     pub kd: f64,
     pub effort_limit: f64,
+    /// The joint's damping (N·m·s/rad) and friction loss (N·m) in the
+    /// nominal physics it trained on (`training`'s in its share: the robot
+    /// file's per joint).
+    #[serde(default)]
+    pub damping: f64,
+    #[serde(default)]
+    pub frictionloss: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -272,6 +279,8 @@ pub fn contract(model: &Model, cfg: &EnvConfig) -> Result<DeployContract, RobotE
             kp: robot.gains[m][0],
             kd: robot.gains[m][1],
             effort_limit: robot.effort[m],
+            damping: cfg.sim.damping * robot.passive_shares[m][0],
+            frictionloss: cfg.sim.frictionloss * robot.passive_shares[m][1],
         })
         .collect::<Vec<_>>();
     let nj = joints.len();

@@ -1175,6 +1175,7 @@ fn sim_config(cfg: &EnvConfig, robot: &Robot, cone: Cone, terrain: Option<&Terra
         armature: Some(cfg.sim.armature),
         damping: Some(cfg.sim.damping),
         frictionloss: Some(cfg.sim.frictionloss),
+        passive_shares: Some(robot.passive_shares.clone()),
         solver_sweeps: cfg.sim.solver_sweeps,
         ..SimConfig::default()
     }

@@ -126,6 +126,17 @@ pub struct Actuator {
     /// Velocity limit (rad/s); absent: the URDF's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub velocity: Option<f64>,
+    /// The joints' own damping (N·m·s/rad) and friction loss (N·m) on the
+    /// robot, a motor's and gearbox's (a reference model's, such as MuJoCo
+    /// Menagerie's): what presets that train on the robot's actuator
+    /// (`rough`) take as nominal and randomise around. Across joints they
+    /// set each joint's share of `sim.damping` and `sim.frictionloss`
+    /// (those are the most damped joints' values); a joint whose pattern
+    /// gives none, where another's does, has none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frictionloss: Option<f64>,
 }
 
 /// Velocity command ranges (min, max): m/s, m/s, rad/s.
@@ -172,6 +183,10 @@ pub struct Robot {
     pub gains: Vec<[f64; 2]>,
     pub effort: Vec<f64>,
     pub velocity: Vec<f64>,
+    /// Per model joint: its share of the damping and of the friction loss
+    /// (`Actuator::damping` over the robot's highest; 1 at every joint
+    /// where the file gives none).
+    pub passive_shares: Vec<[f64; 2]>,
     /// Per foot: its frame's name and index, and the body that carries it.
     pub foot_names: Vec<String>,
     pub foot_frames: Vec<usize>,
@@ -282,6 +297,17 @@ impl RobotConfig {
                 return Err(self.key_error(
                     "actuators",
                     format!("'{pattern}': gains must be ≥ 0 and limits > 0, got {a:?}"),
+                ));
+            }
+            let passive = [a.damping, a.frictionloss];
+            if passive
+                .iter()
+                .flatten()
+                .any(|x| !(x.is_finite() && *x >= 0.0))
+            {
+                return Err(self.key_error(
+                    "actuators",
+                    format!("'{pattern}': damping and frictionloss must be ≥ 0, got {a:?}"),
                 ));
             }
         }
@@ -423,11 +449,23 @@ impl RobotConfig {
         let mut gains = Vec::new();
         let mut effort = Vec::new();
         let mut velocity = Vec::new();
+        let mut passive_shares = Vec::new();
+        let levels = self.passive_levels();
+        // A joint's value over the highest; where the file gives none
+        // (or none above zero) every joint takes all of the configured one.
+        let share = |x: Option<f64>, level: Option<f64>| match level {
+            Some(l) if l > 0.0 => x.unwrap_or(0.0) / l,
+            _ => 1.0,
+        };
         for j in model.joints() {
             let a = self.only_match("actuators", &actuators, &j.name)?;
             gains.push([a.kp, a.kd]);
             effort.push(a.effort.unwrap_or(j.limits.effort));
             velocity.push(a.velocity.unwrap_or(j.limits.velocity));
+            passive_shares.push([
+                share(a.damping, levels[0]),
+                share(a.frictionloss, levels[1]),
+            ]);
         }
         let mut feet = Vec::new();
         let mut foot_names = Vec::new();
@@ -479,6 +517,7 @@ impl RobotConfig {
             gains,
             effort,
             velocity,
+            passive_shares,
             foot_names,
             foot_frames,
             feet,
@@ -550,6 +589,15 @@ impl RobotConfig {
             }
         }
         Ok(out)
+    }
+
+    /// The highest joint damping (N·m·s/rad) and friction loss (N·m) the
+    /// file gives (`Actuator::damping`, `frictionloss`), if it gives any.
+    pub fn passive_levels(&self) -> [Option<f64>; 2] {
+        let highest = |x: fn(&Actuator) -> Option<f64>| {
+            self.actuators.values().filter_map(x).reduce(f64::max)
+        };
+        [highest(|a| a.damping), highest(|a| a.frictionloss)]
     }
 
     /// Every joint at the same gains, the way SPEC's presets set them.

@@ -80,6 +80,8 @@ fn robot_file_errors_name_the_file_the_key_and_the_joint_or_body() {
     // Numbers no robot can have.
     let e = error_of(&go2_file(|t| t.replace("kp = 35.0", "kp = -35.0")));
     assert_names(&e, &["actuators", "'.*'"]);
+    let e = error_of(&go2_file(|t| t.replace("damping = 2.0", "damping = -2.0")));
+    assert_names(&e, &["my_robot.toml", "actuators", "'.*'", "damping"]);
     // A URDF that cannot be found names the package paths searched.
     let robot = RobotConfig::parse(
         &go2_file(|t| t.replace("builtin:go2", "package://no_such_package/robot.urdf")),
@@ -133,6 +135,42 @@ fn robot(name: &str) -> Option<(RobotConfig, gait_model::Model)> {
             None
         }
         Err(e) => panic!("{name}: {e}"),
+    }
+}
+
+/// Each joint's share of the damping and friction loss, from the robot
+/// file's own values (MuJoCo Menagerie's): the A1's hips are damped 1
+/// N·m·s/rad, its thighs and knees 2, every joint has 0.2 N·m of friction
+/// loss; the Go2's joints are all alike.
+#[test]
+fn joints_share_the_damping_as_the_robot_file_gives_it() {
+    let go2 = RobotConfig::go2();
+    assert_eq!(go2.passive_levels(), [Some(2.0), Some(0.2)]);
+    let (model, _) = go2.load_model(&[]).unwrap();
+    let resolved = go2.resolve(&model).unwrap();
+    assert!(resolved.passive_shares.iter().all(|&s| s == [1.0, 1.0]));
+    // A file without them: every joint takes all of `sim.damping`.
+    let bare = RobotConfig::parse(
+        &go2_file(|t| t.replace("damping = 2.0\nfrictionloss = 0.2\n", "")),
+        "my_robot.toml",
+        None,
+    )
+    .unwrap();
+    assert_eq!(bare.passive_levels(), [None, None]);
+    let shares = bare.resolve(&model).unwrap().passive_shares;
+    assert!(shares.iter().all(|&s| s == [1.0, 1.0]));
+    let Some((a1, model)) = robot("a1") else {
+        return;
+    };
+    assert_eq!(a1.passive_levels(), [Some(2.0), Some(0.2)]);
+    let resolved = a1.resolve(&model).unwrap();
+    for (j, share) in model.joints().zip(&resolved.passive_shares) {
+        let damping = if j.name.ends_with("_hip_joint") {
+            0.5
+        } else {
+            1.0
+        };
+        assert_eq!(*share, [damping, 1.0], "{}", j.name);
     }
 }
 

@@ -54,6 +54,11 @@ pub struct SimConfig {
     pub armature: Option<f64>,
     pub damping: Option<f64>,
     pub frictionloss: Option<f64>,
+    /// Per joint in model order, the share of `damping` and `frictionloss`
+    /// (and of a world's own, [`WorldParams`]) that the joint takes, for a
+    /// robot whose joints differ (Menagerie's A1: its hips have half the
+    /// damping of its thighs and knees); `None`: every joint all of it.
+    pub passive_shares: Option<Vec<[f64; 2]>>,
     /// Gauss–Seidel sweeps per substep.
     pub solver_sweeps: usize,
     /// Contacts solved per pack of worlds at most; beyond it, the first found
@@ -81,6 +86,7 @@ impl Default for SimConfig {
             armature: None,
             damping: None,
             frictionloss: None,
+            passive_shares: None,
             solver_sweeps: 10,
             max_contacts: 48,
             terrain: Terrain::default(),
@@ -107,6 +113,8 @@ pub enum SimError {
     EffortLength { got: usize, joints: usize },
     #[error("gains has {got} values, the robot has {joints} joints")]
     GainsLength { got: usize, joints: usize },
+    #[error("passive_shares has {got} values, the robot has {joints} joints")]
+    PassiveSharesLength { got: usize, joints: usize },
     #[error("cannot start a pool of {threads} threads: {reason}")]
     ThreadPool { threads: usize, reason: String },
 }
@@ -126,8 +134,9 @@ pub struct WorldParams {
     /// Shift of the base's centre of mass (m, base frame).
     pub base_com_offset: [f64; 3],
     /// Joint damping (N·m·s/rad), friction loss (N·m) and armature (kg·m²)
-    /// of every joint of this world; `None` keeps the configured per-joint
-    /// values. What differs most between simulators and robots: a policy
+    /// of every joint of this world (damping and friction loss in each
+    /// joint's share, [`SimConfig::passive_shares`]); `None` keeps the
+    /// configured per-joint values. What differs most between simulators and robots: a policy
     /// trained on one actuator stands still on another.
     pub damping: Option<f64>,
     pub frictionloss: Option<f64>,
@@ -153,6 +162,8 @@ struct Consts<S: Scalar> {
     damping: Vec<f64>,
     frictionloss: Vec<f64>,
     armature: Vec<f64>,
+    /// [`SimConfig::passive_shares`], for the worlds' own values.
+    passive_shares: Vec<[f64; 2]>,
     lower: Vec<f64>,
     upper: Vec<f64>,
     /// MuJoCo's `body_invweight0` (translation) and `dof_invweight0`.
@@ -403,6 +414,13 @@ impl<T: Real> Sim<T> {
         if !(config.dt > 0.0 && config.dt.is_finite()) {
             return Err(SimError::BadDt(config.dt));
         }
+        let nj = model.joint_count();
+        if let Some(shares) = config.passive_shares.as_ref().filter(|s| s.len() != nj) {
+            return Err(SimError::PassiveSharesLength {
+                got: shares.len(),
+                joints: nj,
+            });
+        }
         let model = with_joint_overrides(model, &config);
         let consts = compile_consts::<T>(&model, &config)?;
         let pool = rayon::ThreadPoolBuilder::new()
@@ -499,8 +517,9 @@ impl<T: Real> Sim<T> {
         for j in 0..c.effort.len() {
             pk.kp[j].set_lane(lane, T::Scalar::of(c.kp[j] * p.kp_scale));
             pk.kd[j].set_lane(lane, T::Scalar::of(c.kd[j] * p.kd_scale));
-            let d = p.damping.unwrap_or(c.damping[j]);
-            let f = p.frictionloss.unwrap_or(c.frictionloss[j]);
+            let [ds, fs] = c.passive_shares[j];
+            let d = p.damping.map_or(c.damping[j], |d| d * ds);
+            let f = p.frictionloss.map_or(c.frictionloss[j], |f| f * fs);
             let a = p.armature.map_or(0.0, |a| a - c.armature[j]);
             pk.damping[j].set_lane(lane, T::Scalar::of(d));
             pk.frictionloss[j].set_lane(lane, T::Scalar::of(f));
@@ -805,20 +824,20 @@ impl<T: Real> Sim<T> {
 }
 
 /// The model with the config's joint armature, damping and friction loss
-/// (where set) in place of its own.
+/// (where set, the latter two in each joint's share) in place of its own.
 fn with_joint_overrides(model: &Model, config: &SimConfig) -> Model {
     let mut model = model.clone();
-    for b in model.bodies.iter_mut() {
-        if let Some(j) = b.joint.as_mut() {
-            if let Some(a) = config.armature {
-                j.dynamics.armature = a;
-            }
-            if let Some(d) = config.damping {
-                j.dynamics.damping = d;
-            }
-            if let Some(f) = config.frictionloss {
-                j.dynamics.friction = f;
-            }
+    let joints = model.bodies.iter_mut().filter_map(|b| b.joint.as_mut());
+    for (k, j) in joints.enumerate() {
+        let [ds, fs] = config.passive_shares.as_ref().map_or([1.0; 2], |s| s[k]);
+        if let Some(a) = config.armature {
+            j.dynamics.armature = a;
+        }
+        if let Some(d) = config.damping {
+            j.dynamics.damping = d * ds;
+        }
+        if let Some(f) = config.frictionloss {
+            j.dynamics.friction = f * fs;
         }
     }
     model
@@ -884,6 +903,10 @@ fn compile_consts<T: Real>(
         damping: joints.iter().map(|j| j.dynamics.damping).collect(),
         frictionloss: joints.iter().map(|j| j.dynamics.friction).collect(),
         armature: joints.iter().map(|j| j.dynamics.armature).collect(),
+        passive_shares: config
+            .passive_shares
+            .clone()
+            .unwrap_or_else(|| vec![[1.0; 2]; nj]),
         lower: joints
             .iter()
             .map(|j| limit_or(j, j.limits.lower, f64::NEG_INFINITY))

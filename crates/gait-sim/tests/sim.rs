@@ -464,6 +464,110 @@ fn per_world_actuator_parameters_equal_the_configured_ones() {
     assert!(changed > 1e-3, "armature slows the legs: {changed}");
 }
 
+/// Joints' shares of the damping and friction loss (a robot whose hips are
+/// damped less than its knees, as Menagerie's A1): a world's own values in
+/// those shares, and the configured ones, act as the same per-joint values
+/// written into the model (the URDF's `<dynamics>`, which no share touches).
+#[test]
+fn joints_take_their_share_of_the_damping_and_friction_loss() {
+    use gait_sim::sim::WorldParams;
+    let go2 = gait_model::builtin::go2();
+    let pose = stand(&go2);
+    // Hips half the damping and no friction loss; thighs and calves all of it.
+    let shares: Vec<[f64; 2]> = go2
+        .joints()
+        .map(|j| {
+            if j.name.ends_with("hip_joint") {
+                [0.5, 0.0]
+            } else {
+                [1.0, 1.0]
+            }
+        })
+        .collect();
+    let mut in_model = go2.clone();
+    let joints = in_model.bodies.iter_mut().filter_map(|b| b.joint.as_mut());
+    for (j, [ds, fs]) in joints.zip(&shares) {
+        j.dynamics.damping = 2.0 * ds;
+        j.dynamics.friction = 0.2 * fs;
+    }
+    let base = SimConfig {
+        armature: Some(0.01),
+        ..SimConfig::default()
+    };
+    let swing = |model: &gait_model::Model, config: SimConfig, own: Option<WorldParams>| {
+        let mut sim = Sim::<F64x4>::new(model, config, 1, 1).unwrap();
+        if let Some(p) = own {
+            sim.set_world_params(0, &p);
+        }
+        swinging(&mut sim, 1, &pose, 60);
+        sim.q(0)
+    };
+    let reference = swing(&in_model, base.clone(), None);
+    let shared = SimConfig {
+        passive_shares: Some(shares.clone()),
+        ..base.clone()
+    };
+    let configured = swing(
+        &go2,
+        SimConfig {
+            damping: Some(2.0),
+            frictionloss: Some(0.2),
+            ..shared.clone()
+        },
+        None,
+    );
+    let free = SimConfig {
+        damping: Some(0.0),
+        frictionloss: Some(0.0),
+        ..shared
+    };
+    let nominal = Sim::<f64>::new(&go2, free.clone(), 1, 1)
+        .unwrap()
+        .nominal_params();
+    let own = swing(
+        &go2,
+        free,
+        Some(WorldParams {
+            damping: Some(2.0),
+            frictionloss: Some(0.2),
+            ..nominal
+        }),
+    );
+    let uniform = swing(
+        &go2,
+        SimConfig {
+            damping: Some(2.0),
+            frictionloss: Some(0.2),
+            ..base
+        },
+        None,
+    );
+    let gap = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(gap(&configured, &reference) < 1e-12, "configured in shares");
+    assert!(gap(&own, &reference) < 1e-12, "a world's own in shares");
+    assert!(
+        gap(&uniform, &reference) > 1e-3,
+        "the shares change the swing: {}",
+        gap(&uniform, &reference)
+    );
+    let wrong = SimConfig {
+        passive_shares: Some(vec![[1.0; 2]; 3]),
+        ..SimConfig::default()
+    };
+    let err = Sim::<f64>::new(&go2, wrong, 1, 1)
+        .err()
+        .expect("3 shares for 12 joints");
+    assert!(
+        err.to_string().contains("passive_shares has 3 values"),
+        "{err}"
+    );
+}
+
 /// A new PD target takes effect at the substep the switch names: four
 /// substeps that switch at the second equal two substeps on the old target
 /// then two on the new, stepped one substep at a time.

@@ -60,6 +60,31 @@ pub fn check(mut robot: RobotConfig, package_paths: &[PathBuf]) -> Result<String
             l.upper
         )?;
     }
+    match robot.passive_levels() {
+        [None, None] => writeln!(
+            out,
+            "joint damping and friction loss: none given (every joint takes sim.damping's)"
+        )?,
+        [d, f] => {
+            let show = |x: Option<f64>| x.map_or("none".to_string(), |x| format!("{x}"));
+            let shares: Vec<String> = resolved
+                .policy_to_model
+                .iter()
+                .map(|&m| {
+                    let [ds, fs] = resolved.passive_shares[m];
+                    format!("{ds:.2}/{fs:.2}")
+                })
+                .collect();
+            writeln!(
+                out,
+                "joint damping {} N·m·s/rad and friction loss {} N·m at the most; \
+                 each joint's share, in policy order: {}",
+                show(d),
+                show(f),
+                shares.join(" ")
+            )?
+        }
+    }
     let body = |b: usize| model.bodies[b].name.clone();
     let feet: Vec<String> = resolved
         .foot_names

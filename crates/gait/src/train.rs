@@ -703,9 +703,11 @@ enum Damping {
     /// The model's free joints as the nominal physics, the damping's range
     /// widened from 0 in stages (to 0.5, 1.5, 2.5): the presets on the plane.
     Widened,
-    /// Menagerie's damping and friction loss as the nominal physics from
-    /// the first iteration (so `gait eval` runs there too), and the
-    /// randomisation's drawn around them (1.5–2.5, 0.1–0.3): `rough`.
+    /// The robot's own damping and friction loss (the robot file's; for the
+    /// Go2 Menagerie's 2 and 0.2) as the nominal physics from the first
+    /// iteration (so `gait eval` runs there too), and the randomisation's
+    /// drawn around them (±25 % and ±50 %: 1.5–2.5 and 0.1–0.3 on the Go2):
+    /// `rough`. A robot file that gives none gets the Go2's.
     ///
     /// A climb is a fast swing, and the same action swings a damped leg
     /// about a third as far in the first 50 ms (`examples/leg_swing`).
@@ -726,9 +728,22 @@ impl Damping {
     /// The nominal joint damping and friction loss.
     fn set_nominal(self, env: &mut EnvConfig) {
         if let Damping::Throughout = self {
-            env.sim.damping = 2.0;
-            env.sim.frictionloss = 0.2;
+            [env.sim.damping, env.sim.frictionloss] = Self::robots(&env.robot);
         }
+    }
+
+    /// The robot file's highest joint damping and friction loss, or where
+    /// it gives none, Menagerie's Go2's (2 N·m·s/rad, 0.2 N·m).
+    fn robots(robot: &RobotConfig) -> [f64; 2] {
+        let [damping, frictionloss] = robot.passive_levels();
+        if damping.is_none() || frictionloss.is_none() {
+            tracing::warn!(
+                "robot '{}' gives no joint damping or friction loss (`damping`, \
+                 `frictionloss` under [actuators]): training on the Go2's, 2.0 and 0.2",
+                robot.name
+            );
+        }
+        [damping.unwrap_or(2.0), frictionloss.unwrap_or(0.2)]
     }
 
     /// The damping and friction-loss ranges of the first randomisation
@@ -738,8 +753,10 @@ impl Damping {
         match self {
             Damping::Widened => r.damping.range = [0.0, 0.5],
             Damping::Throughout => {
-                r.damping.range = [1.5, 2.5];
-                r.frictionloss.range = [0.1, 0.3];
+                // Around the nominal values `set_nominal` gave `env`.
+                let (d, f) = (env.sim.damping, env.sim.frictionloss);
+                r.damping.range = [0.75 * d, 1.25 * d];
+                r.frictionloss.range = [0.5 * f, 1.5 * f];
             }
         }
     }
@@ -1389,7 +1406,25 @@ mod tests {
             let r = at(it).randomization;
             assert!(r.damping.enabled && r.frictionloss.enabled);
             assert_eq!(r.damping.range, [1.5, 2.5]);
-            assert_eq!(r.frictionloss.range, [0.1, 0.3]);
+            let [lo, hi] = r.frictionloss.range;
+            assert!(
+                (lo - 0.1).abs() < 1e-15 && (hi - 0.3).abs() < 1e-15,
+                "{lo} {hi}"
+            );
+        }
+        // Another robot's own (Menagerie's ANYmal B: damping 1, friction
+        // loss 0.1), and the Go2's where its file gives none (the B1's).
+        for (name, [d, f]) in [("anymal_b", [1.0, 0.1]), ("b1", [2.0, 0.2])] {
+            let robot = RobotConfig::builtin(name).unwrap();
+            let rough = TrainConfig::preset_for("rough", &robot).unwrap();
+            let nominal = rough.env_at(0).unwrap().nominal();
+            assert_eq!(
+                (nominal.sim.damping, nominal.sim.frictionloss),
+                (d, f),
+                "{name}"
+            );
+            let r = rough.env_at(700).unwrap().randomization;
+            assert_eq!(r.damping.range, [0.75 * d, 1.25 * d], "{name}");
         }
         assert!(!at(599).randomization.pushes && at(600).randomization.pushes);
         let names: Vec<&str> = rough.run.stages.iter().map(|s| s.name.as_str()).collect();

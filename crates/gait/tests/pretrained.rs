@@ -62,6 +62,22 @@ fn the_default_preset_reproduces_the_pretrained_runs_first_iterations() {
     for t in [&mut fresh, &mut recorded] {
         t["run"].as_table_mut().unwrap().remove("iterations");
     }
+    // The robot file's own joint damping and friction loss came after the
+    // run: the plane presets train on free joints (`sim.damping` 0, which
+    // every Go2 joint takes whole), so they change no number (the rows
+    // below).
+    let actuators = fresh["env"]["robot"]["actuators"].as_table_mut().unwrap();
+    for (_, group) in actuators.iter_mut() {
+        let group = group.as_table_mut().unwrap();
+        assert_eq!(
+            group.remove("damping").and_then(|v| v.as_float()),
+            Some(2.0)
+        );
+        assert_eq!(
+            group.remove("frictionloss").and_then(|v| v.as_float()),
+            Some(0.2)
+        );
+    }
     assert_eq!(fresh, recorded);
     let fresh = rows(&std::fs::read_to_string(dir.join("metrics.csv")).unwrap());
     let header = &committed[0];
