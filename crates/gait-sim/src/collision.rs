@@ -89,7 +89,7 @@ pub fn clear_of_ground<T: Real>(geom: &Geom, body: &Xform<T>, terrain: &Terrain)
                 .any_positive()
         }
         Terrain::HeightField(field) => {
-            lanes_near_field(geom, body, field, &RobotBounds::<T>::none()).near == 0
+            lanes_near_field(geom, body, field, &RobotBounds::<T>::none(), None).near == 0
         }
     }
 }
@@ -128,13 +128,16 @@ impl FieldLanes {
 /// the field under each lane's whole robot ([`robot_bounds`]): a geom above
 /// the robot's top is clear without a look at the field under the geom
 /// itself, and where the field under the whole robot is level or planar,
-/// so is it under each geom (its samples are among the robot's).
+/// so is it under each geom (its samples are among the robot's). With
+/// `kept` (the geom's [`GeomTop`]), a lane whose geom is above the bound
+/// kept for it is clear without a look at the field either.
 #[inline(always)]
 pub fn lanes_near_field<T: Real>(
     geom: &Geom,
     body: &Xform<T>,
     field: &HeightField,
     robot: &RobotBounds<T>,
+    kept: Option<&mut GeomTop<T>>,
 ) -> FieldLanes {
     let centre = body.rot.mul_vec(V3::splat_from(geom.pos)) + body.pos;
     // Packed: the lanes where the geom reaches below the robot's top, and
@@ -154,8 +157,18 @@ pub fn lanes_near_field<T: Real>(
         height: robot.top,
         planar: under_top & robot.planar,
     };
-    // Elsewhere each lane looks at the field under its geom.
-    let rest = under_top & !robot.level & !robot.planar;
+    // Elsewhere each lane looks at the field under its geom, unless the
+    // geom is above the bound it keeps.
+    let mut rest = under_top & !robot.level & !robot.planar;
+    if let (Some(kept), true) = (kept, rest != 0) {
+        let reach = kept.may_reach(geom, centre, field, rest);
+        // Clear lanes keep the bound they are above, as their plane (see
+        // `FieldLanes::height`).
+        for i in (0..T::LANES).filter(|&i| rest & !reach & (1 << i) != 0) {
+            lanes.height[i] = kept.top.lane(i).to_f64();
+        }
+        rest &= reach;
+    }
     for i in (0..T::LANES).filter(|&i| rest & (1 << i) != 0) {
         let bottom = centre.0[2].lane(i).to_f64() - geom.bound;
         let (x, y) = (centre.0[0].lane(i).to_f64(), centre.0[1].lane(i).to_f64());
@@ -322,6 +335,68 @@ impl<T: Real> GroundCache<T> {
     }
 
     /// How many times a lane's bounds were found.
+    pub fn lookups(&self) -> usize {
+        self.lookups
+    }
+}
+
+/// How far (m) a geom may move across the ground before its [`GeomTop`]
+/// looks at the field again.
+pub const GEOM_SLACK: f64 = 0.03;
+
+/// Per lane, an upper bound of the field under a disc [`GEOM_SLACK`] wider
+/// than one geom's bounding sphere, kept from substep to substep while the
+/// geom stays within (nine tenths of) the slack of where it was found. On
+/// uneven ground most geoms are below the robot's top and above their own
+/// ground (on the training grid 14 of the 19 a Go2's robot bounds leave
+/// per world and substep): this clears them with one packed comparison,
+/// where the exact bounds under each looked at its samples.
+#[derive(Clone, Debug)]
+pub struct GeomTop<T> {
+    top: T,
+    /// Each lane's geom centre (x, y) where `top` was found (NaN: nowhere yet).
+    at: [T; 2],
+    /// Lanes looked at so far.
+    lookups: usize,
+}
+
+impl<T: Real> Default for GeomTop<T> {
+    fn default() -> Self {
+        Self {
+            top: T::from_f64(f64::INFINITY),
+            at: [T::from_f64(f64::NAN); 2],
+            lookups: 0,
+        }
+    }
+}
+
+impl<T: Real> GeomTop<T> {
+    /// Of `lanes`, those where the geom centred at `centre` may reach below
+    /// its kept bound, the bound found again where the geom has moved.
+    #[inline(always)]
+    fn may_reach(&mut self, geom: &Geom, centre: V3<T>, field: &HeightField, lanes: u32) -> u32 {
+        let (dx, dy) = (centre.0[0] - self.at[0], centre.0[1] - self.at[1]);
+        // The kept disc holds the geom's while it has moved less than the
+        // slack; nine tenths of it leaves the scalar's rounding a margin.
+        let fresh = T::from_f64((0.9 * GEOM_SLACK) * (0.9 * GEOM_SLACK));
+        // NaN (nothing kept yet) counts as moved.
+        let stale = !lane_bits::<T>(dx.mul_add(dx, dy * dy) - fresh) & lanes;
+        for i in (0..T::LANES).filter(|&i| stale & (1 << i) != 0) {
+            let at = [0, 1].map(|k| centre.0[k].lane(i).to_f64());
+            let (top, _) = field.bounds_near(at[0], at[1], geom.bound + GEOM_SLACK);
+            self.top.set_lane(i, T::Scalar::of(top));
+            self.lookups += 1;
+            for (k, &a) in at.iter().enumerate() {
+                self.at[k].set_lane(i, T::Scalar::of(a));
+            }
+        }
+        // Clear only a millimetre above the bound, past any rounding of the
+        // scalar, so that every lane the exact bounds keep is kept.
+        let margin = T::from_f64(geom.bound + 1e-3);
+        lanes & lane_bits::<T>(centre.0[2] - margin - self.top)
+    }
+
+    /// How many times a lane's bound was found.
     pub fn lookups(&self) -> usize {
         self.lookups
     }
@@ -692,17 +767,17 @@ pub fn field_candidates<T: Real>(
     }
 }
 
-/// Each lane's plane for a geom at `g`: the robot's (tilted where its
-/// ground is planar, else level at its top), anchored under the geom's
-/// centre; level at `lanes.height` where the geom alone found its ground
-/// level.
+/// Each lane's plane for a geom at `g`, anchored under the geom's centre:
+/// the robot's where its ground is planar; elsewhere level at
+/// `lanes.height` (the level ground, or a bound the geom is above where it
+/// is not near: no contact there).
 fn tilted_planes<T: Real>(g: &Xform<T>, lanes: &FieldLanes, robot: &RobotBounds<T>) -> Tilted<T> {
     let mut planes = Tilted {
         normal: robot.normal,
         anchor: V3([g.pos.0[0], g.pos.0[1], robot.plane_under(g.pos)]),
     };
-    let own_level = lanes.level & !robot.level;
-    for i in (0..T::LANES).filter(|&i| own_level & (1 << i) != 0) {
+    let not_planar = !robot.planar & lanes_mask::<T>();
+    for i in (0..T::LANES).filter(|&i| not_planar & (1 << i) != 0) {
         planes.anchor.0[2].set_lane(i, T::Scalar::of(lanes.height[i]));
     }
     planes

@@ -306,8 +306,10 @@ struct Pack<T: Real> {
     base_inertia: crate::spatial::BodyInertia<T>,
     /// Contact slots left out by the `max_contacts` cap, summed over substeps.
     dropped: usize,
-    /// On a height field, the ground under each world's robot.
+    /// On a height field, the ground under each world's robot, and a bound
+    /// of it under each geom.
     ground: collision::GroundCache<T>,
+    geom_tops: Vec<collision::GeomTop<T>>,
 }
 
 /// N worlds of one robot on the ground.
@@ -993,6 +995,7 @@ impl<T: Real> Pack<T> {
             base_inertia: dynamics::body_inertia(&consts.tree, 0),
             dropped: 0,
             ground: Default::default(),
+            geom_tops: vec![Default::default(); consts.geoms.len()],
         }
     }
 }
@@ -1078,6 +1081,7 @@ fn substep<T: Real>(
         base_inertia,
         dropped,
         ground,
+        geom_tops,
     } = pack;
     // Lanes whose new target has taken effect by this substep.
     let switched = (*switch - T::from_f64(index as f64 + 0.5)).negative_mask();
@@ -1104,7 +1108,7 @@ fn substep<T: Real>(
     clock.lap(2);
     smooth_acceleration(c, s);
     clock.lap(3);
-    find_contacts(c, s, ground);
+    find_contacts(c, s, ground, geom_tops);
     clock.lap(4);
     s.rows.n = 0;
     *contacts = contact_rows(c, s, v, mu, body_contact);
@@ -1239,6 +1243,7 @@ fn find_contacts<T: Real>(
     c: &Consts<T::Scalar>,
     s: &mut Scratch<T>,
     ground: &mut collision::GroundCache<T>,
+    geom_tops: &mut [collision::GeomTop<T>],
 ) {
     // On a height field, bounds of the ground under each whole robot
     // first (kept while it stays near where they were found): most geoms
@@ -1252,13 +1257,13 @@ fn find_contacts<T: Real>(
             &none
         }
     };
-    for g in &c.geoms {
+    for (g, kept) in c.geoms.iter().zip(geom_tops.iter_mut()) {
         let body = &s.dynamics.world[g.body];
         let n = collision::slots_of(&g.shape);
         let out = &mut s.candidates[g.first_slot..g.first_slot + n];
         match &c.terrain {
             Terrain::HeightField(field) => {
-                let lanes = collision::lanes_near_field(g, body, field, robot);
+                let lanes = collision::lanes_near_field(g, body, field, robot, Some(kept));
                 if lanes.near == 0 {
                     out.iter_mut().for_each(|slot| slot.active = T::zero());
                     continue;

@@ -325,7 +325,7 @@ fn on_a_planar_slope_the_packed_plane_finds_what_the_search_finds() {
             }
             let robot = robot_bounds(&field, &body, 0.5);
             assert_eq!(robot.planar, 0xff, "the slope is planar under every robot");
-            let lanes = lanes_near_field(&g, &body, &field, &robot);
+            let lanes = lanes_near_field(&g, &body, &field, &robot, None);
             assert_eq!(lanes.planar, 0xff, "every lane is planar");
             let slots = slots_of(&shape);
             let mut packed = vec![Candidate::<F32x8>::default(); slots];
@@ -374,6 +374,138 @@ fn on_a_planar_slope_the_packed_plane_finds_what_the_search_finds() {
     // Most slots were compared, and a good share of them touch.
     assert!(
         compared > 1000 && active > 200,
+        "{compared} compared, {active} active"
+    );
+}
+
+/// On ground that is planar under some robots of a pack and rough under
+/// the others, each lane's candidates are the lane-by-lane search's, as
+/// geoms move over it keeping their bounds ([`GeomTop`]): geoms clear of
+/// their rough ground but below their robot's top make no contact (they
+/// did, at the robot's top, when another lane of the pack was planar),
+/// and a geom looks at the field again only after moving its slack.
+#[test]
+fn on_mixed_ground_geoms_keep_their_bounds_and_find_what_the_search_finds() {
+    use gait_sim::collision::{
+        candidates, field_candidates, geom_pose, lanes_near_field, robot_bounds, slots_of,
+        Candidate, GeomTop, Terrain, GEOM_SLACK,
+    };
+    use gait_sim::heightfield::HeightField;
+    use gait_sim::{F32x8, Real};
+    use std::sync::Arc;
+    let mut state = 777u64;
+    let mut uniform = move |lo: f64, hi: f64| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    // x < 3: a 10° slope; beyond, ±5 cm of random bumps. 8 × 4 m.
+    let (rows, cols, s, o) = (41, 81, 0.1, [0.0, 0.0]);
+    let slope = 10f64.to_radians().tan();
+    let heights = (0..rows * cols)
+        .map(|k| {
+            let x = o[0] + s * (k % cols) as f64;
+            (if x <= 3.0 {
+                slope * x
+            } else {
+                0.3 + uniform(-0.05, 0.05)
+            }) as f32
+        })
+        .collect();
+    let field = Arc::new(HeightField::new(rows, cols, s, o, heights).unwrap());
+    let terrain = Terrain::HeightField(field.clone());
+    let shapes = [
+        Shape::Sphere { radius: 0.03 },
+        Shape::Capsule {
+            radius: 0.02,
+            length: 0.1,
+        },
+    ];
+    let (mut compared, mut active, mut calls) = (0, 0, 0);
+    for shape in shapes {
+        let g = geom(shape);
+        let mut kept = GeomTop::<F32x8>::default();
+        // Even lanes on the slope, odd ones on the bumps.
+        let mut at: Vec<[f64; 2]> = (0..F32x8::LANES)
+            .map(|i| [if i % 2 == 0 { 1.5 } else { 5.5 }, 2.0])
+            .collect();
+        for _step in 0..40 {
+            let mut body = Xform::<F32x8> {
+                rot: M3::splat_from([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+                pos: V3::zero(),
+            };
+            let mut poses = Vec::new();
+            for (i, xy) in at.iter_mut().enumerate() {
+                // Mostly within the slack, sometimes past it.
+                let stride = if uniform(0.0, 1.0) < 0.2 { 0.1 } else { 0.01 };
+                for v in xy.iter_mut() {
+                    *v += uniform(-stride, stride);
+                }
+                let ground = field.height(xy[0], xy[1]);
+                // From clear of the bumps to sunk by half the bound.
+                let z = ground + uniform(-0.5, 2.0) * g.bound;
+                let rot = DMat3::from_euler(
+                    glam::EulerRot::ZYX,
+                    uniform(-3.1, 3.1),
+                    uniform(-1.5, 1.5),
+                    uniform(-3.1, 3.1),
+                );
+                let f = |v: f64| v as f32 as f64;
+                let rot = DMat3::from_cols_array(&rot.to_cols_array().map(f));
+                let p = [f(xy[0]), f(xy[1]), f(z)];
+                for (k, &v) in p.iter().enumerate() {
+                    body.pos.0[k].set_lane(i, v as f32);
+                }
+                for r in 0..3 {
+                    for c in 0..3 {
+                        body.rot.0[r][c].set_lane(i, rot.col(c)[r] as f32);
+                    }
+                }
+                poses.push(Xform {
+                    rot: M3([0, 1, 2].map(|r| [0, 1, 2].map(|c| rot.col(c)[r]))),
+                    pos: V3(p),
+                });
+            }
+            let robot = robot_bounds(&field, &body, 0.5);
+            let lanes = lanes_near_field(&g, &body, &field, &robot, Some(&mut kept));
+            calls += F32x8::LANES;
+            let slots = slots_of(&shape);
+            let mut packed = vec![Candidate::<F32x8>::default(); slots];
+            let pose = geom_pose(&g, &body);
+            field_candidates(&g, &pose, &field, &lanes, &robot, &mut packed);
+            for (i, pose) in poses.iter().enumerate() {
+                let mut exact = vec![Candidate::<f64>::default(); slots];
+                candidates(&g, pose, &terrain, &mut exact);
+                for (k, (p, e)) in packed.iter().zip(&exact).enumerate() {
+                    compared += 1;
+                    let dist = f64::from(p.dist.lane(i));
+                    if e.dist.abs() < 1e-5 {
+                        continue;
+                    }
+                    let what = format!("{shape:?}, lane {i}, slot {k}: {e:?}, packed {dist}");
+                    assert_eq!(f64::from(p.active.lane(i)), e.active, "{what}");
+                    if e.active != 0.0 {
+                        active += 1;
+                        assert!((dist - e.dist).abs() < 1e-5, "{what}");
+                    }
+                }
+            }
+        }
+        // The odd lanes (on the bumps) look at the field: on the first
+        // step, after strides past the slack (a fifth of the steps, 0.1 m
+        // each way: GEOM_SLACK is 3 cm), and once small steps add up to
+        // it; at every step, half the lane calls.
+        assert!(GEOM_SLACK < 0.1);
+        assert!(
+            kept.lookups() >= F32x8::LANES / 2 && kept.lookups() < calls / 4,
+            "{} lookups in {calls} lane calls",
+            kept.lookups()
+        );
+        calls = 0;
+    }
+    assert!(
+        compared > 500 && active > 50,
         "{compared} compared, {active} active"
     );
 }
