@@ -496,7 +496,7 @@ fn on_mixed_ground_geoms_keep_their_bounds_and_find_what_the_search_finds() {
         // step, after strides past the slack (a fifth of the steps, 0.1 m
         // each way: GEOM_SLACK is 3 cm), and once small steps add up to
         // it; at every step, half the lane calls.
-        assert!(GEOM_SLACK < 0.1);
+        const { assert!(GEOM_SLACK < 0.1) };
         assert!(
             kept.lookups() >= F32x8::LANES / 2 && kept.lookups() < calls / 4,
             "{} lookups in {calls} lane calls",
