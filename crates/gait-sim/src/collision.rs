@@ -864,7 +864,9 @@ fn ridge_candidates(geom: &Geom, g: &Xform<f64>, field: &HeightField, out: &mut 
     field.ridges_near(g.pos.0[0], g.pos.0[1], geom.bound, |a, b| {
         // An edge below the bounding sphere's lowest point stays out of it
         // (on stairs, the lower steps' edges: one comparison each).
-        if a[2].max(b[2]) < floor {
+        // (Two comparisons, not `f64::max`: the heights are finite, and
+        // its NaN handling was a tenth of `ridges_near`'s time.)
+        if a[2] < floor && b[2] < floor {
             return;
         }
         // An edge that stays out of the geom's bounding sphere cannot cut

@@ -41,10 +41,14 @@ pub struct HeightField {
     spacing: f64,
     origin: [f64; 2],
     heights: Vec<f32>,
-    /// Per sample, which of the edges leaving it (bit 0: to (r, c + 1),
-    /// bit 1: to (r + 1, c), bit 2: the diagonal to (r + 1, c + 1)) are
-    /// ridges: the two triangles that share it fold down on both sides.
-    ridges: Vec<u8>,
+    /// Per block (as `block_top`), which of the edges leaving each of its
+    /// samples are ridges (the two triangles that share the edge fold down
+    /// on both sides): bit 12 rr + 3 cc + b for the sample at row rr and
+    /// column cc of the block, b 0 the edge to (r, c + 1), 1 to (r + 1, c),
+    /// 2 the diagonal to (r + 1, c + 1). One word a block: a geom's square
+    /// reads one to four of them (a 5 MB grid's are 0.6 MB), where a byte a
+    /// sample took a cache line a row.
+    ridge_bits: Vec<u64>,
     /// The highest sample of each block of `BLOCK × BLOCK` samples
     /// (row-major, `block_cols` a row): the broad phase's bound, read in
     /// one to four loads instead of a scan of every sample under a geom.
@@ -56,8 +60,6 @@ pub struct HeightField {
     block_cols: usize,
     /// 1 / (spacing · BLOCK): world metres to block indices.
     block_inv: f64,
-    /// Whether any sample of a block starts a ridge edge (as `block_top`).
-    block_ridged: Vec<bool>,
     /// Per block, the planar region it belongs to (an index into
     /// `planes`), or [`NOT_PLANAR`]: its samples, and those of the row
     /// and column after it (the far corners of its cells), lie on the
@@ -164,23 +166,22 @@ impl HeightField {
             spacing,
             origin,
             heights,
-            ridges: Vec::new(),
+            ridge_bits: Vec::new(),
             block_top: Vec::new(),
             block_low: Vec::new(),
             block_rows: rows.div_ceil(BLOCK),
             block_cols: cols.div_ceil(BLOCK),
             block_inv: 1.0 / (spacing * BLOCK as f64),
-            block_ridged: Vec::new(),
             block_region: Vec::new(),
             planes: Vec::new(),
             inv_spacing: 1.0 / spacing,
         };
-        field.ridges = field.find_ridges();
         (field.block_top, field.block_low) = field.find_block_bounds();
-        field.block_ridged = vec![false; field.block_top.len()];
-        for (k, &flags) in field.ridges.iter().enumerate() {
+        field.ridge_bits = vec![0; field.block_top.len()];
+        for (k, &flags) in field.find_ridges().iter().enumerate() {
             let (r, c) = (k / cols, k % cols);
-            field.block_ridged[(r / BLOCK) * field.block_cols + c / BLOCK] |= flags != 0;
+            let bit = 12 * (r % BLOCK) + 3 * (c % BLOCK);
+            field.ridge_bits[(r / BLOCK) * field.block_cols + c / BLOCK] |= u64::from(flags) << bit;
         }
         (field.block_region, field.planes) = field.find_planar_regions();
         Ok(field)
@@ -285,7 +286,7 @@ impl HeightField {
         (tops, lows)
     }
 
-    /// Each edge's ridge flag (see `ridges`). An edge is a ridge when the
+    /// Each sample's ridge flags (see `ridge_bits`). An edge is a ridge when the
     /// far vertex of each triangle beside it lies below the other
     /// triangle's plane by more than [`RIDGE_FOLD`].
     fn find_ridges(&self) -> Vec<u8> {
@@ -342,11 +343,12 @@ impl HeightField {
         // One sample further back: edges that start there reach into the square.
         let ([r0, r1], [c0, c1]) = self.samples_near(x, y, radius);
         let (r0, c0) = (r0.saturating_sub(1), c0.saturating_sub(1));
-        // Most ground has no ridges: look at a block's flag before its samples'.
+        // Most ground has no ridges: look at the blocks' words first.
+        let (bc0, bc1) = (c0 / BLOCK, c1 / BLOCK);
         let ridged = (r0 / BLOCK..=r1 / BLOCK).any(|br| {
-            self.block_ridged[br * self.block_cols..][c0 / BLOCK..=c1 / BLOCK]
+            self.ridge_bits[br * self.block_cols..][bc0..=bc1]
                 .iter()
-                .any(|&b| b)
+                .any(|&w| w != 0)
         });
         if !ridged {
             return;
@@ -358,17 +360,21 @@ impl HeightField {
                 f64::from(self.heights[r * self.cols + c]),
             ]
         };
+        // Row by row, and along a row sample by sample and edge by edge, as
+        // the words' bits run.
         for r in r0..=r1 {
-            for c in c0..=c1 {
-                let flags = self.ridges[r * self.cols + c];
-                if flags == 0 {
-                    continue;
-                }
-                let a = point(r, c);
-                for (bit, (dr, dc)) in [(0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
-                    if flags & (1 << bit) != 0 {
-                        f(a, point(r + dr, c + dc));
-                    }
+            let words = &self.ridge_bits[(r / BLOCK) * self.block_cols..];
+            for (bc, &word) in (bc0..=bc1).zip(&words[bc0..=bc1]) {
+                let row = (word >> (12 * (r % BLOCK))) & 0xfff;
+                // The row's columns of this block within c0..=c1.
+                let first = c0.max(bc * BLOCK) - bc * BLOCK;
+                let last = c1.min(bc * BLOCK + BLOCK - 1) - bc * BLOCK;
+                let mut bits = row & ((1u64 << (3 * last + 3)) - (1u64 << (3 * first)));
+                while bits != 0 {
+                    let k = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let (c, (dr, dc)) = (bc * BLOCK + k / 3, [(0, 1), (1, 0), (1, 1)][k % 3]);
+                    f(point(r, c), point(r + dr, c + dc));
                 }
             }
         }
