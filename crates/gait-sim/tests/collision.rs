@@ -20,6 +20,28 @@ fn geom(shape: Shape) -> Geom {
     }
 }
 
+/// Lane `i` of a packed body at rotation `rot` and position `p`, both
+/// through f32 first, and the same pose in f64: so that the packed and the
+/// lane-by-lane paths see the same pose.
+fn set_lane_pose(body: &mut Xform<gait_sim::F32x8>, i: usize, rot: DMat3, p: DVec3) -> Xform<f64> {
+    use gait_sim::Real;
+    let f = |v: f64| v as f32 as f64;
+    let rot = DMat3::from_cols_array(&rot.to_cols_array().map(f));
+    let p = [f(p.x), f(p.y), f(p.z)];
+    for (k, &v) in p.iter().enumerate() {
+        body.pos.0[k].set_lane(i, v as f32);
+    }
+    for r in 0..3 {
+        for c in 0..3 {
+            body.rot.0[r][c].set_lane(i, rot.col(c)[r] as f32);
+        }
+    }
+    Xform {
+        rot: M3([0, 1, 2].map(|r| [0, 1, 2].map(|c| rot.col(c)[r]))),
+        pos: V3(p),
+    }
+}
+
 fn contacts(shape: Shape, pose: Pose) -> Vec<Candidate<f64>> {
     let g = geom(shape);
     let r = pose.rotation;
@@ -306,22 +328,7 @@ fn on_a_planar_slope_the_packed_plane_finds_what_the_search_finds() {
                     uniform(-3.1, 3.1),
                 );
                 let p = DVec3::new(x, y, z(x, y)) + normal * height;
-                // Through f32 first, so that both paths see the same pose.
-                let f = |v: f64| v as f32 as f64;
-                let rot = DMat3::from_cols_array(&rot.to_cols_array().map(f));
-                let p = DVec3::new(f(p.x), f(p.y), f(p.z));
-                for (k, v) in p.to_array().into_iter().enumerate() {
-                    body.pos.0[k].set_lane(i, v as f32);
-                }
-                for r in 0..3 {
-                    for c in 0..3 {
-                        body.rot.0[r][c].set_lane(i, rot.col(c)[r] as f32);
-                    }
-                }
-                poses.push(Xform {
-                    rot: M3([0, 1, 2].map(|r| [0, 1, 2].map(|c| rot.col(c)[r]))),
-                    pos: V3(p.to_array()),
-                });
+                poses.push(set_lane_pose(&mut body, i, rot, p));
             }
             let robot = robot_bounds(&field, &body, 0.5);
             assert_eq!(robot.planar, 0xff, "the slope is planar under every robot");
@@ -451,21 +458,8 @@ fn on_mixed_ground_geoms_keep_their_bounds_and_find_what_the_search_finds() {
                     uniform(-1.5, 1.5),
                     uniform(-3.1, 3.1),
                 );
-                let f = |v: f64| v as f32 as f64;
-                let rot = DMat3::from_cols_array(&rot.to_cols_array().map(f));
-                let p = [f(xy[0]), f(xy[1]), f(z)];
-                for (k, &v) in p.iter().enumerate() {
-                    body.pos.0[k].set_lane(i, v as f32);
-                }
-                for r in 0..3 {
-                    for c in 0..3 {
-                        body.rot.0[r][c].set_lane(i, rot.col(c)[r] as f32);
-                    }
-                }
-                poses.push(Xform {
-                    rot: M3([0, 1, 2].map(|r| [0, 1, 2].map(|c| rot.col(c)[r]))),
-                    pos: V3(p),
-                });
+                let p = DVec3::new(xy[0], xy[1], z);
+                poses.push(set_lane_pose(&mut body, i, rot, p));
             }
             let robot = robot_bounds(&field, &body, 0.5);
             let lanes = lanes_near_field(&g, &body, &field, &robot, Some(&mut kept));
