@@ -753,10 +753,13 @@ impl Damping {
         match self {
             Damping::Widened => r.damping.range = [0.0, 0.5],
             Damping::Throughout => {
-                // Around the nominal values `set_nominal` gave `env`.
+                // Around the nominal values `set_nominal` gave `env`, to
+                // nine decimals: 1.5 × 0.2 is 0.30000000000000004 in binary,
+                // and the configs print (and the Go2 draws from) 0.3.
                 let (d, f) = (env.sim.damping, env.sim.frictionloss);
-                r.damping.range = [0.75 * d, 1.25 * d];
-                r.frictionloss.range = [0.5 * f, 1.5 * f];
+                let tidy = |x: f64| (x * 1e9).round() / 1e9;
+                r.damping.range = [tidy(0.75 * d), tidy(1.25 * d)];
+                r.frictionloss.range = [tidy(0.5 * f), tidy(1.5 * f)];
             }
         }
     }
@@ -1406,11 +1409,7 @@ mod tests {
             let r = at(it).randomization;
             assert!(r.damping.enabled && r.frictionloss.enabled);
             assert_eq!(r.damping.range, [1.5, 2.5]);
-            let [lo, hi] = r.frictionloss.range;
-            assert!(
-                (lo - 0.1).abs() < 1e-15 && (hi - 0.3).abs() < 1e-15,
-                "{lo} {hi}"
-            );
+            assert_eq!(r.frictionloss.range, [0.1, 0.3]);
         }
         // Another robot's own (Menagerie's ANYmal B: damping 1, friction
         // loss 0.1), and the Go2's where its file gives none (the B1's).
