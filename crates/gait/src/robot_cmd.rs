@@ -28,63 +28,8 @@ pub fn check(mut robot: RobotConfig, package_paths: &[PathBuf]) -> Result<String
         mass,
         &hash[..12]
     )?;
-    writeln!(
-        out,
-        "\njoints in policy order (action scale {}):",
-        robot.action_scale
-    )?;
-    writeln!(
-        out,
-        "  {:<3} {:<24} {:>8} {:>7} {:>6} {:>10} {:>10} {:>16}",
-        "#", "joint", "default", "Kp", "Kd", "effort", "velocity", "range (rad)"
-    )?;
-    let joints: Vec<_> = model.joints().collect();
-    for (p, (name, &m)) in resolved
-        .joint_names
-        .iter()
-        .zip(&resolved.policy_to_model)
-        .enumerate()
-    {
-        let l = &joints[m].limits;
-        writeln!(
-            out,
-            "  {:<3} {:<24} {:>8.3} {:>7.1} {:>6.2} {:>8.1} Nm {:>6.1} r/s  [{:.2}, {:.2}]",
-            p,
-            name,
-            resolved.default_pose[p],
-            resolved.gains[m][0],
-            resolved.gains[m][1],
-            resolved.effort[m],
-            resolved.velocity[m],
-            l.lower,
-            l.upper
-        )?;
-    }
-    match robot.passive_levels() {
-        [None, None] => writeln!(
-            out,
-            "joint damping and friction loss: none given (every joint takes sim.damping's)"
-        )?,
-        [d, f] => {
-            let show = |x: Option<f64>| x.map_or("none".to_string(), |x| format!("{x}"));
-            let shares: Vec<String> = resolved
-                .policy_to_model
-                .iter()
-                .map(|&m| {
-                    let [ds, fs] = resolved.passive_shares[m];
-                    format!("{ds:.2}/{fs:.2}")
-                })
-                .collect();
-            writeln!(
-                out,
-                "joint damping {} N·m·s/rad and friction loss {} N·m at the most; \
-                 each joint's share, in policy order: {}",
-                show(d),
-                show(f),
-                shares.join(" ")
-            )?
-        }
-    }
+    write_joints(&mut out, &robot, &resolved, &model)?;
+    write_passive(&mut out, &robot, &resolved)?;
     let body = |b: usize| model.bodies[b].name.clone();
     let feet: Vec<String> = resolved
         .foot_names
@@ -166,4 +111,80 @@ pub fn check(mut robot: RobotConfig, package_paths: &[PathBuf]) -> Result<String
         }
     )?;
     Ok(out)
+}
+
+/// The joints in policy order: default angle, gains, limits and range.
+fn write_joints(
+    out: &mut String,
+    robot: &RobotConfig,
+    resolved: &gait_env::robot::Robot,
+    model: &gait_model::Model,
+) -> Result<()> {
+    writeln!(
+        out,
+        "\njoints in policy order (action scale {}):",
+        robot.action_scale
+    )?;
+    writeln!(
+        out,
+        "  {:<3} {:<24} {:>8} {:>7} {:>6} {:>10} {:>10} {:>16}",
+        "#", "joint", "default", "Kp", "Kd", "effort", "velocity", "range (rad)"
+    )?;
+    let joints: Vec<_> = model.joints().collect();
+    for (p, (name, &m)) in resolved
+        .joint_names
+        .iter()
+        .zip(&resolved.policy_to_model)
+        .enumerate()
+    {
+        let l = &joints[m].limits;
+        writeln!(
+            out,
+            "  {:<3} {:<24} {:>8.3} {:>7.1} {:>6.2} {:>8.1} Nm {:>6.1} r/s  [{:.2}, {:.2}]",
+            p,
+            name,
+            resolved.default_pose[p],
+            resolved.gains[m][0],
+            resolved.gains[m][1],
+            resolved.effort[m],
+            resolved.velocity[m],
+            l.lower,
+            l.upper
+        )?;
+    }
+    Ok(())
+}
+
+/// The file's joint damping and friction loss, and each joint's share.
+fn write_passive(
+    out: &mut String,
+    robot: &RobotConfig,
+    resolved: &gait_env::robot::Robot,
+) -> Result<()> {
+    match robot.passive_levels() {
+        [None, None] => writeln!(
+            out,
+            "joint damping and friction loss: none given (every joint takes sim.damping's)"
+        )?,
+        [d, f] => {
+            let show = |x: Option<f64>| x.map_or("none".to_string(), |x| format!("{x}"));
+            let shares: Vec<String> = resolved
+                .policy_to_model
+                .iter()
+                .map(|&m| {
+                    let [ds, fs] = resolved.passive_shares[m];
+                    format!("{ds:.2}/{fs:.2}")
+                })
+                .collect();
+            writeln!(
+                out,
+                "joint damping {} N·m·s/rad and friction loss {} N·m at the most; \
+                 each joint's share, in policy order: {}",
+                show(d),
+                show(f),
+                shares.join(" ")
+            )?
+        }
+    }
+    Ok(())
 }
