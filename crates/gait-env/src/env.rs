@@ -292,6 +292,8 @@ pub struct LocomotionEnv {
     /// Height-scan points in the actor's and the critic's observation (0 or the scan's).
     actor_scan: usize,
     critic_scan: usize,
+    /// The scan points' offsets from the base, worked out once.
+    scan_offsets: Vec<[f64; 2]>,
     pool: rayon::ThreadPool,
 }
 
@@ -441,6 +443,7 @@ impl LocomotionEnv {
             terrain,
             actor_scan,
             critic_scan,
+            scan_offsets: cfg.observation.scan.offsets(),
             pool,
             cfg,
         };
@@ -1004,7 +1007,7 @@ impl LocomotionEnv {
         let terrain = self.terrain.as_deref();
         let (actor_scan, critic_scan) = (self.actor_scan, self.critic_scan);
         let lin_vel = cfg.lin_vel_len();
-        let scan_cfg = &cfg.scan;
+        let (scan_cfg, scan_offsets) = (&cfg.scan, &self.scan_offsets[..]);
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
@@ -1075,8 +1078,8 @@ impl LocomotionEnv {
                     if actor_scan + critic_scan > 0 {
                         let yaw = r[1][0].atan2(r[0][0]);
                         let base_at = [qw[0] as f64, qw[1] as f64, qw[2] as f64];
-                        let height = |x: f64, y: f64| terrain.map_or(0.0, |t| t.field.height(x, y));
-                        scan_cfg.scan_with(height, base_at, yaw, &mut e.scan);
+                        let field = terrain.map(|t| &t.field);
+                        scan_cfg.scan_from(scan_offsets, field, base_at, yaw, &mut e.scan);
                         // The policy reads the scan as a sensor gives it,
                         // with noise per point; the privileged critic reads
                         // the ground as it is (below), as it reads the rest

@@ -675,38 +675,62 @@ impl ScanConfig {
     /// Point k's offset from the base in its yaw frame (m).
     pub fn point(&self, k: usize) -> [f64; 2] {
         let (ix, iy) = (k % self.points[0], k / self.points[0]);
-        let step = |i: usize, n: usize, size: f64| {
-            if n <= 1 {
-                0.0
-            } else {
-                -0.5 * size + size * i as f64 / (n - 1) as f64
-            }
-        };
         [
-            step(ix, self.points[0], self.size[0]),
-            step(iy, self.points[1], self.size[1]),
+            scan_offset(ix, self.points[0], self.size[0]),
+            scan_offset(iy, self.points[1], self.size[1]),
         ]
     }
-    /// The scan under a base at `base` (x, y, z) with heading `yaw`: for
-    /// each point, base height − ground height − offset, clipped.
-    pub fn scan(&self, field: &HeightField, base: [f64; 3], yaw: f64, out: &mut [f64]) {
-        self.scan_with(|x, y| field.height(x, y), base, yaw, out);
+
+    /// Every point's offset ([`ScanConfig::point`]), in scan order.
+    pub fn offsets(&self) -> Vec<[f64; 2]> {
+        (0..self.len()).map(|k| self.point(k)).collect()
     }
 
-    /// [`ScanConfig::scan`] over any ground `height(x, y)`.
-    pub fn scan_with(
+    /// The scan under a base at `base` (x, y, z) with heading `yaw`: for
+    /// each point, base height − ground height − offset, clipped. The
+    /// ground is `field`, or level at height 0 without one.
+    pub fn scan(&self, field: Option<&HeightField>, base: [f64; 3], yaw: f64, out: &mut [f64]) {
+        self.scan_from(&self.offsets(), field, base, yaw, out);
+    }
+
+    /// [`ScanConfig::scan`] from the points' `offsets` worked out once
+    /// ([`ScanConfig::offsets`]): what a training step calls, for every
+    /// world, allocating nothing.
+    pub fn scan_from(
         &self,
-        height: impl Fn(f64, f64) -> f64,
+        offsets: &[[f64; 2]],
+        field: Option<&HeightField>,
         base: [f64; 3],
         yaw: f64,
         out: &mut [f64],
     ) {
+        // The points go to the field's batched lookup a block at a time.
+        const BLOCK: usize = 64;
         let (s, c) = yaw.sin_cos();
-        for (k, v) in out.iter_mut().enumerate().take(self.len()) {
-            let [px, py] = self.point(k);
-            let (x, y) = (base[0] + c * px - s * py, base[1] + s * px + c * py);
-            *v = (base[2] - height(x, y) - self.offset).clamp(-self.clip, self.clip);
+        let (mut xs, mut ys) = ([0.0; BLOCK], [0.0; BLOCK]);
+        let len = offsets.len().min(out.len());
+        for (out, offsets) in out[..len].chunks_mut(BLOCK).zip(offsets.chunks(BLOCK)) {
+            let n = out.len();
+            for ((x, y), [px, py]) in xs.iter_mut().zip(&mut ys).zip(offsets) {
+                (*x, *y) = (base[0] + c * px - s * py, base[1] + s * px + c * py);
+            }
+            match field {
+                Some(f) => f.heights_at(&xs[..n], &ys[..n], out),
+                None => out.fill(0.0),
+            }
+            for v in out.iter_mut() {
+                *v = (base[2] - *v - self.offset).clamp(-self.clip, self.clip);
+            }
         }
+    }
+}
+
+/// Offset (m) of index `i` of `n` points spread over `size`, centred.
+fn scan_offset(i: usize, n: usize, size: f64) -> f64 {
+    if n <= 1 {
+        0.0
+    } else {
+        -0.5 * size + size * i as f64 / (n - 1) as f64
     }
 }
 
@@ -922,7 +946,7 @@ mod tests {
         assert!((last[0] - 0.8).abs() < 1e-12 && (last[1] - 0.5).abs() < 1e-12);
         let mut out = vec![0.0; 187];
         scan.scan(
-            &field,
+            Some(&field),
             [0.0, 0.0, 0.8],
             std::f64::consts::FRAC_PI_2,
             &mut out,
@@ -934,7 +958,7 @@ mod tests {
             assert!((v - want).abs() < 1e-6, "point {k}: {v} vs {want}");
         }
         // Clipped at ±1 m.
-        scan.scan(&field, [0.0, 0.0, 5.0], 0.0, &mut out);
+        scan.scan(Some(&field), [0.0, 0.0, 5.0], 0.0, &mut out);
         assert!(out.iter().all(|v| *v == 1.0));
     }
 }

@@ -74,6 +74,10 @@ pub struct HeightField {
 /// Samples on a side of a block of [`HeightField`]'s `block_top`.
 const BLOCK: usize = 4;
 
+/// Points per pass of [`HeightField::heights_at`]: one AVX-512 register of
+/// f64s.
+pub const HEIGHTS_CHUNK: usize = 8;
+
 /// A block in no planar region.
 const NOT_PLANAR: u32 = u32::MAX;
 
@@ -425,15 +429,19 @@ impl HeightField {
     }
 
     fn cell(&self, x: f64, y: f64) -> Cell {
-        let along = |p: f64, o: f64, n: usize| {
-            let t = ((p - o) * self.inv_spacing).clamp(0.0, (n - 1) as f64);
-            // The last sample belongs to the last cell (u = 1).
-            let i = (t.floor() as usize).min(n - 2);
-            (i, t - i as f64)
-        };
-        let (c, u) = along(x, self.origin[0], self.cols);
-        let (r, v) = along(y, self.origin[1], self.rows);
+        let (c, u) = self.along(x, self.origin[0], self.cols);
+        let (r, v) = self.along(y, self.origin[1], self.rows);
         Cell { r, c, u, v }
+    }
+
+    /// The cell index and the fraction within it of coordinate `p` along
+    /// an axis from `origin` with `n` samples, clamped to the grid.
+    #[inline(always)]
+    fn along(&self, p: f64, origin: f64, n: usize) -> (usize, f64) {
+        let t = ((p - origin) * self.inv_spacing).clamp(0.0, (n - 1) as f64);
+        // The last sample belongs to the last cell (u = 1).
+        let i = (t.floor() as usize).min(n - 2);
+        (i, t - i as f64)
     }
 
     /// The plane of the triangle under (x, y): height there and the slopes
@@ -460,6 +468,73 @@ impl HeightField {
     /// The surface's height under (x, y) (m).
     pub fn height(&self, x: f64, y: f64) -> f64 {
         self.plane(x, y).0
+    }
+
+    /// The surface's heights under many points: `out[k] = height(xs[k],
+    /// ys[k])`, the same numbers. A height scan asks for hundreds of points
+    /// per world and step; taken [`HEIGHTS_CHUNK`] at a time through fixed
+    /// arrays, the cell arithmetic and the interpolation are straight-line
+    /// loops the compiler vectorises, and only the four sample loads stay
+    /// scalar.
+    pub fn heights_at(&self, xs: &[f64], ys: &[f64], out: &mut [f64]) {
+        assert!(
+            xs.len() == out.len() && ys.len() == out.len(),
+            "heights_at: {} xs, {} ys, {} outputs",
+            xs.len(),
+            ys.len(),
+            out.len()
+        );
+        let chunks = xs
+            .chunks(HEIGHTS_CHUNK)
+            .zip(ys.chunks(HEIGHTS_CHUNK))
+            .zip(out.chunks_mut(HEIGHTS_CHUNK));
+        for ((xs, ys), out) in chunks {
+            if let (Ok(xs), Ok(ys), Ok(out)) = (xs.try_into(), ys.try_into(), out.try_into()) {
+                self.heights_chunk(xs, ys, out);
+            } else {
+                for ((&x, &y), h) in xs.iter().zip(ys).zip(out) {
+                    *h = self.height(x, y);
+                }
+            }
+        }
+    }
+
+    /// [`HeightField::heights_at`] on one full chunk: [`HeightField::cell`]
+    /// and [`HeightField::plane`]'s arithmetic, lane by lane.
+    fn heights_chunk(
+        &self,
+        xs: &[f64; HEIGHTS_CHUNK],
+        ys: &[f64; HEIGHTS_CHUNK],
+        out: &mut [f64; HEIGHTS_CHUNK],
+    ) {
+        let (mut at, mut u, mut v) = (
+            [0usize; HEIGHTS_CHUNK],
+            [0.0; HEIGHTS_CHUNK],
+            [0.0; HEIGHTS_CHUNK],
+        );
+        for k in 0..HEIGHTS_CHUNK {
+            let (c, uk) = self.along(xs[k], self.origin[0], self.cols);
+            let (r, vk) = self.along(ys[k], self.origin[1], self.rows);
+            (at[k], u[k], v[k]) = (r * self.cols + c, uk, vk);
+        }
+        // The cell's corners: (r, c), (r, c+1), (r+1, c), (r+1, c+1); the
+        // cell is inside the grid (r ≤ rows − 2, c ≤ cols − 2), as `sample`
+        // would clamp it.
+        let mut h = [[0.0; HEIGHTS_CHUNK]; 4];
+        for k in 0..HEIGHTS_CHUNK {
+            let corners = &self.heights[at[k]..at[k] + self.cols + 2];
+            h[0][k] = f64::from(corners[0]);
+            h[1][k] = f64::from(corners[1]);
+            h[2][k] = f64::from(corners[self.cols]);
+            h[3][k] = f64::from(corners[self.cols + 1]);
+        }
+        for k in 0..HEIGHTS_CHUNK {
+            let [h00, h10, h01, h11] = [h[0][k], h[1][k], h[2][k], h[3][k]];
+            let below = u[k] >= v[k];
+            let du = if below { h10 - h00 } else { h11 - h01 };
+            let dv = if below { h11 - h10 } else { h01 - h00 };
+            out[k] = h00 + du * u[k] + dv * v[k];
+        }
     }
 
     /// The surface's height and its upward unit normal under (x, y).
@@ -957,6 +1032,57 @@ mod tests {
         // At samples the surface passes through the data.
         assert_eq!(f.height(1.0, 1.0), 1.0);
         assert_eq!(f.height(2.0, 2.0), 0.0);
+    }
+
+    /// The batched lookup: on a tilted plane, the plane's heights (an
+    /// independent reference); on random bumps, `height`'s numbers bit for
+    /// bit, inside and outside the grid, on its last samples and on cell
+    /// diagonals, in full chunks and a short tail.
+    #[test]
+    fn many_heights_at_once_are_the_heights_one_at_a_time() {
+        let f = tilted();
+        let n = 37; // four full chunks and a tail of 5
+        let xs: Vec<f64> = (0..n).map(|k| -1.0 + 1.5 * (k as f64 / 36.0)).collect();
+        let ys: Vec<f64> = (0..n)
+            .map(|k| 2.0 + 2.0 * ((k * 7 % 37) as f64 / 36.0))
+            .collect();
+        let mut out = vec![0.0; n];
+        f.heights_at(&xs, &ys, &mut out);
+        for k in 0..n {
+            let want = 0.1 + 0.2 * xs[k] - 0.3 * ys[k];
+            assert!(
+                (out[k] - want).abs() < 1e-6,
+                "({}, {}): {}",
+                xs[k],
+                ys[k],
+                out[k]
+            );
+        }
+        let (rows, cols) = (9, 13);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let bumps: Vec<f32> = (0..rows * cols).map(|_| unit() as f32).collect();
+        let f = HeightField::new(rows, cols, 0.1, [-0.5, 0.2], bumps).unwrap();
+        let [x1, y1] = f.extent();
+        let mut xs: Vec<f64> = (0..203).map(|_| -0.8 + (x1 + 1.1) * unit()).collect();
+        let mut ys: Vec<f64> = (0..203).map(|_| -0.1 + (y1 + 0.6) * unit()).collect();
+        // The far corner, a sample, a cell's diagonal (u = v), the origin.
+        xs[..4].copy_from_slice(&[x1, -0.3, -0.45, -0.5]);
+        ys[..4].copy_from_slice(&[y1, 0.4, 0.25, 0.2]);
+        let mut out = vec![0.0; 203];
+        f.heights_at(&xs, &ys, &mut out);
+        for k in 0..203 {
+            assert_eq!(
+                out[k].to_bits(),
+                f.height(xs[k], ys[k]).to_bits(),
+                "point {k}"
+            );
+        }
     }
 
     #[test]

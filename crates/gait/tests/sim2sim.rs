@@ -335,7 +335,7 @@ print(json.dumps({"poses": out, "side_y": float(side.d.qpos[robot.base_qadr + 1]
             f(&pose["base"][2]),
         ];
         let mut want = vec![0.0; scan.len()];
-        scan.scan(&field, base, f(&pose["yaw"]), &mut want);
+        scan.scan(Some(&field), base, f(&pose["yaw"]), &mut want);
         let got: Vec<f64> = pose["scan"].as_array().unwrap().iter().map(f).collect();
         let worst = got
             .iter()
