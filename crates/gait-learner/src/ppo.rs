@@ -786,7 +786,9 @@ impl Ppo {
         for _ in 0..self.cfg.num_learning_epochs {
             self.shuffle(&mut order);
             for chunk in order.chunks(mb_size).take(self.cfg.num_mini_batches.max(1)) {
-                mb.gather(self, chunk);
+                // The shards copy their own rows a block at a time, so
+                // that the forward pass reads them from cache.
+                mb.gather(self, chunk, !self.takes_shards(chunk.len()));
                 if self.cfg.normalize_advantage_per_mini_batch {
                     normalize(&mut mb.advantages);
                 }
@@ -876,11 +878,16 @@ impl Ppo {
         // bf16 always takes the shards' path: its row blocks keep the
         // activations in cache, which AMX's speed needs. (f32 keeps the
         // numbers of the path it had.)
-        let bf16 = self.precision == Precision::Bf16;
-        if (self.threads > 1 && mb.size >= 2 * SHARD_MIN_ROWS) || bf16 {
+        if self.takes_shards(mb.size) {
             return self.sharded_step(mb, with_mirror);
         }
+        assert!(mb.rows_gathered, "the serial step reads the gathered rows");
         self.serial_step(mb, with_mirror)
+    }
+
+    /// Whether a mini-batch of `size` rows takes [`Ppo::sharded_step`].
+    fn takes_shards(&self, size: usize) -> bool {
+        (self.threads > 1 && size >= 2 * SHARD_MIN_ROWS) || self.precision == Precision::Bf16
     }
 
     /// [`Ppo::minibatch_step`] on `threads` shards of rows, in parallel.
@@ -904,6 +911,7 @@ impl Ppo {
                 cfg: &self.cfg,
                 symmetry: self.symmetry.as_ref(),
                 mb,
+                rollout: RolloutRows::new(&self.ac, &self.obs, &self.critic_extra),
                 sigma: &self.sigma,
                 with_mirror,
                 packed: bf16.then_some(&self.packed),
@@ -1106,7 +1114,7 @@ impl Ppo {
     fn loss_of_stored(&mut self, indices: &[usize]) -> f64 {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
         let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na);
-        mb.gather(self, indices);
+        mb.gather(self, indices, true);
         let sigma = self.ac.sigma();
         self.ac.forward(
             &mb.obs,
@@ -1139,7 +1147,7 @@ impl Ppo {
     fn gradient_of_stored(&mut self, indices: &[usize]) -> Vec<f32> {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
         let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na);
-        mb.gather(self, indices);
+        mb.gather(self, indices, true);
         let saved = (
             self.ac.params.clone(),
             self.adam.clone(),
@@ -1245,6 +1253,9 @@ struct Shard {
     mirror_raw: Vec<f32>,
     mirror_obs: Vec<f32>,
     mirror_target: Vec<f32>,
+    /// A block's observation and critic rows, copied from the rollout.
+    obs_rows: Vec<f32>,
+    critic_rows: Vec<f32>,
     kl: f64,
     surrogate: f64,
     value_loss: f64,
@@ -1268,6 +1279,8 @@ struct ShardInput<'a> {
     cfg: &'a PpoConfig,
     symmetry: Option<&'a Symmetry>,
     mb: &'a MiniBatch,
+    /// Where a block's rows come from when the mini-batch holds none.
+    rollout: RolloutRows<'a>,
     sigma: &'a [f32],
     with_mirror: bool,
     /// The networks' weights packed for bf16 passes.
@@ -1312,8 +1325,29 @@ fn block_step(inp: &ShardInput<'_>, rows: std::ops::Range<usize>, sh: &mut Shard
     let ci = ac.critic.inputs();
     let (a_end, c_end) = ac.split();
     let n = rows.len();
-    let obs = &mb.obs[rows.start * no..rows.end * no];
-    let critic_in = &mb.critic_input()[rows.start * ci..rows.end * ci];
+    let (obs, critic_in): (&[f32], &[f32]) = if mb.rows_gathered {
+        (
+            &mb.obs[rows.start * no..rows.end * no],
+            &mb.critic_input()[rows.start * ci..rows.end * ci],
+        )
+    } else {
+        // Copied here, a block at a time, the rows are still in cache when
+        // the forward pass reads them.
+        let (source, indices) = (&inp.rollout, &mb.indices[rows.clone()]);
+        sh.obs_rows.resize(n * no, 0.0);
+        for (row, &i) in sh.obs_rows.chunks_exact_mut(no).zip(indices) {
+            source.obs_row(i, row);
+        }
+        if source.own_critic_rows {
+            sh.critic_rows.resize(n * ci, 0.0);
+            for (row, &i) in sh.critic_rows.chunks_exact_mut(ci).zip(indices) {
+                source.critic_row(i, row);
+            }
+            (&sh.obs_rows, &sh.critic_rows)
+        } else {
+            (&sh.obs_rows, &sh.obs_rows)
+        }
+    };
     let packed = inp.packed;
     let (pa, pc) = (packed.map(|p| &p[0]), packed.map(|p| &p[1]));
     ac.forward_packed(
@@ -1438,6 +1472,11 @@ const SHARD_MIN_ROWS: usize = 512;
 struct MiniBatch {
     size: usize,
     capacity: usize,
+    /// The rollout rows it holds, in order.
+    indices: Vec<usize>,
+    /// Whether `obs` and `critic_obs` hold those rows (else the shards
+    /// copy them block by block).
+    rows_gathered: bool,
     obs: Vec<f32>,
     /// The critic's rows when they differ from the observations (else empty).
     critic_obs: Vec<f32>,
@@ -1456,6 +1495,8 @@ impl MiniBatch {
         Self {
             size,
             capacity: size,
+            indices: Vec::with_capacity(size),
+            rows_gathered: false,
             obs: vec![0.0; size * no],
             critic_obs: vec![
                 0.0;
@@ -1484,38 +1525,47 @@ impl MiniBatch {
         }
     }
 
-    fn gather(&mut self, p: &Ppo, indices: &[usize]) {
+    /// The mini-batch's `indices` and their per-row numbers; with `rows`,
+    /// their observations and critic inputs too (else the shards gather
+    /// theirs block by block, [`block_step`]).
+    fn gather(&mut self, p: &Ppo, indices: &[usize], rows: bool) {
         use rayon::prelude::*;
-        let (no, na, ce) = (p.ac.num_obs(), p.ac.num_actions(), p.ac.critic_extra());
-        let (co, ci) = (p.ac.critic_obs, p.ac.critic.inputs());
+        let na = p.ac.num_actions();
+        let source = RolloutRows::of(p);
+        let (no, ci) = (p.ac.num_obs(), p.ac.critic.inputs());
         self.size = indices.len();
+        self.indices.clear();
+        self.indices.extend_from_slice(indices);
+        self.rows_gathered = rows;
         // The observation rows, the bulk of the copying, on the learner's
         // threads (a copy: the same numbers whatever the split).
-        let obs_row = |(row, &i): (&mut [f32], &usize)| {
-            row.copy_from_slice(&p.obs[i * no..(i + 1) * no]);
-        };
-        let critic_row = |(row, &i): (&mut [f32], &usize)| {
-            row[..co].copy_from_slice(&p.obs[i * no..i * no + co]);
-            row[co..].copy_from_slice(&p.critic_extra[i * ce..(i + 1) * ce]);
-        };
         let own_rows = !self.critic_obs.is_empty();
         let (obs, critic) = (
-            &mut self.obs[..indices.len() * no],
-            &mut self.critic_obs[..if own_rows { indices.len() * ci } else { 0 }],
+            &mut self.obs[..if rows { indices.len() * no } else { 0 }],
+            &mut self.critic_obs[..if rows && own_rows {
+                indices.len() * ci
+            } else {
+                0
+            }],
         );
         if p.threads > 1 {
             obs.par_chunks_mut(no)
                 .zip(indices.par_iter())
                 .with_min_len(256)
-                .for_each(obs_row);
+                .for_each(|(row, &i)| source.obs_row(i, row));
             critic
                 .par_chunks_mut(ci)
                 .zip(indices.par_iter())
                 .with_min_len(256)
-                .for_each(critic_row);
+                .for_each(|(row, &i)| source.critic_row(i, row));
         } else {
-            obs.chunks_mut(no).zip(indices).for_each(obs_row);
-            critic.chunks_mut(ci).zip(indices).for_each(critic_row);
+            obs.chunks_mut(no)
+                .zip(indices)
+                .for_each(|(row, &i)| source.obs_row(i, row));
+            critic
+                .chunks_mut(ci)
+                .zip(indices)
+                .for_each(|(row, &i)| source.critic_row(i, row));
         }
         for (k, &i) in indices.iter().enumerate() {
             self.actions[k * na..(k + 1) * na].copy_from_slice(&p.actions[i * na..(i + 1) * na]);
@@ -1526,6 +1576,51 @@ impl MiniBatch {
             self.advantages[k] = p.advantages[i];
             self.returns[k] = p.returns[i];
         }
+    }
+}
+
+/// The stored rollout's observation rows and the critic's rows made from
+/// them: what a mini-batch copies out, row by row.
+#[derive(Clone, Copy)]
+struct RolloutRows<'a> {
+    obs: &'a [f32],
+    extra: &'a [f32],
+    /// Observation length, the critic's share of it, privileged length.
+    no: usize,
+    co: usize,
+    ce: usize,
+    /// Whether the critic's rows differ from the observations.
+    own_critic_rows: bool,
+}
+
+impl<'a> RolloutRows<'a> {
+    fn of(p: &'a Ppo) -> Self {
+        Self::new(&p.ac, &p.obs, &p.critic_extra)
+    }
+
+    /// The rows of `obs` and `extra` as `ac`'s networks read them.
+    fn new(ac: &ActorCritic, obs: &'a [f32], extra: &'a [f32]) -> Self {
+        let (no, ce) = (ac.num_obs(), ac.critic_extra());
+        Self {
+            obs,
+            extra,
+            no,
+            co: ac.critic_obs,
+            ce,
+            own_critic_rows: ce > 0 || ac.critic_obs < no,
+        }
+    }
+
+    fn obs_row(&self, i: usize, row: &mut [f32]) {
+        row.copy_from_slice(&self.obs[i * self.no..(i + 1) * self.no]);
+    }
+
+    /// The critic's input for row `i`: the observation's first `co`
+    /// numbers, then the privileged ones.
+    fn critic_row(&self, i: usize, row: &mut [f32]) {
+        let (no, co, ce) = (self.no, self.co, self.ce);
+        row[..co].copy_from_slice(&self.obs[i * no..i * no + co]);
+        row[co..].copy_from_slice(&self.extra[i * ce..(i + 1) * ce]);
     }
 }
 
@@ -1626,6 +1721,61 @@ mod tests {
                 worst < 2e-2,
                 "{std_type:?}, critic on {co} + {ce}: worst relative gradient error {worst:e}"
             );
+        }
+    }
+
+    /// The shards copy their own rows from the rollout, a block at a time,
+    /// when the mini-batch holds none: the same update, bit for bit, as from
+    /// the gathered rows, in f32 on two threads (whole shards) and in bf16
+    /// where the CPU has it (blocks of 256 rows), with the critic on rows of
+    /// its own and on the observations.
+    #[test]
+    fn shards_copying_their_own_rows_step_as_from_the_gathered_ones() {
+        let mut precisions = vec![Precision::F32];
+        if crate::bf16::available() {
+            precisions.push(Precision::Bf16);
+        }
+        for precision in precisions {
+            for critic in [
+                CriticInputs { obs: 2, extra: 3 },
+                CriticInputs { obs: 5, extra: 0 },
+            ] {
+                let (no, na, b) = (5, 2, 2100);
+                let step = |rows_gathered: bool| {
+                    let cfg = PpoConfig {
+                        actor_hidden: vec![16],
+                        critic_hidden: vec![16],
+                        steps_per_env: 1,
+                        threads: 2,
+                        precision,
+                        ..PpoConfig::default()
+                    };
+                    let mut ppo = Ppo::with_critic(no, critic, na, b, cfg);
+                    let mut rng = Rng::new(3);
+                    let obs: Vec<f32> = (0..b * no).map(|_| rng.normal() as f32).collect();
+                    let privileged: Vec<f32> =
+                        (0..b * critic.extra).map(|_| rng.normal() as f32).collect();
+                    ppo.act_asymmetric(&obs, &privileged);
+                    ppo.process_step(&vec![0.0; b], &vec![false; b], &vec![false; b]);
+                    for i in 0..b {
+                        ppo.advantages[i] = rng.normal() as f32;
+                        ppo.returns[i] = rng.normal() as f32;
+                    }
+                    let mut order: Vec<usize> = (0..b).collect();
+                    ppo.shuffle(&mut order);
+                    let mut mb = MiniBatch::new(b, no, ppo.ac.critic_inputs(), na);
+                    mb.gather(&ppo, &order, rows_gathered);
+                    assert!(ppo.takes_shards(b));
+                    ppo.minibatch_step(&mut mb, false);
+                    ppo.ac.params
+                };
+                let (gathered, copied) = (step(true), step(false));
+                let differ = gathered.iter().zip(&copied).filter(|(a, b)| a != b).count();
+                assert_eq!(
+                    differ, 0,
+                    "{precision:?}, critic on {critic:?}: parameters differ"
+                );
+            }
         }
     }
 
