@@ -78,6 +78,20 @@ const BLOCK: usize = 4;
 /// f64s.
 pub const HEIGHTS_CHUNK: usize = 8;
 
+/// The triangle of a cell with corner heights `[h00, h10, h01, h11]` ((c, r),
+/// (c+1, r), (c, r+1), (c+1, r+1)) under the point at fractions (u, v):
+/// the height there and the rises per cell along x and y. Below the
+/// diagonal (u ≥ v) the triangle is (c, r), (c+1, r), (c+1, r+1); above
+/// it, (c, r), (c+1, r+1), (c, r+1).
+#[inline(always)]
+fn on_triangle([h00, h10, h01, h11]: [f64; 4], u: f64, v: f64) -> (f64, f64, f64) {
+    // Selects, not a branch: the batched lookup vectorises them.
+    let below = u >= v;
+    let du = if below { h10 - h00 } else { h11 - h01 };
+    let dv = if below { h11 - h10 } else { h01 - h00 };
+    (h00 + du * u + dv * v, du, dv)
+}
+
 /// A block in no planar region.
 const NOT_PLANAR: u32 = u32::MAX;
 
@@ -452,17 +466,8 @@ impl HeightField {
         let h10 = self.sample(r, c + 1);
         let h01 = self.sample(r + 1, c);
         let h11 = self.sample(r + 1, c + 1);
-        // Below the diagonal (u ≥ v): the triangle (c, r), (c+1, r), (c+1, r+1);
-        // above it: (c, r), (c+1, r+1), (c, r+1).
-        let (du, dv) = if u >= v {
-            (h10 - h00, h11 - h10)
-        } else {
-            (h11 - h01, h01 - h00)
-        };
-        (
-            h00 + du * u + dv * v,
-            [du * self.inv_spacing, dv * self.inv_spacing],
-        )
+        let (h, du, dv) = on_triangle([h00, h10, h01, h11], u, v);
+        (h, [du * self.inv_spacing, dv * self.inv_spacing])
     }
 
     /// The surface's height under (x, y) (m).
@@ -529,11 +534,7 @@ impl HeightField {
             h[3][k] = f64::from(corners[self.cols + 1]);
         }
         for k in 0..HEIGHTS_CHUNK {
-            let [h00, h10, h01, h11] = [h[0][k], h[1][k], h[2][k], h[3][k]];
-            let below = u[k] >= v[k];
-            let du = if below { h10 - h00 } else { h11 - h01 };
-            let dv = if below { h11 - h10 } else { h01 - h00 };
-            out[k] = h00 + du * u[k] + dv * v[k];
+            out[k] = on_triangle([h[0][k], h[1][k], h[2][k], h[3][k]], u[k], v[k]).0;
         }
     }
 
