@@ -343,6 +343,25 @@ fn is_default_clearance(x: &f64) -> bool {
     *x == DEFAULT_CLEARANCE_HEIGHT
 }
 
+/// What earns the trot reward (`RewardConfig::trot_gate`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TrotGate {
+    /// A trot while the command asks for motion (over 0.1 m/s).
+    #[default]
+    Command,
+    /// A trot while the command asks for motion, × the linear-velocity
+    /// tracking kernel (`lin_vel_sigma`, `kernel`): a trot that goes where
+    /// it is told.
+    Tracking,
+}
+
+impl TrotGate {
+    fn is_command(&self) -> bool {
+        *self == TrotGate::Command
+    }
+}
+
 /// Per-second weights (multiplied by dt) and kernel widths of SPEC §5.
 /// Penalty weights are negative.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -392,6 +411,13 @@ pub struct RewardConfig {
     ///   a written config when 0.
     #[serde(skip_serializing_if = "is_zero")]
     pub trot: f64,
+    /// What the trot term is paid for: `command` (a trot while a velocity
+    /// is commanded) or `tracking` (the same, × the linear-velocity
+    /// tracking kernel, so a trot in place while 0.6 m/s is commanded earns
+    /// almost nothing: one rough run learned exactly that and never walked).
+    /// Left out of a written config while `command`.
+    #[serde(skip_serializing_if = "TrotGate::is_command")]
+    pub trot_gate: TrotGate,
     pub lin_vel_sigma: f64,
     pub yaw_rate_sigma: f64,
     pub height_sigma: f64,
@@ -434,6 +460,7 @@ impl Default for RewardConfig {
             foot_clearance: 0.0,
             clearance_height: DEFAULT_CLEARANCE_HEIGHT,
             trot: 0.0,
+            trot_gate: TrotGate::Command,
             lin_vel_sigma: 0.25,
             yaw_rate_sigma: 0.25,
             height_sigma: 0.1,

@@ -28,7 +28,7 @@ use gait_sim::sim::WorldParams;
 use gait_sim::{Sim, SimConfig, SimError, TrainPack};
 use rayon::prelude::*;
 
-use crate::config::{EnvConfig, GroundKind};
+use crate::config::{EnvConfig, GroundKind, TrotGate};
 use crate::jump::{self, JumpInputs, JumpPhase, JumpState};
 use crate::rewards;
 use crate::rng::Rng;
@@ -1512,15 +1512,18 @@ fn reward_terms(
     } else {
         0.0
     };
+    let lin_vel_kernel = rewards::lin_vel_tracking(
+        [e.command[0], e.command[1]],
+        [vb[0], vb[1]],
+        rc.lin_vel_sigma,
+        form,
+    );
+    let trot_pay = match rc.trot_gate {
+        TrotGate::Command => 1.0,
+        TrotGate::Tracking => lin_vel_kernel,
+    };
     [
-        tracking_scale
-            * rc.lin_vel
-            * rewards::lin_vel_tracking(
-                [e.command[0], e.command[1]],
-                [vb[0], vb[1]],
-                rc.lin_vel_sigma,
-                form,
-            ),
+        tracking_scale * rc.lin_vel * lin_vel_kernel,
         tracking_scale
             * rc.yaw_rate
             * rewards::yaw_rate_tracking(e.command[2], ws.wz, rc.yaw_rate_sigma, form),
@@ -1558,7 +1561,7 @@ fn reward_terms(
         rc.joint_limit * joint_limit,
         rc.joint_acceleration * joint_acceleration,
         rc.foot_clearance * feet.clearance,
-        rc.trot * feet.trot,
+        rc.trot * trot_pay * feet.trot,
     ]
 }
 

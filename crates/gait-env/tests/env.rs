@@ -1004,3 +1004,81 @@ fn the_deploy_contract_lays_out_history_frames() {
         );
     }
 }
+
+/// The trot term under `trot_gate = "tracking"`: in lockstep with a world
+/// gated on the command only (the same seed and actions: rewards do not
+/// move the robot), every step pays the command-gated trot × the
+/// linear-velocity kernel exp(−|c − v_b|²/σ²), worked out here from the
+/// base's velocity in its own frame after the step.
+#[test]
+fn the_tracking_gate_pays_the_trot_by_the_velocity_kernel() {
+    use gait_env::config::TrotGate;
+    let go2 = gait_model::builtin::go2();
+    let mut cfg = EnvConfig {
+        num_envs: 1,
+        threads: 1,
+        ..EnvConfig::preset("seed").unwrap()
+    };
+    // The trot term alone.
+    let r = &mut cfg.rewards;
+    (r.lin_vel, r.yaw_rate, r.height, r.action_rate) = (0.0, 0.0, 0.0, 0.0);
+    (r.pose, r.vertical_velocity, r.torque, r.orientation) = (0.0, 0.0, 0.0, 0.0);
+    r.trot = 0.5;
+    r.kernel = gait_env::rewards::KernelForm::SigmaSquared;
+    cfg.commands.jump_rate = 0.0;
+    cfg.commands.resample_s = 1e6;
+    let mut tracking = cfg.clone();
+    tracking.rewards.trot_gate = TrotGate::Tracking;
+    let (sigma, dt) = (cfg.rewards.lin_vel_sigma, cfg.sim.dt);
+    let mut by_command = LocomotionEnv::new(&go2, cfg).unwrap();
+    let mut by_tracking = LocomotionEnv::new(&go2, tracking).unwrap();
+    let command = [0.3, 0.1, 0.0, 0.3];
+    let mut state = 99u64;
+    let mut actions = [0.0f32; 12];
+    let (mut trotted, mut partial) = (0, 0);
+    for step in 0..600 {
+        // A trot by hand: the diagonal pairs (FR with RL, FL with RR, in
+        // the policy's order FR FL RR RL) lift in turns, thigh forward and
+        // calf folded, every 0.2 s, with noise for varied speeds.
+        let lifted = (step / 10) % 2;
+        for (k, a) in actions.iter_mut().enumerate() {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let noise = ((state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.5;
+            let (leg, joint) = (k / 3, k % 3);
+            let pair = usize::from(leg == 1 || leg == 2);
+            let swing = [0.0, 1.0, -2.0][joint] * f32::from(u8::from(pair == lifted));
+            *a = swing + noise;
+        }
+        by_command.set_command(0, command);
+        by_tracking.set_command(0, command);
+        by_command.step(&actions).unwrap();
+        by_tracking.step(&actions).unwrap();
+        let (rc, rt) = (
+            by_command.rewards()[0] as f64,
+            by_tracking.rewards()[0] as f64,
+        );
+        assert!(rc == 0.0 || (rc - 0.5 * dt).abs() < 1e-7, "trot term {rc}");
+        if by_command.terminated()[0] || by_command.truncated()[0] {
+            continue;
+        }
+        let (_, v) = by_tracking.state(0);
+        let e2 = (command[0] - v[0] as f64).powi(2) + (command[1] - v[1] as f64).powi(2);
+        let kernel = (-e2 / (sigma * sigma)).exp();
+        assert!(
+            (rt - rc * kernel).abs() <= 1e-5 * rc * kernel + 1e-12,
+            "paid {rt}, expected {rc} × {kernel}"
+        );
+        if rc > 0.0 {
+            trotted += 1;
+            partial += (0.05..0.95).contains(&kernel) as usize;
+        }
+    }
+    // Enough trotting steps, and kernels away from 0 and 1, to tell a gate
+    // from none.
+    assert!(
+        trotted >= 10 && partial >= 5,
+        "{trotted} trot steps, {partial} partial"
+    );
+}
