@@ -248,6 +248,13 @@ impl CriticInputs {
     pub fn whole(obs: usize, extra: usize) -> Self {
         Self { obs, extra }
     }
+
+    /// Whether the critic's rows differ from observations of `obs`
+    /// numbers (privileged numbers, or a part of the observation), so
+    /// that a mini-batch copies rows of its own for it.
+    fn own_rows(&self, obs: usize) -> bool {
+        self.extra > 0 || self.obs < obs
+    }
 }
 
 impl ActorCritic {
@@ -773,12 +780,13 @@ impl Ppo {
         self.compute_advantages(&last_values);
         let mb_size = total / self.cfg.num_mini_batches.max(1);
         let mut mb = match self.minibatch.take() {
-            Some(mb) if mb.capacity >= mb_size => mb,
+            Some(mb) if mb.fits(mb_size, self.takes_shards(mb_size)) => mb,
             _ => MiniBatch::new(
                 mb_size,
                 self.ac.num_obs(),
                 self.ac.critic_inputs(),
                 self.ac.num_actions(),
+                !self.takes_shards(mb_size),
             ),
         };
         let mut order: Vec<usize> = (0..total).collect();
@@ -1113,7 +1121,7 @@ impl Ppo {
     #[cfg(test)]
     fn loss_of_stored(&mut self, indices: &[usize]) -> f64 {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
-        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na);
+        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na, true);
         mb.gather(self, indices, true);
         let sigma = self.ac.sigma();
         self.ac.forward(
@@ -1146,7 +1154,7 @@ impl Ppo {
     #[cfg(test)]
     fn gradient_of_stored(&mut self, indices: &[usize]) -> Vec<f32> {
         let (no, na) = (self.ac.num_obs(), self.ac.num_actions());
-        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na);
+        let mut mb = MiniBatch::new(indices.len(), no, self.ac.critic_inputs(), na, true);
         mb.gather(self, indices, true);
         let saved = (
             self.ac.params.clone(),
@@ -1477,6 +1485,11 @@ struct MiniBatch {
     /// Whether `obs` and `critic_obs` hold those rows (else the shards
     /// copy them block by block).
     rows_gathered: bool,
+    /// Whether it has room for the rows' observations and critic inputs.
+    with_rows: bool,
+    /// Whether the critic reads rows of its own (`CriticInputs::own_rows`).
+    own_critic_rows: bool,
+    /// Empty unless the mini-batch was made `with_rows`.
     obs: Vec<f32>,
     /// The critic's rows when they differ from the observations (else empty).
     critic_obs: Vec<f32>,
@@ -1490,18 +1503,22 @@ struct MiniBatch {
 }
 
 impl MiniBatch {
-    fn new(size: usize, no: usize, critic: CriticInputs, na: usize) -> Self {
-        let own_rows = critic.extra > 0 || critic.obs < no;
+    /// Room for `size` rows; for their observations and critic inputs too
+    /// only `with_rows` (the serial step's: the shards copy their own).
+    fn new(size: usize, no: usize, critic: CriticInputs, na: usize, with_rows: bool) -> Self {
+        let rows = if with_rows { size } else { 0 };
         Self {
             size,
             capacity: size,
             indices: Vec::with_capacity(size),
+            with_rows,
             rows_gathered: false,
-            obs: vec![0.0; size * no],
+            own_critic_rows: critic.own_rows(no),
+            obs: vec![0.0; rows * no],
             critic_obs: vec![
                 0.0;
-                if own_rows {
-                    size * (critic.obs + critic.extra)
+                if critic.own_rows(no) {
+                    rows * (critic.obs + critic.extra)
                 } else {
                     0
                 }
@@ -1516,12 +1533,18 @@ impl MiniBatch {
         }
     }
 
+    /// Whether it holds `size` rows, with their observations unless
+    /// `sharded` (the shards copy their own).
+    fn fits(&self, size: usize, sharded: bool) -> bool {
+        self.capacity >= size && (sharded || self.with_rows)
+    }
+
     /// The critic's input: its own rows, or the observations.
     fn critic_input(&self) -> &[f32] {
-        if self.critic_obs.is_empty() {
-            &self.obs
-        } else {
+        if self.own_critic_rows {
             &self.critic_obs
+        } else {
+            &self.obs
         }
     }
 
@@ -1539,7 +1562,11 @@ impl MiniBatch {
         self.rows_gathered = rows;
         // The observation rows, the bulk of the copying, on the learner's
         // threads (a copy: the same numbers whatever the split).
-        let own_rows = !self.critic_obs.is_empty();
+        assert!(
+            !rows || self.with_rows,
+            "a mini-batch made without rows gathers none"
+        );
+        let own_rows = self.own_critic_rows;
         let (obs, critic) = (
             &mut self.obs[..if rows { indices.len() * no } else { 0 }],
             &mut self.critic_obs[..if rows && own_rows {
@@ -1607,7 +1634,7 @@ impl<'a> RolloutRows<'a> {
             no,
             co: ac.critic_obs,
             ce,
-            own_critic_rows: ce > 0 || ac.critic_obs < no,
+            own_critic_rows: ac.critic_inputs().own_rows(no),
         }
     }
 
@@ -1763,7 +1790,7 @@ mod tests {
                     }
                     let mut order: Vec<usize> = (0..b).collect();
                     ppo.shuffle(&mut order);
-                    let mut mb = MiniBatch::new(b, no, ppo.ac.critic_inputs(), na);
+                    let mut mb = MiniBatch::new(b, no, ppo.ac.critic_inputs(), na, rows_gathered);
                     mb.gather(&ppo, &order, rows_gathered);
                     assert!(ppo.takes_shards(b));
                     ppo.minibatch_step(&mut mb, false);
