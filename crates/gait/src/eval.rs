@@ -387,7 +387,12 @@ pub struct CourseResult {
 pub struct TerrainReport {
     pub checkpoint: String,
     pub seed: u64,
+    /// The command's speed along the course (m/s): the base's forward
+    /// speed when it faces the course.
     pub command_vx: f64,
+    /// How far left of the course the robots face (degrees; 180:
+    /// backwards).
+    pub heading_deg: f64,
     pub episode_s: f64,
     pub crossed_m: f64,
     /// The robots started spread over ± this much of the centre line (m).
@@ -397,8 +402,13 @@ pub struct TerrainReport {
 
 impl TerrainReport {
     pub fn table(&self) -> String {
+        let facing = if self.heading_deg == 0.0 {
+            "ahead".to_string()
+        } else {
+            format!("along, facing {}° left of it,", self.heading_deg)
+        };
         let mut s = format!(
-            "terrain courses ({} m/s ahead for {} s, starts spread ±{} m across; crossed: {} m without a fall)\n{:<20} {:>5} {:>8} {:>7} {:>9} {:>10}\n",
+            "terrain courses ({} m/s {facing} for {} s, starts spread ±{} m across; crossed: {} m without a fall)\n{:<20} {:>5} {:>8} {:>7} {:>9} {:>10}\n",
             self.command_vx, self.episode_s, self.spread_m, self.crossed_m, "course", "envs", "success", "falls", "lin err", "progress"
         );
         for c in &self.courses {
@@ -417,15 +427,47 @@ impl TerrainReport {
 }
 
 /// Moves each course's `k` robots sideways from the tile's centre, to
-/// their [`lateral_offset`]s. The start area (the course's first metre) is
-/// level across the course, so the height stays.
-fn spread_across_courses(env: &mut LocomotionEnv, k: usize, spread_m: f64) {
+/// their [`lateral_offset`]s, and turns them `heading` (rad) to the left.
+/// The start area (the course's first metre) is level across the course,
+/// so the height stays.
+fn spread_across_courses(env: &mut LocomotionEnv, k: usize, spread_m: f64, heading: f64) {
     for e in 0..env.num_envs() {
         let (q, v) = env.state(e);
         let (mut q, v) = (q.to_vec(), v.to_vec());
         q[1] += lateral_offset(e % k, k, spread_m) as f32;
+        let turned = turned_about_z(&q[3..7], heading);
+        q[3..7].copy_from_slice(&turned);
         env.set_state(e, &q, &v);
     }
+}
+
+/// The quaternion (x, y, z, w) `q` turned `heading` (rad) about the
+/// world's z: (0, 0, sin h/2, cos h/2) · q.
+fn turned_about_z(q: &[f32], heading: f64) -> [f32; 4] {
+    let (s, c) = (0.5 * heading).sin_cos();
+    let [x, y, z, w] = [0, 1, 2, 3].map(|i| q[i] as f64);
+    [c * x - s * y, c * y + s * x, c * z + s * w, c * w - s * z].map(|x| x as f32)
+}
+
+/// The heading of a base with quaternion (x, y, z, w) `q`: its x axis's
+/// angle in the ground plane (rad).
+fn base_yaw(q: &[f32]) -> f64 {
+    let [x, y, z, w] = [0, 1, 2, 3].map(|i| q[i] as f64);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+/// The course command for a base facing `heading` (rad) left of the
+/// course: `speed` along the course (+x) in the base's frame, no turn,
+/// the base height `height`.
+fn course_command(speed: f64, heading: f64, height: f64) -> [f64; 4] {
+    [speed * heading.cos(), -speed * heading.sin(), 0.0, height]
+}
+
+/// The yaw rate that holds a base at `heading` (legged_gym's heading
+/// command): the shorter way round, clipped to ±1 rad/s.
+fn heading_hold(heading: f64, yaw: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    ((heading - yaw + PI).rem_euclid(TAU) - PI).clamp(-1.0, 1.0)
 }
 
 /// Each course's figures from its `k` robots' outcomes (robot `e` is on
@@ -464,17 +506,50 @@ fn course_results(
         .collect()
 }
 
+/// How the robots take the courses: `gait eval --terrain`'s `--spread`,
+/// `--speed` and `--heading`.
+#[derive(Clone, Copy, Debug)]
+pub struct CourseWalk {
+    /// The robots start spread evenly over ± this much of the centre line (m).
+    pub spread_m: f64,
+    /// The command's speed along the course (m/s).
+    pub speed: f64,
+    /// How far left of the course the robots face (degrees).
+    pub heading_deg: f64,
+}
+
+impl Default for CourseWalk {
+    fn default() -> Self {
+        Self {
+            spread_m: COURSE_SPREAD_M,
+            speed: COURSE_SPEED,
+            heading_deg: 0.0,
+        }
+    }
+}
+
 /// Every course, `envs_per_course` robots each, from a standing start at
-/// the course's start facing it, spread ±`spread_m` across it, for flat
-/// and terrain policies alike (a policy with a height scan reads it here).
+/// the course's start, spread across it and facing it (or turned) as
+/// `walk` says, for flat and terrain policies alike (a policy with a
+/// height scan reads it here).
 pub fn evaluate_terrain(
     model: &gait_model::Model,
     checkpoint: &Path,
     envs_per_course: usize,
     seed: u64,
-    spread_m: f64,
+    walk: CourseWalk,
     changes: &TaskChanges,
 ) -> Result<TerrainReport> {
+    let CourseWalk {
+        spread_m,
+        speed,
+        heading_deg,
+    } = walk;
+    if !(speed > 0.0 && speed <= 3.0) {
+        anyhow::bail!("--speed {speed}: the courses' forward command is in (0, 3] m/s");
+    }
+    // The distance the command covers stays the default's.
+    let course_s = COURSE_S * (COURSE_SPEED / speed).max(1.0);
     if !(0.0..=terrain::COURSE_WIDTH / 2.0 - 1.0).contains(&spread_m) {
         anyhow::bail!(
             "--spread {spread_m}: robots start within ±{} m of a course's centre line (the courses are {} m wide)",
@@ -509,9 +584,10 @@ pub fn evaluate_terrain(
         env.set_tile(e, 0, e / k);
     }
     env.reset_all();
-    spread_across_courses(&mut env, k, spread_m);
+    let heading = heading_deg.to_radians();
+    spread_across_courses(&mut env, k, spread_m, heading);
     let start: Vec<f64> = (0..n).map(|e| env.state(e).0[0] as f64).collect();
-    let command = [COURSE_SPEED, 0.0, 0.0, nominal];
+    let command = course_command(speed, heading, nominal);
     for e in 0..n {
         env.set_command(e, command);
     }
@@ -521,20 +597,15 @@ pub fn evaluate_terrain(
     let mut tape = Default::default();
     let debug = std::env::var_os("GAIT_EVAL_DEBUG").is_some();
     let mut last = vec![[0.0f32; 4]; n];
-    for step in 0..(COURSE_S / dt).round() as usize {
+    for step in 0..(course_s / dt).round() as usize {
         let actions = act(&policy, &env, &mut tape);
         env.step(&actions)?;
         // Heading held along the course (legged_gym's heading command):
-        // ωz = clip(−yaw, ±1) rad/s, so that a policy's slow turn does not
-        // walk it off its course into the next.
+        // ωz = clip(heading − yaw, ±1) rad/s, so that a policy's slow turn
+        // does not walk it off its course into the next.
         for e in 0..n {
-            let q = env.state(e).0;
-            let (x, y, z, w) = (q[3] as f64, q[4] as f64, q[5] as f64, q[6] as f64);
-            let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-            env.set_command(
-                e,
-                [command[0], command[1], (-yaw).clamp(-1.0, 1.0), command[3]],
-            );
+            let wz = heading_hold(heading, base_yaw(&env.state(e).0[3..7]));
+            env.set_command(e, [command[0], command[1], wz, command[3]]);
         }
         env.refresh_observations();
         for e in 0..n {
@@ -581,8 +652,9 @@ pub fn evaluate_terrain(
     Ok(TerrainReport {
         checkpoint: checkpoint.display().to_string(),
         seed,
-        command_vx: COURSE_SPEED,
-        episode_s: COURSE_S,
+        command_vx: speed,
+        heading_deg,
+        episode_s: course_s,
         crossed_m: CROSSED_M,
         spread_m,
         courses,
@@ -1553,6 +1625,39 @@ mod tests {
             "{err}"
         );
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_turned_start_walks_along_the_course_and_holds_its_heading() {
+        use std::f64::consts::PI;
+        for deg in [0.0f64, 37.0, 90.0, -90.0, 180.0] {
+            let h = deg.to_radians();
+            let q = turned_about_z(&[0.0, 0.0, 0.0, 1.0], h);
+            let yaw = base_yaw(&q);
+            let wrapped = (yaw - h + PI).rem_euclid(2.0 * PI) - PI;
+            assert!(wrapped.abs() < 1e-6, "{deg}°: yaw {}°", yaw.to_degrees());
+            // The base-frame command, turned into the world by the yaw:
+            // 0.6 m/s along +x, nothing across.
+            let c = course_command(0.6, h, 0.3);
+            let (s, co) = yaw.sin_cos();
+            let world = [co * c[0] - s * c[1], s * c[0] + co * c[1]];
+            assert!(
+                (world[0] - 0.6).abs() < 1e-6 && world[1].abs() < 1e-6,
+                "{deg}°: {world:?}"
+            );
+            assert_eq!((c[2], c[3]), (0.0, 0.3));
+            assert!(heading_hold(h, yaw).abs() < 1e-6);
+        }
+        // A turn already under way: a base tilted 10° about x and then
+        // turned 90° still faces 90°.
+        let (s, c) = (5.0f64.to_radians().sin(), 5.0f64.to_radians().cos());
+        let tilted = turned_about_z(&[s as f32, 0.0, 0.0, c as f32], PI / 2.0);
+        assert!((base_yaw(&tilted) - PI / 2.0).abs() < 1e-6);
+        // The shorter way round, clipped: from −179° to 179° is 2° clockwise.
+        let w = heading_hold(179f64.to_radians(), -179f64.to_radians());
+        assert!((w + 2f64.to_radians()).abs() < 1e-9, "{w}");
+        assert_eq!(heading_hold(PI / 2.0, -PI / 4.0), 1.0);
+        assert_eq!(heading_hold(-PI / 2.0, PI / 4.0), -1.0);
     }
 
     #[test]

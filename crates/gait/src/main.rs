@@ -204,6 +204,24 @@ struct EvalArgs {
     /// them all on the line (the protocol before this option).
     #[arg(long, value_name = "M", default_value_t = eval::COURSE_SPREAD_M, requires = "terrain")]
     spread: f64,
+    /// With `--terrain`: the forward command on the courses (m/s). Below
+    /// the default the time given grows in proportion, so the distance
+    /// the command covers stays the same; the report goes to
+    /// eval_terrain_*_v<SPEED>.json.
+    #[arg(long, value_name = "M/S", default_value_t = eval::COURSE_SPEED, requires = "terrain")]
+    speed: f64,
+    /// With `--terrain`: the robots face this many degrees to the left of
+    /// the course (90: they walk it sideways, stepping right; 180:
+    /// backwards), the command turned to match and the heading held
+    /// there; the report goes to eval_terrain_*_h<DEG>.json.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.0,
+        requires = "terrain",
+        allow_negative_numbers = true
+    )]
+    heading: f64,
     /// A terrain policy on its training grid under the curriculum for this
     /// many episodes, at nominal physics with random commands: the moves up
     /// and down per terrain kind and level, and the mean level the policy
@@ -1097,10 +1115,21 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
             &args.checkpoint,
             args.envs,
             args.seed,
-            args.spread,
+            eval::CourseWalk {
+                spread_m: args.spread,
+                speed: args.speed,
+                heading_deg: args.heading,
+            },
             &changes,
         )?;
-        let path = out.join(format!("eval_terrain_{stem}.json"));
+        let mut name = format!("eval_terrain_{stem}");
+        if args.speed != eval::COURSE_SPEED {
+            name += &format!("_v{}", args.speed);
+        }
+        if args.heading != 0.0 {
+            name += &format!("_h{}", args.heading);
+        }
+        let path = out.join(name + ".json");
         return write_report(&report, &report.table(), &path, args.json);
     }
     let report = eval::evaluate(&model, &args.checkpoint, args.envs, args.seed, &changes)?;
