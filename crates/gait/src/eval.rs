@@ -393,6 +393,8 @@ pub struct TerrainReport {
     /// How far left of the course the robots face (degrees; 180:
     /// backwards).
     pub heading_deg: f64,
+    /// How far along the course the robots started (m).
+    pub start_m: f64,
     pub episode_s: f64,
     pub crossed_m: f64,
     /// The robots started spread over ± this much of the centre line (m).
@@ -407,8 +409,13 @@ impl TerrainReport {
         } else {
             format!("along, facing {}° left of it,", self.heading_deg)
         };
+        let along = if self.start_m == 0.0 {
+            String::new()
+        } else {
+            format!(" {} m along,", self.start_m)
+        };
         let mut s = format!(
-            "terrain courses ({} m/s {facing} for {} s, starts spread ±{} m across; crossed: {} m without a fall)\n{:<20} {:>5} {:>8} {:>7} {:>9} {:>10}\n",
+            "terrain courses ({} m/s {facing} for {} s, starts{along} spread ±{} m across; crossed: {} m without a fall)\n{:<20} {:>5} {:>8} {:>7} {:>9} {:>10}\n",
             self.command_vx, self.episode_s, self.spread_m, self.crossed_m, "course", "envs", "success", "falls", "lin err", "progress"
         );
         for c in &self.courses {
@@ -437,6 +444,21 @@ fn spread_across_courses(env: &mut LocomotionEnv, k: usize, spread_m: f64, headi
         q[1] += lateral_offset(e % k, k, spread_m) as f32;
         let turned = turned_about_z(&q[3..7], heading);
         q[3..7].copy_from_slice(&turned);
+        env.set_state(e, &q, &v);
+    }
+}
+
+/// Moves every robot `d` m along its course (+x), its base kept as high
+/// over the ground under it (`LocomotionEnv::ground_height`) as before.
+fn move_along_courses(env: &mut LocomotionEnv, d: f64) {
+    for e in 0..env.num_envs() {
+        let before = env.ground_height(e);
+        let (q, v) = env.state(e);
+        let (mut q, v) = (q.to_vec(), v.to_vec());
+        q[0] += d as f32;
+        env.set_state(e, &q, &v);
+        let after = env.ground_height(e);
+        q[2] += (after - before) as f32;
         env.set_state(e, &q, &v);
     }
 }
@@ -516,6 +538,9 @@ pub struct CourseWalk {
     pub speed: f64,
     /// How far left of the course the robots face (degrees).
     pub heading_deg: f64,
+    /// How far along the course the robots start (m): 0 is 1 m before
+    /// its feature; 1.45 puts the base over a staircase's second tread.
+    pub start_m: f64,
 }
 
 impl Default for CourseWalk {
@@ -524,6 +549,7 @@ impl Default for CourseWalk {
             spread_m: COURSE_SPREAD_M,
             speed: COURSE_SPEED,
             heading_deg: 0.0,
+            start_m: 0.0,
         }
     }
 }
@@ -544,7 +570,16 @@ pub fn evaluate_terrain(
         spread_m,
         speed,
         heading_deg,
+        start_m,
     } = walk;
+    if !(0.0..=terrain::COURSE_LENGTH - 2.0 - CROSSED_M).contains(&start_m) {
+        anyhow::bail!(
+            "--start {start_m}: robots start up to {} m along the course (it is {} m long, and a crossing is {} m)",
+            terrain::COURSE_LENGTH - 2.0 - CROSSED_M,
+            terrain::COURSE_LENGTH,
+            CROSSED_M
+        );
+    }
     if !(speed > 0.0 && speed <= 3.0) {
         anyhow::bail!("--speed {speed}: the courses' forward command is in (0, 3] m/s");
     }
@@ -586,6 +621,9 @@ pub fn evaluate_terrain(
     env.reset_all();
     let heading = heading_deg.to_radians();
     spread_across_courses(&mut env, k, spread_m, heading);
+    if start_m > 0.0 {
+        move_along_courses(&mut env, start_m);
+    }
     let start: Vec<f64> = (0..n).map(|e| env.state(e).0[0] as f64).collect();
     let command = course_command(speed, heading, nominal);
     for e in 0..n {
@@ -654,6 +692,7 @@ pub fn evaluate_terrain(
         seed,
         command_vx: speed,
         heading_deg,
+        start_m,
         episode_s: course_s,
         crossed_m: CROSSED_M,
         spread_m,
@@ -1658,6 +1697,50 @@ mod tests {
         assert!((w + 2f64.to_radians()).abs() < 1e-9, "{w}");
         assert_eq!(heading_hold(PI / 2.0, -PI / 4.0), 1.0);
         assert_eq!(heading_hold(-PI / 2.0, PI / 4.0), -1.0);
+    }
+
+    #[test]
+    fn a_start_along_the_course_keeps_the_base_over_the_ground() {
+        // One robot on each course, moved 1.45 m along: on 15 cm stairs
+        // down (course 4) its base is then 0.45 m past the first edge.
+        // The ground under the base (the mean of the heights at it and
+        // 0.15 m to either side and ahead and behind) was the landing's
+        // 1.5 m, and is now (4 × 1.2 + 1.05) / 5 = 1.17 m: the second
+        // tread, 2 × 0.15 below the landing, and 0.6 m in the third.
+        let n = COURSES.len();
+        let (cfg, terrain) = course_config(EnvConfig::preset("seed").unwrap(), n, 1);
+        let go2 = gait_model::builtin::go2();
+        let mut env = LocomotionEnv::with_terrain(&go2, cfg, Some(terrain)).unwrap();
+        for e in 0..n {
+            env.set_tile(e, 0, e);
+        }
+        env.reset_all();
+        let before: Vec<[f32; 3]> = (0..n)
+            .map(|e| env.state(e).0[..3].try_into().unwrap())
+            .collect();
+        let over: Vec<f64> = (0..n)
+            .map(|e| before[e][2] as f64 - env.ground_height(e))
+            .collect();
+        move_along_courses(&mut env, 1.45);
+        for e in 0..n {
+            let q = env.state(e).0;
+            assert!((q[0] - before[e][0] - 1.45).abs() < 1e-5 && q[1] == before[e][1]);
+            let kept = q[2] as f64 - env.ground_height(e);
+            assert!(
+                (kept - over[e]).abs() < 1e-5,
+                "{}: {kept} m over the ground, was {}",
+                COURSES[e].0,
+                over[e]
+            );
+        }
+        assert_eq!(COURSES[4].1, Course::StairsDown(0.15));
+        let drop = before[4][2] - env.state(4).0[2];
+        assert!(
+            (drop as f64 - (1.5 - 1.17)).abs() < 1e-4,
+            "dropped {drop} m"
+        );
+        // The flat course's base stays where it was.
+        assert!((env.state(0).0[2] - before[0][2]).abs() < 1e-6);
     }
 
     #[test]

@@ -222,6 +222,17 @@ struct EvalArgs {
         allow_negative_numbers = true
     )]
     heading: f64,
+    /// With `--terrain`: the robots start this far along the course (m;
+    /// 0: 1 m before its feature, 1.45: over a staircase's second tread),
+    /// their base as high over the ground there; progress counts from
+    /// there. The report goes to eval_terrain_*_s<M>.json.
+    #[arg(
+        long = "start",
+        value_name = "M",
+        default_value_t = 0.0,
+        requires = "terrain"
+    )]
+    start_m: f64,
     /// A terrain policy on its training grid under the curriculum for this
     /// many episodes, at nominal physics with random commands: the moves up
     /// and down per terrain kind and level, and the mean level the policy
@@ -1119,6 +1130,7 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
                 spread_m: args.spread,
                 speed: args.speed,
                 heading_deg: args.heading,
+                start_m: args.start_m,
             },
             &changes,
         )?;
@@ -1128,6 +1140,9 @@ fn eval_cmd(args: &EvalArgs) -> Result<()> {
         }
         if args.heading != 0.0 {
             name += &format!("_h{}", args.heading);
+        }
+        if args.start_m != 0.0 {
+            name += &format!("_s{}", args.start_m);
         }
         let path = out.join(name + ".json");
         return write_report(&report, &report.table(), &path, args.json);
