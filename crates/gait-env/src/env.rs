@@ -1400,6 +1400,13 @@ fn foot_terms(
     out
 }
 
+/// The heading of a base in a free-joint state `q` (position, then the
+/// quaternion x, y, z, w): its x axis's angle in the ground plane (rad).
+pub fn base_yaw(q: &[f32]) -> f64 {
+    let [x, y, z, w] = [3, 4, 5, 6].map(|i| q[i] as f64);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
 /// What the rewards and terminations read of one world after a step.
 struct WorldState {
     roll: f64,

@@ -1507,17 +1507,18 @@ impl MiniBatch {
     /// only `with_rows` (the serial step's: the shards copy their own).
     fn new(size: usize, no: usize, critic: CriticInputs, na: usize, with_rows: bool) -> Self {
         let rows = if with_rows { size } else { 0 };
+        let own_critic_rows = critic.own_rows(no);
         Self {
             size,
             capacity: size,
             indices: Vec::with_capacity(size),
             with_rows,
             rows_gathered: false,
-            own_critic_rows: critic.own_rows(no),
+            own_critic_rows,
             obs: vec![0.0; rows * no],
             critic_obs: vec![
                 0.0;
-                if critic.own_rows(no) {
+                if own_critic_rows {
                     rows * (critic.obs + critic.extra)
                 } else {
                     0

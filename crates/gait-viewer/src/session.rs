@@ -247,7 +247,7 @@ impl Session {
                 let dv = dv.unwrap_or_else(|| {
                     // Sideways in the robot's heading frame, 1 m/s, either side.
                     let (q, _) = self.env.state(env);
-                    let yaw = yaw_of(q);
+                    let yaw = gait_env::env::base_yaw(q);
                     let side = if self.unit() < 0.5 { -1.0 } else { 1.0 };
                     [-yaw.sin() * side, yaw.cos() * side]
                 });
@@ -466,7 +466,7 @@ impl Session {
         let field = &self.env.terrain()?.field;
         let scan = &self.env.config().observation.scan;
         let (q, _) = self.env.state(env);
-        let (s, c) = yaw_of(q).sin_cos();
+        let (s, c) = gait_env::env::base_yaw(q).sin_cos();
         let mm = |x: f64| (x * 1e3).round() / 1e3;
         let mut points = Vec::with_capacity(3 * scan.len());
         for k in 0..scan.len() {
@@ -492,9 +492,4 @@ impl Session {
         }
         files
     }
-}
-
-fn yaw_of(q: &[f32]) -> f64 {
-    let (x, y, z, w) = (q[3] as f64, q[4] as f64, q[5] as f64, q[6] as f64);
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }

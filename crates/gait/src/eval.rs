@@ -8,6 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use gait_env::config::CommandConfig;
+use gait_env::env::base_yaw;
 use gait_env::terrain::{self, Course, Terrain};
 use gait_env::{EnvConfig, LocomotionEnv};
 use gait_learner::ActorCritic;
@@ -471,13 +472,6 @@ fn turned_about_z(q: &[f32], heading: f64) -> [f32; 4] {
     [c * x - s * y, c * y + s * x, c * z + s * w, c * w - s * z].map(|x| x as f32)
 }
 
-/// The heading of a base with quaternion (x, y, z, w) `q`: its x axis's
-/// angle in the ground plane (rad).
-fn base_yaw(q: &[f32]) -> f64 {
-    let [x, y, z, w] = [0, 1, 2, 3].map(|i| q[i] as f64);
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
-
 /// The course command for a base facing `heading` (rad) left of the
 /// course: `speed` along the course (+x) in the base's frame, no turn,
 /// the base height `height`.
@@ -529,7 +523,7 @@ fn course_results(
 }
 
 /// How the robots take the courses: `gait eval --terrain`'s `--spread`,
-/// `--speed` and `--heading`.
+/// `--speed`, `--heading` and `--start`.
 #[derive(Clone, Copy, Debug)]
 pub struct CourseWalk {
     /// The robots start spread evenly over ± this much of the centre line (m).
@@ -541,17 +535,6 @@ pub struct CourseWalk {
     /// How far along the course the robots start (m): 0 is 1 m before
     /// its feature; 1.45 puts the base over a staircase's second tread.
     pub start_m: f64,
-}
-
-impl Default for CourseWalk {
-    fn default() -> Self {
-        Self {
-            spread_m: COURSE_SPREAD_M,
-            speed: COURSE_SPEED,
-            heading_deg: 0.0,
-            start_m: 0.0,
-        }
-    }
 }
 
 /// Every course, `envs_per_course` robots each, from a standing start at
@@ -642,7 +625,7 @@ pub fn evaluate_terrain(
         // ωz = clip(heading − yaw, ±1) rad/s, so that a policy's slow turn
         // does not walk it off its course into the next.
         for e in 0..n {
-            let wz = heading_hold(heading, base_yaw(&env.state(e).0[3..7]));
+            let wz = heading_hold(heading, base_yaw(env.state(e).0));
             env.set_command(e, [command[0], command[1], wz, command[3]]);
         }
         env.refresh_observations();
@@ -1672,7 +1655,7 @@ mod tests {
         for deg in [0.0f64, 37.0, 90.0, -90.0, 180.0] {
             let h = deg.to_radians();
             let q = turned_about_z(&[0.0, 0.0, 0.0, 1.0], h);
-            let yaw = base_yaw(&q);
+            let yaw = base_yaw(&[[0.0; 3].as_slice(), &q].concat());
             let wrapped = (yaw - h + PI).rem_euclid(2.0 * PI) - PI;
             assert!(wrapped.abs() < 1e-6, "{deg}°: yaw {}°", yaw.to_degrees());
             // The base-frame command, turned into the world by the yaw:
@@ -1691,7 +1674,7 @@ mod tests {
         // turned 90° still faces 90°.
         let (s, c) = (5.0f64.to_radians().sin(), 5.0f64.to_radians().cos());
         let tilted = turned_about_z(&[s as f32, 0.0, 0.0, c as f32], PI / 2.0);
-        assert!((base_yaw(&tilted) - PI / 2.0).abs() < 1e-6);
+        assert!((base_yaw(&[[0.0; 3].as_slice(), &tilted].concat()) - PI / 2.0).abs() < 1e-6);
         // The shorter way round, clipped: from −179° to 179° is 2° clockwise.
         let w = heading_hold(179f64.to_radians(), -179f64.to_radians());
         assert!((w + 2f64.to_radians()).abs() < 1e-9, "{w}");
